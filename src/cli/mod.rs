@@ -1,0 +1,47 @@
+//! Argument parsing and dispatch. Results go to stdout, diagnostics to
+//! stderr; any error exits with status 1.
+
+mod common;
+mod modes;
+mod simulate;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// Virtual DAQ and analyzer for a dual-rotor rig with a loose bearing pedestal.
+#[derive(Parser)]
+#[command(name = "rotordaq", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Simulate a run (default: the paper's case 1 with the loosened pedestal).
+    Simulate(simulate::Args),
+    /// Natural frequencies, damping ratios and whirl at given speeds.
+    Modes(modes::ModesArgs),
+    /// Campbell diagram: natural frequencies over a speed range.
+    Campbell(modes::CampbellArgs),
+    /// Linear steady-state unbalance response at every node.
+    UnbalanceResponse(modes::UnbalanceArgs),
+}
+
+/// Entry point of the binary.
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Simulate(a) => simulate::run(a),
+        Command::Modes(a) => modes::modes(a),
+        Command::Campbell(a) => modes::campbell(a),
+        Command::UnbalanceResponse(a) => modes::unbalance(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

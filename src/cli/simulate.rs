@@ -1,0 +1,136 @@
+//! `rotordaq simulate`: run a transient and write the ground truth.
+
+use super::common::{CliResult, load};
+use rotordaq::solver::transient::{Trace, run as transient_run};
+use std::io::Write;
+use std::path::PathBuf;
+
+/// Arguments of `simulate`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Run config (TOML); default: the embedded paper case 1, loose.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Output duration, s (overrides solver.duration).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Run-in time discarded before output, s (overrides solver.run_in).
+    #[arg(long)]
+    run_in: Option<f64>,
+    /// Time step, s (overrides solver.dt).
+    #[arg(long)]
+    dt: Option<f64>,
+    /// Output file (CSV ground truth: time, node x/y, pedestal state).
+    #[arg(long, short, default_value = "run.csv")]
+    out: PathBuf,
+}
+
+/// Runs `simulate`.
+pub fn run(args: Args) -> CliResult {
+    let mut loaded = load(&args.config)?;
+    if let Some(d) = args.duration {
+        loaded.run.solver.duration = d;
+    }
+    if let Some(r) = args.run_in {
+        loaded.run.solver.run_in = r;
+    }
+    if let Some(dt) = args.dt {
+        loaded.run.solver.dt = dt;
+    }
+    loaded.revalidate()?;
+    let tmp = args.out.with_extension("csv.partial");
+    let file = std::fs::File::create(&tmp)
+        .map_err(|e| format!("{}: cannot create: {e}", tmp.display()))?;
+    let mut w = std::io::BufWriter::new(file);
+    let nodes = loaded.run.output.nodes.clone();
+    let mut header_done = false;
+    let mut row = String::new();
+    let mut peaks: Vec<(f64, f64)> = Vec::new();
+    let (model, summary) = transient_run(&loaded, |t, it| {
+        let model = it.model();
+        if !header_done {
+            let names = Trace::channel_names(model, &nodes);
+            writeln!(w, "time,{}", names.join(",")).map_err(|e| e.to_string())?;
+            peaks = vec![(f64::INFINITY, f64::NEG_INFINITY); 2 * nodes.len()];
+            header_done = true;
+        }
+        row.clear();
+        row.push_str(&format!("{t:.7}"));
+        for (k, &n) in nodes.iter().enumerate() {
+            let d = model.node_dof(n).unwrap_or(0);
+            for j in 0..2 {
+                let x = it.u[d + j];
+                let p = &mut peaks[2 * k + j];
+                p.0 = p.0.min(x);
+                p.1 = p.1.max(x);
+                row.push_str(&format!(",{x:.9e}"));
+            }
+        }
+        for p in &model.pedestals {
+            let d = p.geometry.dof;
+            for x in &it.u[d..d + 3] {
+                row.push_str(&format!(",{x:.9e}"));
+            }
+        }
+        let lifts = it.lifts();
+        for (e, r) in it.regimes().iter().enumerate() {
+            row.push_str(&format!(",{:.9e},{}", lifts[e], r.code()));
+        }
+        writeln!(w, "{row}").map_err(|e| e.to_string())
+    })?;
+    w.flush()?;
+    drop(w);
+    std::fs::rename(&tmp, &args.out)?;
+
+    let s = &loaded.run.solver;
+    println!("rotordaq simulate: {}", loaded.run.case);
+    println!("  config        {}", loaded.run_source.path.display());
+    let speeds: Vec<String> = loaded
+        .run
+        .speeds
+        .iter()
+        .map(|(k, v)| format!("{k} {v} rpm"))
+        .collect();
+    println!("  speeds        {}", speeds.join(", "));
+    println!(
+        "  model         {} DOF, half-bandwidth {}",
+        model.ndof,
+        model.half_bandwidth()
+    );
+    println!(
+        "  time          {} s run-in + {} s output, dt {:e} s",
+        s.run_in, s.duration, s.dt
+    );
+    println!(
+        "  steps         {} in {:.2} s wall ({:.3e} steps/s)",
+        summary.steps,
+        summary.wall_time,
+        summary.steps as f64 / summary.wall_time.max(1e-9)
+    );
+    println!(
+        "  events        {} contact-state changes, {} impacts ({} after run-in), {} event solves",
+        summary.stats.regime_changes,
+        summary.impacts,
+        summary.impacts_in_output,
+        summary.stats.event_solves
+    );
+    for (e, edge) in model.edges.iter().enumerate() {
+        let p = &model.pedestals[edge.pedestal];
+        println!(
+            "  edge {:?} of {}: max lift {:.3e} m, lifted off: {}",
+            edge.side,
+            p.name,
+            summary.max_lift[e],
+            if summary.lifted_off[e] { "yes" } else { "no" }
+        );
+    }
+    for (k, n) in nodes.iter().enumerate() {
+        let (x, y) = (peaks[2 * k], peaks[2 * k + 1]);
+        println!(
+            "  node {n:<3}      x {:+.3e} .. {:+.3e} m, y {:+.3e} .. {:+.3e} m",
+            x.0, x.1, y.0, y.1
+        );
+    }
+    println!("  wrote         {}", args.out.display());
+    Ok(())
+}

@@ -1,0 +1,175 @@
+//! TOML configuration: rig and run files, parsed with serde and validated.
+//!
+//! Unknown keys are errors. Every error names the file, the key (with its
+//! line where it can be located) and what was expected. The reference rig and
+//! the paper's run configs are embedded in the binary so that `simulate` needs
+//! no file at all.
+
+mod error;
+mod rig;
+mod run;
+mod validate;
+
+pub use error::ConfigError;
+pub use rig::*;
+pub use run::*;
+pub use validate::{BearingTarget, parse_target};
+
+use std::path::{Path, PathBuf};
+
+/// Config files compiled into the binary: (file name, contents).
+pub const EMBEDDED: &[(&str, &str)] = &[
+    (
+        "reference_rig.toml",
+        include_str!("../../configs/reference_rig.toml"),
+    ),
+    (
+        "paper_case1_loose.toml",
+        include_str!("../../configs/paper_case1_loose.toml"),
+    ),
+    (
+        "paper_case1_normal.toml",
+        include_str!("../../configs/paper_case1_normal.toml"),
+    ),
+    (
+        "paper_case2_loose.toml",
+        include_str!("../../configs/paper_case2_loose.toml"),
+    ),
+    (
+        "paper_case2_normal.toml",
+        include_str!("../../configs/paper_case2_normal.toml"),
+    ),
+];
+
+/// The run used when no config is given: the paper's case 1, loose.
+pub const DEFAULT_RUN: &str = "paper_case1_loose.toml";
+
+/// Text of a config and where it came from.
+#[derive(Clone, Debug)]
+pub struct Source {
+    /// Path on disk, or `<embedded>/NAME` for a built-in file.
+    pub path: PathBuf,
+    /// The file's text, kept for error locations and for recording.
+    pub text: String,
+}
+
+impl Source {
+    fn embedded(name: &str) -> Option<Self> {
+        EMBEDDED
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(n, t)| Self {
+                path: PathBuf::from(format!("<embedded>/{n}")),
+                text: (*t).to_string(),
+            })
+    }
+
+    fn read(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            file: path.to_path_buf(),
+            source,
+        })?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            text,
+        })
+    }
+
+    fn is_embedded(&self) -> bool {
+        self.path.starts_with("<embedded>")
+    }
+
+    /// An `Invalid` error at `key` of this file, with the key's line.
+    pub fn invalid(&self, key: &str, expected: impl Into<String>) -> ConfigError {
+        ConfigError::Invalid {
+            file: self.path.clone(),
+            key: key.to_string(),
+            line: error::locate_key(&self.text, key),
+            expected: expected.into(),
+        }
+    }
+
+    fn parse<T: serde::de::DeserializeOwned>(&self) -> Result<T, ConfigError> {
+        toml::from_str(&self.text).map_err(|e| ConfigError::Parse {
+            file: self.path.clone(),
+            line: e.span().map(|s| error::line_of(&self.text, s.start)),
+            message: e.message().to_string(),
+        })
+    }
+}
+
+/// A validated run with its rig.
+#[derive(Clone, Debug)]
+pub struct LoadedRun {
+    /// The run settings.
+    pub run: RunConfig,
+    /// The rig it names.
+    pub rig: RigConfig,
+    /// Text of the run file.
+    pub run_source: Source,
+    /// Text of the rig file.
+    pub rig_source: Source,
+}
+
+impl LoadedRun {
+    /// Loads and validates a run file and the rig it names.
+    pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
+        Self::from_source(Source::read(path)?)
+    }
+
+    /// One of the embedded run configs, e.g. `paper_case1_loose.toml`.
+    pub fn embedded(name: &str) -> Result<Self, ConfigError> {
+        let src = Source::embedded(name).ok_or_else(|| ConfigError::Io {
+            file: PathBuf::from(name),
+            source: std::io::Error::new(std::io::ErrorKind::NotFound, "no such embedded config"),
+        })?;
+        Self::from_source(src)
+    }
+
+    /// Parses and validates run text already in memory.
+    pub fn from_source(run_source: Source) -> Result<Self, ConfigError> {
+        let run: RunConfig = run_source.parse()?;
+        let rig_source = if run_source.is_embedded() {
+            Source::embedded(&run.rig).ok_or_else(|| {
+                run_source.invalid("rig", "the name of an embedded rig (reference_rig.toml)")
+            })?
+        } else {
+            let base = run_source.path.parent().unwrap_or(Path::new("."));
+            Source::read(&base.join(&run.rig))?
+        };
+        let rig: RigConfig = rig_source.parse()?;
+        validate::rig(&rig, &rig_source)?;
+        validate::run(&run, &rig, &run_source)?;
+        Ok(Self {
+            run,
+            rig,
+            run_source,
+            rig_source,
+        })
+    }
+
+    /// Re-validates after programmatic changes (CLI overrides, sweeps).
+    pub fn revalidate(&self) -> Result<(), ConfigError> {
+        validate::rig(&self.rig, &self.rig_source)?;
+        validate::run(&self.run, &self.rig, &self.run_source)
+    }
+}
+
+/// Loads and validates a rig file on its own.
+pub fn load_rig(path: &Path) -> Result<(RigConfig, Source), ConfigError> {
+    let src = Source::read(path)?;
+    let rig: RigConfig = src.parse()?;
+    validate::rig(&rig, &src)?;
+    Ok((rig, src))
+}
+
+/// Parses and validates rig text in memory (`name` is used in errors).
+pub fn parse_rig(text: &str, name: &str) -> Result<RigConfig, ConfigError> {
+    let src = Source {
+        path: PathBuf::from(name),
+        text: text.to_string(),
+    };
+    let rig: RigConfig = src.parse()?;
+    validate::rig(&rig, &src)?;
+    Ok(rig)
+}

@@ -1,0 +1,169 @@
+//! Run description: which rig, speeds, fault state, solver and output.
+
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// One simulation run.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunConfig {
+    /// Rig file, relative to this file (embedded configs resolve to the
+    /// embedded rig of that name).
+    pub rig: String,
+    /// Case name, e.g. "paper case 1, loose".
+    #[serde(default)]
+    pub case: String,
+    /// Constant (initial) speed of each shaft, rpm, by shaft name.
+    pub speeds: BTreeMap<String, f64>,
+    /// Optional linear speed ramps (run-up or coast-down).
+    #[serde(default)]
+    pub speed_ramps: Vec<SpeedRampConfig>,
+    /// Pedestal fault state.
+    #[serde(default)]
+    pub fault: Option<FaultConfig>,
+    /// Time integration.
+    #[serde(default)]
+    pub solver: SolverConfig,
+    /// What the ground-truth output holds.
+    #[serde(default)]
+    pub output: OutputConfig,
+    /// Master seed for everything random in the run (noise, draws).
+    #[serde(default)]
+    pub seed: u64,
+}
+
+/// A linear change of one shaft's speed between two times.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpeedRampConfig {
+    /// Shaft name.
+    pub shaft: String,
+    /// Speed reached at `end`, rpm.
+    pub to_rpm: f64,
+    /// Ramp start, s (time 0 is the start of output, after the run-in).
+    pub start: f64,
+    /// Ramp end, s.
+    pub end: f64,
+}
+
+/// Which side of a pedestal is loose.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+pub enum Side {
+    /// Edge A (x = -L/2).
+    A,
+    /// Edge B (x = +L/2).
+    B,
+}
+
+/// Pedestal fault state.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum PedestalState {
+    /// Both sides tightened.
+    Normal,
+    /// One side loosened.
+    Loose,
+}
+
+/// The fault applied to one pedestal, with optional overrides of the rig's
+/// loosened-bolt parameters.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct FaultConfig {
+    /// Pedestal name.
+    pub pedestal: String,
+    /// `"normal"` or `"loose"`.
+    pub state: PedestalState,
+    /// Loose side, `"A"` or `"B"` (default B).
+    #[serde(default = "default_side")]
+    pub loose_side: Side,
+    /// Override of the bolt-cap gap delta, m.
+    #[serde(default)]
+    pub gap: Option<f64>,
+    /// Override of the loosened bolt stiffness, N/m.
+    #[serde(default)]
+    pub bolt_stiffness: Option<f64>,
+    /// Override of the cap stiffness, N/m.
+    #[serde(default)]
+    pub cap_stiffness: Option<f64>,
+    /// Override of the remaining preload, N.
+    #[serde(default)]
+    pub preload: Option<f64>,
+    /// Override of the restitution coefficient e_s.
+    #[serde(default)]
+    pub restitution: Option<f64>,
+}
+
+fn default_side() -> Side {
+    Side::B
+}
+
+/// How a run starts.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum StartMode {
+    /// Static equilibrium plus the linear steady-state unbalance response.
+    SteadyState,
+    /// Static equilibrium under gravity, at rest.
+    Static,
+    /// Undeformed and at rest (the rig drops under gravity).
+    Rest,
+}
+
+/// Newmark-beta settings (eq. (12)); every field has a default.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SolverConfig {
+    /// Time step, s (default 1e-5: resolves the seated pedestal's contact
+    /// modes at 10 to 26 kHz).
+    pub dt: f64,
+    /// Output duration after the run-in, s (default 10).
+    pub duration: f64,
+    /// Simulated time discarded before output, s (default 1).
+    pub run_in: f64,
+    /// Newmark gamma (default 1/2).
+    pub gamma: f64,
+    /// Newmark beta (default 1/4: average acceleration, no numerical damping).
+    pub beta: f64,
+    /// Initial state (default `steady_state`).
+    pub start: StartMode,
+    /// Closing speeds below this, m/s, end an impact sequence: the edge seats
+    /// (or rests on the cap) instead of bouncing (default 1e-4).
+    pub impact_velocity_min: f64,
+    /// A displacement beyond this, m, is divergence (default 0.05).
+    pub divergence_limit: f64,
+}
+
+impl Default for SolverConfig {
+    fn default() -> Self {
+        Self {
+            dt: 1e-5,
+            duration: 10.0,
+            run_in: 1.0,
+            gamma: 0.5,
+            beta: 0.25,
+            start: StartMode::SteadyState,
+            impact_velocity_min: 1e-4,
+            divergence_limit: 0.05,
+        }
+    }
+}
+
+/// Ground-truth output.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputConfig {
+    /// Nodes whose x and y are written.
+    pub nodes: Vec<u32>,
+    /// Output interval, s (default 1e-4; a multiple of the time step).
+    pub interval: f64,
+}
+
+impl Default for OutputConfig {
+    fn default() -> Self {
+        Self {
+            nodes: vec![13, 14],
+            interval: 1e-4,
+        }
+    }
+}

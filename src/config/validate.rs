@@ -1,0 +1,523 @@
+//! Validation of parsed configs: ranges, references and uniqueness.
+
+use super::{ConfigError, PedestalState, RigConfig, RunConfig, Source};
+use std::collections::{HashMap, HashSet};
+
+type R = Result<(), ConfigError>;
+
+fn positive(src: &Source, key: &str, v: f64, what: &str) -> R {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(src.invalid(key, format!("a positive {what}, found {v}")))
+    }
+}
+
+fn non_negative(src: &Source, key: &str, v: f64, what: &str) -> R {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(src.invalid(key, format!("a non-negative {what}, found {v}")))
+    }
+}
+
+/// A bearing's `to` field, parsed.
+#[derive(Clone, Debug, PartialEq)]
+pub enum BearingTarget {
+    /// Fixed ground.
+    Ground,
+    /// Another rotor node (intershaft bearing).
+    Node(u32),
+    /// The bearing centre of a pedestal.
+    Pedestal(String),
+}
+
+/// Parses `"ground"`, `"node:N"` or `"pedestal:NAME"`.
+pub fn parse_target(s: &str) -> Option<BearingTarget> {
+    let s = s.trim();
+    if s == "ground" {
+        return Some(BearingTarget::Ground);
+    }
+    if let Some(n) = s.strip_prefix("node:") {
+        return n.trim().parse().ok().map(BearingTarget::Node);
+    }
+    if let Some(p) = s.strip_prefix("pedestal:") {
+        let p = p.trim();
+        if !p.is_empty() {
+            return Some(BearingTarget::Pedestal(p.to_string()));
+        }
+    }
+    None
+}
+
+pub(super) fn rig(rig: &RigConfig, src: &Source) -> R {
+    non_negative(
+        src,
+        "gravity",
+        rig.gravity,
+        "gravitational acceleration (m/s^2)",
+    )?;
+    let mut materials = HashSet::new();
+    for (i, m) in rig.materials.iter().enumerate() {
+        let k = |f: &str| format!("materials[{i}].{f}");
+        if !materials.insert(m.name.as_str()) {
+            return Err(src.invalid(
+                &k("name"),
+                format!("a unique material name; `{}` is defined twice", m.name),
+            ));
+        }
+        positive(
+            src,
+            &k("youngs_modulus"),
+            m.youngs_modulus,
+            "Young's modulus (Pa)",
+        )?;
+        positive(src, &k("density"), m.density, "density (kg/m^3)")?;
+        if !(m.poisson_ratio > -1.0 && m.poisson_ratio < 0.5) {
+            return Err(src.invalid(
+                &k("poisson_ratio"),
+                format!("a Poisson's ratio in (-1, 0.5), found {}", m.poisson_ratio),
+            ));
+        }
+    }
+    if rig.shafts.is_empty() {
+        return Err(src.invalid("shafts", "at least one [[shafts]] table"));
+    }
+    let mut nodes: HashMap<u32, usize> = HashMap::new();
+    let mut shaft_names = HashSet::new();
+    for (s, sh) in rig.shafts.iter().enumerate() {
+        let k = |f: &str| format!("shafts[{s}].{f}");
+        if !shaft_names.insert(sh.name.as_str()) {
+            return Err(src.invalid(
+                &k("name"),
+                format!("a unique shaft name; `{}` is defined twice", sh.name),
+            ));
+        }
+        if !materials.contains(sh.material.as_str()) {
+            return Err(src.invalid(
+                &k("material"),
+                format!("the name of a [[materials]] entry, found `{}`", sh.material),
+            ));
+        }
+        if sh.nodes.len() < 2 {
+            return Err(src.invalid(&k("nodes"), "at least two nodes per shaft"));
+        }
+        if sh.z.len() != sh.nodes.len() {
+            return Err(src.invalid(
+                &k("z"),
+                format!(
+                    "one axial position per node ({} nodes), found {}",
+                    sh.nodes.len(),
+                    sh.z.len()
+                ),
+            ));
+        }
+        for (j, &n) in sh.nodes.iter().enumerate() {
+            if let Some(other) = nodes.insert(n, s) {
+                let owner = &rig.shafts[other].name;
+                return Err(src.invalid(
+                    &format!("shafts[{s}].nodes[{j}]"),
+                    format!("unique node numbers; node {n} already belongs to shaft `{owner}`"),
+                ));
+            }
+        }
+        for j in 0..sh.z.len() {
+            if !sh.z[j].is_finite() {
+                return Err(src.invalid(&format!("shafts[{s}].z[{j}]"), "a finite position (m)"));
+            }
+            if j > 0 && sh.z[j] <= sh.z[j - 1] {
+                return Err(src.invalid(&format!("shafts[{s}].z[{j}]"), format!("positions strictly increasing along the shaft (element length must be positive): {} follows {}", sh.z[j], sh.z[j - 1])));
+            }
+        }
+        positive(
+            src,
+            &k("outer_diameter"),
+            sh.outer_diameter,
+            "outer diameter (m)",
+        )?;
+        if !(sh.inner_diameter >= 0.0 && sh.inner_diameter < sh.outer_diameter) {
+            return Err(src.invalid(
+                &k("inner_diameter"),
+                format!(
+                    "an inner diameter in [0, outer_diameter), found {}",
+                    sh.inner_diameter
+                ),
+            ));
+        }
+        non_negative(
+            src,
+            &k("damping_stiffness_factor"),
+            sh.damping_stiffness_factor,
+            "damping factor (s)",
+        )?;
+        for (q, sec) in sh.sections.iter().enumerate() {
+            let k = |f: &str| format!("shafts[{s}].sections[{q}].{f}");
+            let a = sh.nodes.iter().position(|&n| n == sec.from_node);
+            let b = sh.nodes.iter().position(|&n| n == sec.to_node);
+            let Some(a) = a else {
+                return Err(src.invalid(
+                    &k("from_node"),
+                    format!("a node of shaft `{}`, found {}", sh.name, sec.from_node),
+                ));
+            };
+            let Some(b) = b else {
+                return Err(src.invalid(
+                    &k("to_node"),
+                    format!("a node of shaft `{}`, found {}", sh.name, sec.to_node),
+                ));
+            };
+            if b <= a {
+                return Err(src.invalid(&k("to_node"), "a node after from_node along the shaft"));
+            }
+            positive(
+                src,
+                &k("outer_diameter"),
+                sec.outer_diameter,
+                "outer diameter (m)",
+            )?;
+            if !(sec.inner_diameter >= 0.0 && sec.inner_diameter < sec.outer_diameter) {
+                return Err(src.invalid(
+                    &k("inner_diameter"),
+                    "an inner diameter in [0, outer_diameter)",
+                ));
+            }
+            if let Some(m) = &sec.material
+                && !materials.contains(m.as_str())
+            {
+                return Err(src.invalid(
+                    &k("material"),
+                    format!("the name of a [[materials]] entry, found `{m}`"),
+                ));
+            }
+        }
+    }
+    let node_exists = |key: &str, n: u32| -> R {
+        if nodes.contains_key(&n) {
+            Ok(())
+        } else {
+            Err(src.invalid(key, format!("a node defined by a shaft, found {n}")))
+        }
+    };
+    for (i, d) in rig.disks.iter().enumerate() {
+        let k = |f: &str| format!("disks[{i}].{f}");
+        node_exists(&k("node"), d.node)?;
+        positive(src, &k("mass"), d.mass, "mass (kg)")?;
+        non_negative(
+            src,
+            &k("polar_inertia"),
+            d.polar_inertia,
+            "polar inertia (kg m^2)",
+        )?;
+        non_negative(
+            src,
+            &k("diametral_inertia"),
+            d.diametral_inertia,
+            "diametral inertia (kg m^2)",
+        )?;
+        non_negative(src, &k("unbalance"), d.unbalance, "unbalance (kg m)")?;
+        if !d.unbalance_phase_deg.is_finite() {
+            return Err(src.invalid(&k("unbalance_phase_deg"), "a finite angle in degrees"));
+        }
+    }
+    let mut ped_names = HashSet::new();
+    for (i, p) in rig.pedestals.iter().enumerate() {
+        let k = |f: &str| format!("pedestals[{i}].{f}");
+        if !ped_names.insert(p.name.as_str()) {
+            return Err(src.invalid(
+                &k("name"),
+                format!("a unique pedestal name; `{}` is defined twice", p.name),
+            ));
+        }
+        positive(src, &k("mass"), p.mass, "mass (kg)")?;
+        positive(src, &k("inertia"), p.inertia, "moment of inertia (kg m^2)")?;
+        positive(src, &k("width"), p.width, "edge-to-edge width L (m)")?;
+        positive(
+            src,
+            &k("bearing_height"),
+            p.bearing_height,
+            "bearing height H (m)",
+        )?;
+        non_negative(
+            src,
+            &k("cg_height"),
+            p.cg_height,
+            "mass-centre height h (m)",
+        )?;
+        for (side, e) in [("edge_a", &p.edge_a), ("edge_b", &p.edge_b)] {
+            let k = |f: &str| format!("pedestals[{i}].{side}.{f}");
+            positive(
+                src,
+                &k("contact_stiffness"),
+                e.contact_stiffness,
+                "stiffness (N/m)",
+            )?;
+            positive(
+                src,
+                &k("bolt_stiffness"),
+                e.bolt_stiffness,
+                "stiffness (N/m)",
+            )?;
+            positive(
+                src,
+                &k("lateral_stiffness"),
+                e.lateral_stiffness,
+                "stiffness (N/m)",
+            )?;
+            non_negative(
+                src,
+                &k("lateral_damping"),
+                e.lateral_damping,
+                "damping (N s/m)",
+            )?;
+            non_negative(
+                src,
+                &k("vertical_damping"),
+                e.vertical_damping,
+                "damping (N s/m)",
+            )?;
+            non_negative(src, &k("preload"), e.preload, "preload (N)")?;
+            if let Some(g) = e.gap {
+                non_negative(src, &k("gap"), g, "bolt-cap gap delta (m)")?;
+                let Some(c) = e.cap_stiffness else {
+                    return Err(src.invalid(
+                        &k("cap_stiffness"),
+                        "a cap stiffness (N/m) when a gap is given",
+                    ));
+                };
+                positive(src, &k("cap_stiffness"), c, "stiffness (N/m)")?;
+            }
+        }
+        let l = &p.loosened;
+        let k = |f: &str| format!("pedestals[{i}].loosened.{f}");
+        positive(
+            src,
+            &k("bolt_stiffness"),
+            l.bolt_stiffness,
+            "stiffness (N/m)",
+        )?;
+        positive(src, &k("cap_stiffness"), l.cap_stiffness, "stiffness (N/m)")?;
+        non_negative(src, &k("gap"), l.gap, "bolt-cap gap delta (m)")?;
+        non_negative(src, &k("preload"), l.preload, "preload (N)")?;
+        restitution(src, &k("restitution"), l.restitution)?;
+    }
+    let mut bearing_names = HashSet::new();
+    for (i, b) in rig.bearings.iter().enumerate() {
+        let k = |f: &str| format!("bearings[{i}].{f}");
+        if !bearing_names.insert(b.name.as_str()) {
+            return Err(src.invalid(
+                &k("name"),
+                format!("a unique bearing name; `{}` is defined twice", b.name),
+            ));
+        }
+        node_exists(&k("node"), b.node)?;
+        match parse_target(&b.to) {
+            None => {
+                return Err(src.invalid(
+                    &k("to"),
+                    format!(
+                        "\"ground\", \"node:N\" or \"pedestal:NAME\", found \"{}\"",
+                        b.to
+                    ),
+                ));
+            }
+            Some(BearingTarget::Node(n)) => {
+                node_exists(&k("to"), n)?;
+                if n == b.node {
+                    return Err(src.invalid(&k("to"), "a node other than the bearing's own"));
+                }
+            }
+            Some(BearingTarget::Pedestal(p)) => {
+                if !ped_names.contains(p.as_str()) {
+                    return Err(src.invalid(
+                        &k("to"),
+                        format!("the name of a [[pedestals]] entry, found `{p}`"),
+                    ));
+                }
+            }
+            Some(BearingTarget::Ground) => {}
+        }
+        positive(src, &k("kxx"), b.kxx, "stiffness (N/m)")?;
+        positive(src, &k("kyy"), b.kyy, "stiffness (N/m)")?;
+        for (f, v) in [
+            ("kxy", b.kxy),
+            ("kyx", b.kyx),
+            ("cxy", b.cxy),
+            ("cyx", b.cyx),
+        ] {
+            if !v.is_finite() {
+                return Err(src.invalid(&k(f), "a finite number"));
+            }
+        }
+        non_negative(src, &k("cxx"), b.cxx, "damping (N s/m)")?;
+        non_negative(src, &k("cyy"), b.cyy, "damping (N s/m)")?;
+        non_negative(src, &k("k_tilt"), b.k_tilt, "tilt stiffness (N m/rad)")?;
+    }
+    for p in &rig.pedestals {
+        let n = rig
+            .bearings
+            .iter()
+            .filter(|b| parse_target(&b.to) == Some(BearingTarget::Pedestal(p.name.clone())))
+            .count();
+        if n == 0 {
+            let i = rig
+                .pedestals
+                .iter()
+                .position(|q| q.name == p.name)
+                .unwrap_or(0);
+            return Err(src.invalid(
+                &format!("pedestals[{i}].name"),
+                format!(
+                    "a bearing with to = \"pedestal:{}\" carrying this pedestal",
+                    p.name
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn restitution(src: &Source, key: &str, e: f64) -> R {
+    if (0.0..=1.0).contains(&e) {
+        Ok(())
+    } else {
+        Err(src.invalid(
+            key,
+            format!("a restitution coefficient e_s in [0, 1], found {e}"),
+        ))
+    }
+}
+
+pub(super) fn run(run: &RunConfig, rig: &RigConfig, src: &Source) -> R {
+    for name in run.speeds.keys() {
+        if !rig.shafts.iter().any(|s| &s.name == name) {
+            return Err(src.invalid(
+                &format!("speeds.{name}"),
+                format!("a shaft name of the rig ({})", shaft_list(rig)),
+            ));
+        }
+    }
+    for (name, v) in &run.speeds {
+        if !v.is_finite() {
+            return Err(src.invalid(&format!("speeds.{name}"), "a finite speed in rpm"));
+        }
+    }
+    for s in &rig.shafts {
+        if !run.speeds.contains_key(&s.name) {
+            return Err(src.invalid("speeds", format!("a speed (rpm) for shaft `{}`", s.name)));
+        }
+    }
+    for (i, r) in run.speed_ramps.iter().enumerate() {
+        let k = |f: &str| format!("speed_ramps[{i}].{f}");
+        if !rig.shafts.iter().any(|s| s.name == r.shaft) {
+            return Err(src.invalid(
+                &k("shaft"),
+                format!("a shaft name of the rig ({})", shaft_list(rig)),
+            ));
+        }
+        non_negative(src, &k("start"), r.start, "time (s)")?;
+        if !(r.end > r.start) {
+            return Err(src.invalid(&k("end"), "a ramp end after its start"));
+        }
+        if !r.to_rpm.is_finite() {
+            return Err(src.invalid(&k("to_rpm"), "a finite speed in rpm"));
+        }
+    }
+    if let Some(f) = &run.fault {
+        if !rig.pedestals.iter().any(|p| p.name == f.pedestal) {
+            return Err(src.invalid(
+                "fault.pedestal",
+                format!("the name of a pedestal of the rig, found `{}`", f.pedestal),
+            ));
+        }
+        if f.state == PedestalState::Loose {
+            if let Some(g) = f.gap {
+                non_negative(src, "fault.gap", g, "bolt-cap gap delta (m)")?;
+            }
+            if let Some(v) = f.bolt_stiffness {
+                positive(src, "fault.bolt_stiffness", v, "stiffness (N/m)")?;
+            }
+            if let Some(v) = f.cap_stiffness {
+                positive(src, "fault.cap_stiffness", v, "stiffness (N/m)")?;
+            }
+            if let Some(v) = f.preload {
+                non_negative(src, "fault.preload", v, "preload (N)")?;
+            }
+            if let Some(e) = f.restitution {
+                restitution(src, "fault.restitution", e)?;
+            }
+        }
+    }
+    let s = &run.solver;
+    positive(src, "solver.dt", s.dt, "time step (s)")?;
+    positive(src, "solver.duration", s.duration, "duration (s)")?;
+    non_negative(src, "solver.run_in", s.run_in, "run-in time (s)")?;
+    positive(src, "solver.beta", s.beta, "Newmark beta")?;
+    if !(s.gamma >= 0.5 && s.gamma.is_finite()) {
+        return Err(src.invalid(
+            "solver.gamma",
+            format!(
+                "Newmark gamma >= 1/2 (smaller values amplify), found {}",
+                s.gamma
+            ),
+        ));
+    }
+    if s.beta < 0.25 * (s.gamma + 0.5).powi(2) - 1e-12 {
+        return Err(src.invalid(
+            "solver.beta",
+            format!(
+                "beta >= (gamma + 1/2)^2 / 4 = {} for unconditional stability, found {}",
+                0.25 * (s.gamma + 0.5).powi(2),
+                s.beta
+            ),
+        ));
+    }
+    if s.dt > 2e-5 && !rig.pedestals.is_empty() {
+        return Err(src.invalid("solver.dt", format!("a time step of at most 2e-5 s: the seated pedestal's contact modes lie at 10 to 26 kHz and a longer step turns lift-off into numerical chatter, found {}", s.dt)));
+    }
+    non_negative(
+        src,
+        "solver.impact_velocity_min",
+        s.impact_velocity_min,
+        "speed (m/s)",
+    )?;
+    positive(
+        src,
+        "solver.divergence_limit",
+        s.divergence_limit,
+        "displacement (m)",
+    )?;
+    let o = &run.output;
+    positive(src, "output.interval", o.interval, "output interval (s)")?;
+    let ratio = o.interval / s.dt;
+    if (ratio - ratio.round()).abs() > 1e-6 * ratio || ratio.round() < 1.0 {
+        return Err(src.invalid(
+            "output.interval",
+            format!(
+                "a whole multiple of solver.dt = {} s, found {}",
+                s.dt, o.interval
+            ),
+        ));
+    }
+    let all: HashSet<u32> = rig
+        .shafts
+        .iter()
+        .flat_map(|s| s.nodes.iter().copied())
+        .collect();
+    for (i, n) in o.nodes.iter().enumerate() {
+        if !all.contains(n) {
+            return Err(src.invalid(
+                &format!("output.nodes[{i}]"),
+                format!("a node defined by a shaft, found {n}"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn shaft_list(rig: &RigConfig) -> String {
+    rig.shafts
+        .iter()
+        .map(|s| s.name.as_str())
+        .collect::<Vec<_>>()
+        .join(", ")
+}

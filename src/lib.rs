@@ -1,0 +1,13 @@
+//! rotordaq: a virtual data-acquisition system and analyzer for a dual-rotor
+//! test rig whose bearing pedestal can work loose.
+//!
+//! Data flows one way: [`config`] (TOML, validated) -> [`model`] (Timoshenko
+//! elements, disks, bearings, pedestals) -> [`solver`] (static equilibrium,
+//! Newmark stepping, modal and harmonic analysis) -> [`spectrum`] (line
+//! amplitudes used by the checks and summaries).
+
+pub mod config;
+pub mod linalg;
+pub mod model;
+pub mod solver;
+pub mod spectrum;

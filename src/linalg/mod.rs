@@ -1,0 +1,12 @@
+//! Small dense and banded linear algebra for the structural matrices.
+//!
+//! The rotor matrices are assembled dense (a few hundred DOF at most) and
+//! converted to band storage for time stepping: with nodes ordered along Z the
+//! half-bandwidth stays near 15 for the reference rig, so a step costs a few
+//! thousand multiply-adds instead of the n^2 of a dense solve.
+
+mod banded;
+mod dense;
+
+pub use banded::{BandLu, BandMatrix};
+pub use dense::Dense;

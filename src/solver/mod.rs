@@ -1,0 +1,46 @@
+//! Solvers: static equilibrium, Newmark-beta time stepping, harmonic
+//! (unbalance) response and complex modal analysis.
+
+pub mod excitation;
+pub mod modal;
+pub mod newmark;
+pub mod statics;
+pub mod transient;
+
+pub use excitation::SpeedProfile;
+pub use newmark::{ImpactEvent, ImpactKind, Integrator, NewmarkParams, Stats};
+pub use statics::{Equilibrium, harmonic_response, static_equilibrium, unbalance_response};
+
+/// An error of a solver.
+#[derive(Debug, thiserror::Error)]
+pub enum SolverError {
+    /// A matrix could not be factorized.
+    #[error("singular matrix: {0}")]
+    Singular(String),
+    /// The active-set iteration for static equilibrium did not settle.
+    #[error("no static equilibrium: the edge contact states kept changing after 50 iterations")]
+    NoEquilibrium,
+    /// The state became non-finite or exploded.
+    #[error(
+        "the solution diverged at t = {t:.6} s: {dof} = {value:e} (check the time step and the supports)"
+    )]
+    Diverged {
+        /// Time, s.
+        t: f64,
+        /// The DOF, e.g. "node 13 y".
+        dof: String,
+        /// Its value.
+        value: f64,
+    },
+    /// Too many contact events inside one step.
+    #[error(
+        "more than 200 contact events inside one step at t = {t:.6} s (chatter); reduce solver.dt or raise solver.impact_velocity_min"
+    )]
+    Chatter {
+        /// Time, s.
+        t: f64,
+    },
+    /// Modal analysis failed.
+    #[error(transparent)]
+    Modal(#[from] modal::ModalError),
+}

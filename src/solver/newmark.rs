@@ -1,0 +1,587 @@
+//! Newmark-beta time stepping of eq. (12) with exact handling of the
+//! piecewise edge laws and of impacts.
+//!
+//! Within one contact state (the regime of every edge) the system is linear,
+//! so its effective stiffness `K + a0 M + a1 C` is factorized once per state
+//! and cached. After each trial step the edge lifts are checked against the
+//! state's intervals; when an edge has left its interval, the crossing is
+//! located inside the step (Illinois iteration on the Newmark sub-step
+//! length) and the step is split there: sub-step to the crossing in the old
+//! state, switch state (and apply the impact, eqs. (13)-(18)), finish the
+//! step in the new state. The contact state therefore never lags.
+
+use super::SolverError;
+use super::excitation::{SpeedProfile, add_unbalance};
+use crate::config::Side;
+use crate::linalg::{BandLu, BandMatrix, Dense};
+use crate::model::{Model, Regime, dot, pedestal};
+
+/// An edge is out of its regime's interval once beyond it by this much, m.
+pub const EVENT_TOL: f64 = 1e-12;
+
+/// Integration parameters (rapier-style: every field with unit and default).
+#[derive(Clone, Copy, Debug)]
+pub struct NewmarkParams {
+    /// Time step, s (default 1e-5).
+    pub dt: f64,
+    /// gamma (default 1/2).
+    pub gamma: f64,
+    /// beta (default 1/4).
+    pub beta: f64,
+    /// Impacts slower than this (m/s) seat the edge instead of bouncing
+    /// (default 1e-4), which ends the otherwise infinite sequence of ever
+    /// smaller bounces.
+    pub impact_velocity_min: f64,
+    /// |u| beyond this (m or rad) is divergence (default 0.05).
+    pub divergence_limit: f64,
+}
+
+impl Default for NewmarkParams {
+    fn default() -> Self {
+        Self {
+            dt: 1e-5,
+            gamma: 0.5,
+            beta: 0.25,
+            impact_velocity_min: 1e-4,
+            divergence_limit: 0.05,
+        }
+    }
+}
+
+/// Where an impact happened.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ImpactKind {
+    /// The lifted edge came down on the foundation.
+    Foundation,
+    /// The lifted edge reached the bolt cap.
+    Cap,
+}
+
+/// One impact, with the momentum bookkeeping of eq. (18).
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct ImpactEvent {
+    /// Time, s.
+    pub t: f64,
+    /// Edge index in the model.
+    pub edge: usize,
+    /// Foundation or cap.
+    pub kind: ImpactKind,
+    /// Edge normal velocity before and after, m/s.
+    pub normal_velocity: (f64, f64),
+    /// Pedestal Zy' before and after, m/s.
+    pub zy_dot: (f64, f64),
+    /// Pedestal theta' before and after, rad/s.
+    pub theta_dot: (f64, f64),
+    /// Vertical impulse on the pedestal, N s.
+    pub impulse: f64,
+    /// Restitution applied (0 for a seating arrival).
+    pub restitution: f64,
+}
+
+/// Counters of a run.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct Stats {
+    /// Whole steps taken.
+    pub steps: u64,
+    /// Extra sub-steps and trial solves spent locating events.
+    pub event_solves: u64,
+    /// Changes of an edge's regime.
+    pub regime_changes: u64,
+    /// Impacts with rebound.
+    pub impacts: u64,
+    /// Factorizations of an effective stiffness.
+    pub factorizations: u64,
+}
+
+struct ContactState {
+    regimes: Vec<Regime>,
+    k: BandMatrix,
+    f_const: Vec<f64>,
+    lu: Option<BandLu>,
+}
+
+/// The time integrator: state (t, u, v, a) and the machinery to advance it.
+pub struct Integrator<'a> {
+    model: &'a Model,
+    speeds: SpeedProfile,
+    p: NewmarkParams,
+    m: BandMatrix,
+    m_lu: BandLu,
+    c: BandMatrix,
+    c_omegas: Vec<f64>,
+    states: Vec<ContactState>,
+    cur: usize,
+    t0: f64,
+    /// Time, s.
+    pub t: f64,
+    /// Displacements.
+    pub u: Vec<f64>,
+    /// Velocities.
+    pub v: Vec<f64>,
+    /// Accelerations.
+    pub a: Vec<f64>,
+    u1: Vec<f64>,
+    v1: Vec<f64>,
+    a1: Vec<f64>,
+    pv: Vec<f64>,
+    qv: Vec<f64>,
+    f: Vec<f64>,
+    /// Counters.
+    pub stats: Stats,
+    /// Every impact so far.
+    pub impacts: Vec<ImpactEvent>,
+    /// Largest lift reached by each edge, m.
+    pub max_lift: Vec<f64>,
+    /// Whether each edge has ever left contact.
+    pub lifted_off: Vec<bool>,
+}
+
+fn band(a: &Dense, b: usize) -> BandMatrix {
+    BandMatrix::from_dense(a, b)
+}
+
+impl<'a> Integrator<'a> {
+    /// Starts at time `t0` from displacements `u0`, velocities `v0` and edge
+    /// regimes `regimes` (accelerations follow from equilibrium).
+    pub fn new(
+        model: &'a Model,
+        speeds: SpeedProfile,
+        p: NewmarkParams,
+        t0: f64,
+        u0: Vec<f64>,
+        v0: Vec<f64>,
+        regimes: Vec<Regime>,
+    ) -> Result<Self, SolverError> {
+        let n = model.ndof;
+        let b = model.half_bandwidth().max(1);
+        let m = band(&model.mass, b);
+        let m_lu = BandLu::factor(&m).ok_or_else(|| SolverError::Singular("mass matrix".into()))?;
+        let omegas = speeds.omegas(t0);
+        let c = band(&model.damping_at(&omegas), b);
+        let ne = model.edges.len();
+        let mut it = Integrator {
+            model,
+            speeds,
+            p,
+            m,
+            m_lu,
+            c,
+            c_omegas: omegas,
+            states: Vec::new(),
+            cur: 0,
+            t0,
+            t: t0,
+            u: u0,
+            v: v0,
+            a: vec![0.0; n],
+            u1: vec![0.0; n],
+            v1: vec![0.0; n],
+            a1: vec![0.0; n],
+            pv: vec![0.0; n],
+            qv: vec![0.0; n],
+            f: vec![0.0; n],
+            stats: Stats::default(),
+            impacts: Vec::new(),
+            max_lift: vec![f64::NEG_INFINITY; ne],
+            lifted_off: vec![false; ne],
+        };
+        it.cur = it.state_index(&regimes);
+        it.update_acceleration();
+        it.check_finite()?;
+        Ok(it)
+    }
+
+    /// Current regime of each edge.
+    pub fn regimes(&self) -> &[Regime] {
+        &self.states[self.cur].regimes
+    }
+
+    /// The model being integrated.
+    pub fn model(&self) -> &Model {
+        self.model
+    }
+
+    fn state_index(&mut self, regimes: &[Regime]) -> usize {
+        if let Some(i) = self.states.iter().position(|s| s.regimes == regimes) {
+            return i;
+        }
+        let b = self.m.half_bandwidth();
+        self.states.push(ContactState {
+            regimes: regimes.to_vec(),
+            k: band(&self.model.stiffness_in(regimes), b),
+            f_const: self.model.edge_constant_force(regimes),
+            lu: None,
+        });
+        self.states.len() - 1
+    }
+
+    fn effective(&self, k: &BandMatrix, h: f64) -> Option<BandLu> {
+        let (g, bt) = (self.p.gamma, self.p.beta);
+        let keff = BandMatrix::combine(&[
+            (1.0, k),
+            (1.0 / (bt * h * h), &self.m),
+            (g / (bt * h), &self.c),
+        ]);
+        BandLu::factor(&keff)
+    }
+
+    /// Load at time t in the current state: gravity + edge constants + unbalance.
+    fn load(&mut self, t: f64) {
+        let st = &self.states[self.cur];
+        for ((f, g), c) in self.f.iter_mut().zip(&self.model.gravity).zip(&st.f_const) {
+            *f = g + c;
+        }
+        add_unbalance(self.model, &self.speeds, t, &mut self.f);
+    }
+
+    /// `a = M^-1 (f - C v - K u)` in the current state.
+    fn update_acceleration(&mut self) {
+        self.load(self.t);
+        let st = &self.states[self.cur];
+        BandMatrix::mul_vec2(&st.k, &self.u, &self.c, &self.v, &mut self.pv);
+        for i in 0..self.a.len() {
+            self.a[i] = self.f[i] - self.pv[i];
+        }
+        self.m_lu.solve_in_place(&mut self.a);
+    }
+
+    /// Trial Newmark step of length h from (u, v, a) into (u1, v1, a1).
+    fn trial(&mut self, h: f64) -> Result<(), SolverError> {
+        let nominal = (h - self.p.dt).abs() <= 1e-9 * self.p.dt;
+        let lu_tmp;
+        let lu: &BandLu = if nominal {
+            if self.states[self.cur].lu.is_none() {
+                let lu = self
+                    .effective(&self.states[self.cur].k, h)
+                    .ok_or_else(|| SolverError::Singular("effective stiffness".into()))?;
+                self.stats.factorizations += 1;
+                self.states[self.cur].lu = Some(lu);
+            }
+            self.load(self.t + h);
+            self.states[self.cur]
+                .lu
+                .as_ref()
+                .ok_or_else(|| SolverError::Singular("effective stiffness".into()))?
+        } else {
+            lu_tmp = self
+                .effective(&self.states[self.cur].k, h)
+                .ok_or_else(|| SolverError::Singular("effective stiffness".into()))?;
+            self.stats.factorizations += 1;
+            self.load(self.t + h);
+            &lu_tmp
+        };
+        let (g, bt) = (self.p.gamma, self.p.beta);
+        let a0 = 1.0 / (bt * h * h);
+        let a1 = g / (bt * h);
+        let a2 = 1.0 / (bt * h);
+        let a3 = 0.5 / bt - 1.0;
+        let a4 = g / bt - 1.0;
+        let a5 = 0.5 * h * (g / bt - 2.0);
+        for i in 0..self.u.len() {
+            let (u, v, a) = (self.u[i], self.v[i], self.a[i]);
+            self.pv[i] = a0 * u + a2 * v + a3 * a;
+            self.qv[i] = a1 * u + a4 * v + a5 * a;
+        }
+        BandMatrix::mul_vec2(&self.m, &self.pv, &self.c, &self.qv, &mut self.u1);
+        for (r, f) in self.u1.iter_mut().zip(&self.f) {
+            *r += f;
+        }
+        lu.solve_in_place(&mut self.u1);
+        for i in 0..self.u.len() {
+            let an = a0 * (self.u1[i] - self.u[i]) - a2 * self.v[i] - a3 * self.a[i];
+            self.a1[i] = an;
+            self.v1[i] = self.v[i] + h * ((1.0 - g) * self.a[i] + g * an);
+        }
+        Ok(())
+    }
+
+    fn commit(&mut self, h: f64) {
+        std::mem::swap(&mut self.u, &mut self.u1);
+        std::mem::swap(&mut self.v, &mut self.v1);
+        std::mem::swap(&mut self.a, &mut self.a1);
+        self.t += h;
+    }
+
+    /// Violation of edge `e`'s interval by displacement `u`: (lower, upper),
+    /// positive when outside.
+    fn violation(&self, e: usize, u: &[f64]) -> (f64, f64) {
+        let edge = &self.model.edges[e];
+        let d = dot(&edge.lift, u);
+        let (lo, hi) = edge.law.bounds(self.states[self.cur].regimes[e]);
+        (lo - d, d - hi)
+    }
+
+    /// The earliest edge (by Hermite estimate) that left its interval during
+    /// the trial step of length h: (edge, upper?, estimated fraction).
+    fn find_violation(&self, h: f64) -> Option<(usize, bool, f64)> {
+        let mut best: Option<(usize, bool, f64)> = None;
+        for e in 0..self.model.edges.len() {
+            let (lo1, hi1) = self.violation(e, &self.u1);
+            if lo1 <= EVENT_TOL && hi1 <= EVENT_TOL {
+                continue;
+            }
+            let upper = hi1 > EVENT_TOL;
+            let (lo0, hi0) = self.violation(e, &self.u);
+            let g = &self.model.edges[e].lift;
+            let sgn = if upper { 1.0 } else { -1.0 };
+            // violation as a function of tau by cubic Hermite
+            let v0 = if upper { hi0 } else { lo0 };
+            let v1 = if upper { hi1 } else { lo1 };
+            let s0 = sgn * dot(g, &self.v) * h;
+            let s1 = sgn * dot(g, &self.v1) * h;
+            let tau = hermite_root(v0 - 0.5 * EVENT_TOL, s0, v1 - 0.5 * EVENT_TOL, s1);
+            if best.is_none_or(|b| tau < b.2) {
+                best = Some((e, upper, tau));
+            }
+        }
+        best
+    }
+
+    /// Finds the sub-step fraction at which edge `e` reaches its boundary
+    /// (within EVENT_TOL / 10 of half the tolerance beyond it) and leaves
+    /// (u1, v1, a1) at that sub-step. Returns the fraction.
+    fn locate(&mut self, e: usize, upper: bool, h: f64, guess: f64) -> Result<f64, SolverError> {
+        let target = |s: &Self| {
+            let (lo, hi) = s.violation(e, &s.u1);
+            (if upper { hi } else { lo }) - 0.5 * EVENT_TOL
+        };
+        let (lo0, hi0) = self.violation(e, &self.u);
+        let mut fa = (if upper { hi0 } else { lo0 }) - 0.5 * EVENT_TOL;
+        let (mut ta, mut tb) = (0.0, 1.0);
+        let mut fb = target(self);
+        let mut tau = guess.clamp(1e-6, 1.0);
+        let mut side = 0i8;
+        let mut best = (1.0, fb);
+        for _ in 0..40 {
+            self.trial(tau * h)?;
+            self.stats.event_solves += 1;
+            let ft = target(self);
+            if ft.abs() < 0.1 * EVENT_TOL {
+                return Ok(tau);
+            }
+            if ft.abs() < best.1.abs() {
+                best = (tau, ft);
+            }
+            if ft > 0.0 {
+                tb = tau;
+                fb = ft;
+                if side == 1 {
+                    fa *= 0.5;
+                }
+                side = 1;
+            } else {
+                ta = tau;
+                fa = ft;
+                if side == -1 {
+                    fb *= 0.5;
+                }
+                side = -1;
+            }
+            if (tb - ta) * h < 1e-14 * self.p.dt {
+                break;
+            }
+            tau = (ta * fb - tb * fa) / (fb - fa);
+            if !(tau > ta && tau < tb) {
+                tau = 0.5 * (ta + tb);
+            }
+        }
+        // accept the closest inside-or-boundary point found
+        let t = if best.1 <= 0.5 * EVENT_TOL {
+            best.0
+        } else {
+            ta.max(1e-9)
+        };
+        self.trial(t * h)?;
+        Ok(t)
+    }
+
+    /// Edge `e` sits on the boundary of its regime (upper or lower): switch
+    /// regime or bounce.
+    fn handle_event(&mut self, e: usize, upper: bool) {
+        let edge = &self.model.edges[e];
+        let r = self.states[self.cur].regimes[e];
+        let ddot = dot(&edge.lift, &self.v);
+        let next = match (r, upper) {
+            (Regime::Lifted, false) => Regime::Contact,
+            (Regime::Lifted, true) => Regime::Capped,
+            (Regime::Contact, _) => Regime::Lifted,
+            (Regime::Capped, _) => Regime::Lifted,
+        };
+        let closing = match (r, upper) {
+            (Regime::Lifted, false) => ddot < 0.0,
+            (Regime::Lifted, true) => ddot > 0.0,
+            _ => false,
+        };
+        let mut new_regime = next;
+        if let (true, Some(es)) = (closing, edge.law.restitution) {
+            let bounce = ddot.abs() >= self.p.impact_velocity_min;
+            let e_used = if bounce { es } else { 0.0 };
+            let ped = &self.model.pedestals[edge.pedestal];
+            let dof = ped.geometry.dof;
+            let lever = ped.geometry.edge_lever(edge.side);
+            let (zy, th) = (self.v[dof + 1], self.v[dof + 2]);
+            let (zy2, th2, imp) = pedestal::impact(ped.mass, ped.inertia, lever, e_used, zy, th);
+            self.v[dof + 1] = zy2;
+            self.v[dof + 2] = th2;
+            if bounce && e_used > 0.0 {
+                new_regime = r;
+                self.stats.impacts += 1;
+            }
+            self.impacts.push(ImpactEvent {
+                t: self.t,
+                edge: e,
+                kind: if upper {
+                    ImpactKind::Cap
+                } else {
+                    ImpactKind::Foundation
+                },
+                normal_velocity: (ddot, zy2 + lever * th2),
+                zy_dot: (zy, zy2),
+                theta_dot: (th, th2),
+                impulse: imp,
+                restitution: e_used,
+            });
+        }
+        if new_regime != r {
+            self.stats.regime_changes += 1;
+            let mut regs = self.states[self.cur].regimes.clone();
+            regs[e] = new_regime;
+            if new_regime != Regime::Contact {
+                self.lifted_off[e] = true;
+            }
+            self.cur = self.state_index(&regs);
+        }
+        self.update_acceleration();
+    }
+
+    /// Advances one time step (with any events inside it).
+    pub fn step(&mut self) -> Result<(), SolverError> {
+        if !self.speeds.is_constant() {
+            self.update_speeds();
+        }
+        let t_end = self.t0 + (self.stats.steps + 1) as f64 * self.p.dt;
+        let mut events = 0;
+        loop {
+            let h = t_end - self.t;
+            if h <= 1e-9 * self.p.dt {
+                break;
+            }
+            self.trial(h)?;
+            match self.find_violation(h) {
+                None => {
+                    self.commit(h);
+                    break;
+                }
+                Some((e, upper, guess)) => {
+                    let tau = self.locate(e, upper, h, guess)?;
+                    self.commit(tau * h);
+                    self.handle_event(e, upper);
+                    events += 1;
+                    if events > 200 {
+                        return Err(SolverError::Chatter { t: self.t });
+                    }
+                }
+            }
+        }
+        self.t = t_end;
+        self.stats.steps += 1;
+        for (e, edge) in self.model.edges.iter().enumerate() {
+            let d = dot(&edge.lift, &self.u);
+            if d > self.max_lift[e] {
+                self.max_lift[e] = d;
+            }
+        }
+        self.check_finite()
+    }
+
+    fn update_speeds(&mut self) {
+        let w = self.speeds.omegas(self.t + 0.5 * self.p.dt);
+        let changed = w
+            .iter()
+            .zip(&self.c_omegas)
+            .any(|(a, b)| (a - b).abs() > 1e-4 * b.abs().max(1.0));
+        if changed {
+            let b = self.m.half_bandwidth();
+            self.c = band(&self.model.damping_at(&w), b);
+            self.c_omegas = w;
+            for s in &mut self.states {
+                s.lu = None;
+            }
+        }
+    }
+
+    fn check_finite(&self) -> Result<(), SolverError> {
+        let lim = self.p.divergence_limit;
+        for (i, &x) in self.u.iter().enumerate() {
+            if !x.is_finite() || x.abs() > lim {
+                return Err(SolverError::Diverged {
+                    t: self.t,
+                    dof: self.model.dofs[i].to_string(),
+                    value: x,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Kinetic plus elastic energy `v'Mv/2 + u'Ku/2` with the linear
+    /// stiffness of the current state (for conservation checks), J.
+    pub fn energy(&self) -> f64 {
+        let n = self.u.len();
+        let mut mv = vec![0.0; n];
+        let mut ku = vec![0.0; n];
+        self.m.mul_vec(&self.v, &mut mv);
+        self.states[self.cur].k.mul_vec(&self.u, &mut ku);
+        0.5 * (dot_dense(&self.v, &mv) + dot_dense(&self.u, &ku))
+    }
+
+    /// Lift of each edge now, m.
+    pub fn lifts(&self) -> Vec<f64> {
+        self.model.edge_lifts(&self.u)
+    }
+
+    /// Side of edge e.
+    pub fn edge_side(&self, e: usize) -> Side {
+        self.model.edges[e].side
+    }
+}
+
+fn dot_dense(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// First root in (0, 1] of the cubic Hermite p with p(0) = y0 < 0 (inside),
+/// p'(0) = s0, p(1) = y1 > 0, p'(1) = s1; 1 if none is found.
+fn hermite_root(y0: f64, s0: f64, y1: f64, s1: f64) -> f64 {
+    let p = |t: f64| {
+        let t2 = t * t;
+        let t3 = t2 * t;
+        (2.0 * t3 - 3.0 * t2 + 1.0) * y0
+            + (t3 - 2.0 * t2 + t) * s0
+            + (-2.0 * t3 + 3.0 * t2) * y1
+            + (t3 - t2) * s1
+    };
+    let n = 16;
+    let mut a = 0.0;
+    let mut pa = p(0.0);
+    for k in 1..=n {
+        let b = k as f64 / n as f64;
+        let pb = p(b);
+        if pa <= 0.0 && pb > 0.0 {
+            let (mut lo, mut hi) = (a, b);
+            for _ in 0..40 {
+                let mid = 0.5 * (lo + hi);
+                if p(mid) > 0.0 {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            return 0.5 * (lo + hi);
+        }
+        a = b;
+        pa = pb;
+    }
+    1.0
+}

@@ -1,0 +1,208 @@
+//! A whole transient run: initial state, run-in, stepping and sampling.
+
+use super::{
+    Integrator, NewmarkParams, SolverError, SpeedProfile, static_equilibrium, unbalance_response,
+};
+use crate::config::{LoadedRun, StartMode};
+use crate::model::{Model, ModelError, Regime};
+use std::time::Instant;
+
+/// Displacements, velocities and edge regimes.
+pub type InitialState = (Vec<f64>, Vec<f64>, Vec<Regime>);
+
+/// Initial displacements, velocities and edge regimes at time `t0`.
+pub fn initial_state(
+    model: &Model,
+    speeds: &SpeedProfile,
+    start: StartMode,
+    t0: f64,
+) -> Result<InitialState, SolverError> {
+    let n = model.ndof;
+    if start == StartMode::Rest {
+        let regimes = model.edges.iter().map(|e| e.law.regime_of(0.0)).collect();
+        return Ok((vec![0.0; n], vec![0.0; n], regimes));
+    }
+    let eq = static_equilibrium(model)?;
+    let mut u = eq.u.clone();
+    let mut v = vec![0.0; n];
+    if start == StartMode::SteadyState {
+        let k = model.stiffness_in(&eq.regimes);
+        let omegas = speeds.omegas(t0);
+        let resp = unbalance_response(model, &k, &omegas)?;
+        for (s, us) in resp.iter().enumerate() {
+            let (w, _, ang) = speeds.shafts[s].at(t0);
+            let (sn, cs) = ang.sin_cos();
+            for i in 0..n {
+                let (re, im) = us[i];
+                // Re(U e^{i ang}) and Re(i w U e^{i ang})
+                u[i] += re * cs - im * sn;
+                v[i] += -w * (re * sn + im * cs);
+            }
+        }
+    }
+    Ok((u, v, eq.regimes))
+}
+
+/// Errors of a run.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// Building the model failed.
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    /// The solver failed.
+    #[error(transparent)]
+    Solver(#[from] SolverError),
+    /// The observer (writer) failed.
+    #[error("{0}")]
+    Output(String),
+}
+
+/// What a run did.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct RunSummary {
+    /// Whole steps, including the run-in.
+    pub steps: u64,
+    /// Wall-clock time of the stepping, s.
+    pub wall_time: f64,
+    /// Solver counters.
+    pub stats: super::Stats,
+    /// Impacts with rebound.
+    pub impacts: u64,
+    /// Largest lift of each edge, m (after the run-in).
+    pub max_lift: Vec<f64>,
+    /// Whether each edge left contact after the run-in.
+    pub lifted_off: Vec<bool>,
+    /// Impacts after the run-in.
+    pub impacts_in_output: u64,
+}
+
+/// Runs `loaded`, calling `observe(t, integrator)` at every output sample
+/// (t = 0, interval, ..., duration; the run-in before t = 0 is not sampled).
+pub fn run<F>(loaded: &LoadedRun, mut observe: F) -> Result<(Model, RunSummary), RunError>
+where
+    F: FnMut(f64, &Integrator) -> Result<(), String>,
+{
+    let model = Model::build(&loaded.rig, loaded.run.fault.as_ref())?;
+    let speeds = SpeedProfile::from_run(&loaded.run, &model);
+    let s = &loaded.run.solver;
+    let params = NewmarkParams {
+        dt: s.dt,
+        gamma: s.gamma,
+        beta: s.beta,
+        impact_velocity_min: s.impact_velocity_min,
+        divergence_limit: s.divergence_limit,
+    };
+    let run_in_steps = (s.run_in / s.dt).round() as u64;
+    let t0 = -(run_in_steps as f64) * s.dt;
+    let (u, v, regimes) = initial_state(&model, &speeds, s.start, t0)?;
+    let out_steps = (s.duration / s.dt).round() as u64;
+    let stride = ((loaded.run.output.interval / s.dt).round() as u64).max(1);
+    let summary = {
+        let mut it = Integrator::new(&model, speeds, params, t0, u, v, regimes)?;
+        let start = Instant::now();
+        for _ in 0..run_in_steps {
+            it.step()?;
+        }
+        let impacts_before = it.stats.impacts;
+        it.max_lift.iter_mut().for_each(|m| *m = f64::NEG_INFINITY);
+        it.lifted_off.iter_mut().for_each(|l| *l = false);
+        it.t = 0.0;
+        observe(0.0, &it).map_err(RunError::Output)?;
+        for k in 1..=out_steps {
+            it.step()?;
+            if k % stride == 0 {
+                observe(k as f64 * s.dt, &it).map_err(RunError::Output)?;
+            }
+        }
+        RunSummary {
+            steps: it.stats.steps,
+            wall_time: start.elapsed().as_secs_f64(),
+            stats: it.stats,
+            impacts: it.stats.impacts,
+            max_lift: it.max_lift.clone(),
+            lifted_off: it.lifted_off.clone(),
+            impacts_in_output: it.stats.impacts - impacts_before,
+        }
+    };
+    Ok((model, summary))
+}
+
+/// Sampled ground truth of a run, for tests and CSV output.
+#[derive(Clone, Debug, Default)]
+pub struct Trace {
+    /// Sample times, s.
+    pub t: Vec<f64>,
+    /// Channel names.
+    pub names: Vec<String>,
+    /// One vector per channel.
+    pub data: Vec<Vec<f64>>,
+}
+
+impl Trace {
+    /// Channel names for the given output nodes of `model`.
+    pub fn channel_names(model: &Model, nodes: &[u32]) -> Vec<String> {
+        let mut names = Vec::new();
+        for n in nodes {
+            names.push(format!("node{n}_x"));
+            names.push(format!("node{n}_y"));
+        }
+        for p in &model.pedestals {
+            for q in ["Zx", "Zy", "theta"] {
+                names.push(format!("{}_{q}", p.name));
+            }
+        }
+        for e in &model.edges {
+            let p = &model.pedestals[e.pedestal].name;
+            names.push(format!("{p}_{:?}_lift", e.side));
+            names.push(format!("{p}_{:?}_state", e.side));
+        }
+        names
+    }
+
+    /// Appends the current state of `it`.
+    pub fn push(&mut self, t: f64, it: &Integrator, nodes: &[u32]) {
+        let model = it.model();
+        if self.names.is_empty() {
+            self.names = Self::channel_names(model, nodes);
+            self.data = vec![Vec::new(); self.names.len()];
+        }
+        let mut row = Vec::with_capacity(self.names.len());
+        for &n in nodes {
+            let d = model.node_dof(n).unwrap_or(0);
+            row.push(it.u[d]);
+            row.push(it.u[d + 1]);
+        }
+        for p in &model.pedestals {
+            let d = p.geometry.dof;
+            row.extend_from_slice(&it.u[d..d + 3]);
+        }
+        let lifts = it.lifts();
+        for (e, r) in it.regimes().iter().enumerate() {
+            row.push(lifts[e]);
+            row.push(r.code() as f64);
+        }
+        self.t.push(t);
+        for (c, v) in self.data.iter_mut().zip(row) {
+            c.push(v);
+        }
+    }
+
+    /// A channel by name.
+    pub fn channel(&self, name: &str) -> Option<&[f64]> {
+        self.names
+            .iter()
+            .position(|n| n == name)
+            .map(|i| self.data[i].as_slice())
+    }
+}
+
+/// Runs and collects the ground truth at the output nodes.
+pub fn run_trace(loaded: &LoadedRun) -> Result<(Model, RunSummary, Trace), RunError> {
+    let nodes = loaded.run.output.nodes.clone();
+    let mut trace = Trace::default();
+    let (model, summary) = run(loaded, |t, it| {
+        trace.push(t, it, &nodes);
+        Ok(())
+    })?;
+    Ok((model, summary, trace))
+}
