@@ -189,6 +189,36 @@ pub fn impact(m: f64, j: f64, a: f64, e: f64, zy_dot: f64, theta_dot: f64) -> (f
     (zy_dot + imp / m, theta_dot + a * imp / j, imp)
 }
 
+/// Impact at the edge with lever `a` while the edge with lever `b` stays
+/// seated (docs/model.md, departure 5): impulses `I_a`, `I_b` such that the
+/// impacting edge's normal velocity becomes `-e v` and the seated edge keeps
+/// its own. With normal velocities `v_j = Zy' + a_j theta'`, impulses change
+/// them by `dv_j = sum_i (1/m + a_j a_i / J) I_i`. Returns the new
+/// `(Zy', theta')` and the two impulses.
+pub fn impact_held(
+    m: f64,
+    j: f64,
+    a: f64,
+    b: f64,
+    e: f64,
+    zy_dot: f64,
+    theta_dot: f64,
+) -> (f64, f64, f64, f64) {
+    let w = |p: f64, q: f64| 1.0 / m + p * q / j;
+    let (waa, wab, wbb) = (w(a, a), w(a, b), w(b, b));
+    let dva = -(1.0 + e) * (zy_dot + a * theta_dot);
+    // [waa wab; wab wbb] [Ia; Ib] = [dva; 0]
+    let det = waa * wbb - wab * wab;
+    let ia = wbb * dva / det;
+    let ib = -wab * dva / det;
+    (
+        zy_dot + (ia + ib) / m,
+        theta_dot + (a * ia + b * ib) / j,
+        ia,
+        ib,
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -219,5 +249,16 @@ mod tests {
         let e1 = 0.5 * m * zy2 * zy2 + 0.5 * j * th2 * th2;
         assert!((e0 - e1).abs() < 1e-15 * e0.max(1.0));
         assert!(((zy2 + a * th2) + (zy + a * th)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn held_impact_turns_about_the_seated_edge() {
+        let (m, j, a, b) = (8.0, 0.035, 0.1, -0.1);
+        let (zy, th) = (-0.01, -0.2); // edge B closing at 0.03 m/s, A at +0.01
+        let (zy2, th2, ia, ib) = impact_held(m, j, a, b, 0.6, zy, th);
+        assert!(((zy2 + a * th2) + 0.6 * (zy + a * th)).abs() < 1e-15);
+        assert!(((zy2 + b * th2) - (zy + b * th)).abs() < 1e-15);
+        assert!((m * (zy2 - zy) - (ia + ib)).abs() < 1e-15);
+        assert!((j * (th2 - th) - (a * ia + b * ib)).abs() < 1e-15);
     }
 }

@@ -73,10 +73,14 @@ pub struct ImpactEvent {
     pub zy_dot: (f64, f64),
     /// Pedestal theta' before and after, rad/s.
     pub theta_dot: (f64, f64),
-    /// Vertical impulse on the pedestal, N s.
+    /// Vertical impulse at the impacting edge, N s.
     pub impulse: f64,
+    /// The seated edge that held during the impact and its impulse, N s.
+    pub held_impulse: Option<(usize, f64)>,
     /// Restitution applied (0 for a seating arrival).
     pub restitution: f64,
+    /// Edge lift at the impact, m (0 or the gap, within the event tolerance).
+    pub lift: f64,
 }
 
 /// Counters of a run.
@@ -92,6 +96,8 @@ pub struct Stats {
     pub impacts: u64,
     /// Factorizations of an effective stiffness.
     pub factorizations: u64,
+    /// Event locations that did not converge to the tolerance.
+    pub locate_fallbacks: u64,
 }
 
 struct ContactState {
@@ -249,6 +255,18 @@ impl<'a> Integrator<'a> {
     /// Trial Newmark step of length h from (u, v, a) into (u1, v1, a1).
     fn trial(&mut self, h: f64) -> Result<(), SolverError> {
         let nominal = (h - self.p.dt).abs() <= 1e-9 * self.p.dt;
+        if h < 1e-3 * self.p.dt {
+            // A sliver of a step (between two events): the Newmark update
+            // would divide round-off by h^2. Second-order Taylor instead; its
+            // error O(h^3) is far below that of the step.
+            self.load(self.t + h);
+            for i in 0..self.u.len() {
+                self.u1[i] = self.u[i] + h * self.v[i] + 0.5 * h * h * self.a[i];
+                self.v1[i] = self.v[i] + h * self.a[i];
+            }
+            self.equilibrium_acceleration();
+            return Ok(());
+        }
         let lu_tmp;
         let lu: &BandLu = if nominal {
             if self.states[self.cur].lu.is_none() {
@@ -293,7 +311,24 @@ impl<'a> Integrator<'a> {
             self.a1[i] = an;
             self.v1[i] = self.v[i] + h * ((1.0 - g) * self.a[i] + g * an);
         }
+        if !nominal {
+            // A short sub-step (event location) recovers a1 from a0 (u1 - u)
+            // with a0 = 1/(beta h^2): for h far below dt the difference loses
+            // all its digits. Equilibrium at the end of the sub-step gives the
+            // same a1 in exact arithmetic, without the cancellation.
+            self.equilibrium_acceleration();
+        }
         Ok(())
+    }
+
+    /// `a1 = M^-1 (f - C v1 - K u1)` with the load already in `self.f`.
+    fn equilibrium_acceleration(&mut self) {
+        let st = &self.states[self.cur];
+        BandMatrix::mul_vec2(&st.k, &self.u1, &self.c, &self.v1, &mut self.pv);
+        for i in 0..self.a1.len() {
+            self.a1[i] = self.f[i] - self.pv[i];
+        }
+        self.m_lu.solve_in_place(&mut self.a1);
     }
 
     fn commit(&mut self, h: f64) {
@@ -421,7 +456,25 @@ impl<'a> Integrator<'a> {
             let dof = ped.geometry.dof;
             let lever = ped.geometry.edge_lever(edge.side);
             let (zy, th) = (self.v[dof + 1], self.v[dof + 2]);
-            let (zy2, th2, imp) = pedestal::impact(ped.mass, ped.inertia, lever, e_used, zy, th);
+            // the other edge of the pedestal, when seated, holds during the
+            // impact (docs/model.md, departure 5)
+            let held = self.model.edges.iter().enumerate().find(|&(k, o)| {
+                k != e
+                    && o.pedestal == edge.pedestal
+                    && self.states[self.cur].regimes[k] == Regime::Contact
+            });
+            let (zy2, th2, imp, held_impulse) = match held {
+                None => {
+                    let (z, t, i) = pedestal::impact(ped.mass, ped.inertia, lever, e_used, zy, th);
+                    (z, t, i, None)
+                }
+                Some((k, o)) => {
+                    let a_held = ped.geometry.edge_lever(o.side);
+                    let (z, t, i, ih) =
+                        pedestal::impact_held(ped.mass, ped.inertia, lever, a_held, e_used, zy, th);
+                    (z, t, i, Some((k, ih)))
+                }
+            };
             self.v[dof + 1] = zy2;
             self.v[dof + 2] = th2;
             if bounce && e_used > 0.0 {
@@ -440,7 +493,9 @@ impl<'a> Integrator<'a> {
                 zy_dot: (zy, zy2),
                 theta_dot: (th, th2),
                 impulse: imp,
+                held_impulse,
                 restitution: e_used,
+                lift: dot(&edge.lift, &self.u),
             });
         }
         if new_regime != r {

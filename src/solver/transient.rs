@@ -40,7 +40,15 @@ pub fn initial_state(
             }
         }
     }
-    Ok((u, v, eq.regimes))
+    // the linear steady state may already lift an edge: start each edge in
+    // the regime its lift lies in
+    let regimes = model
+        .edges
+        .iter()
+        .zip(model.edge_lifts(&u))
+        .map(|(e, d)| e.law.regime_of(d))
+        .collect();
+    Ok((u, v, regimes))
 }
 
 /// Errors of a run.
