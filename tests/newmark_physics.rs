@@ -218,3 +218,43 @@ fn pedestal_rebounds_with_restitution_and_momentum_balance() {
         assert!(it.regimes().len() == 2 && it.regimes()[1 - b] == Regime::Contact);
     }
 }
+
+/// A slow run-up of the inner rotor on the (linear) normal rig ends in the
+/// linear steady-state unbalance response at the final speed: checks the
+/// speed profile, the unbalance phase integral and the gyroscopic update.
+#[test]
+fn run_up_settles_on_the_steady_state_response() {
+    use rotordaq::config::SpeedRampConfig;
+    use rotordaq::solver::transient::run_trace;
+    use rotordaq::solver::unbalance_response;
+    let mut loaded = LoadedRun::embedded("paper_case1_normal.toml").unwrap();
+    loaded.run.speeds.insert("inner".into(), 3000.0);
+    loaded.run.speed_ramps.push(SpeedRampConfig {
+        shaft: "inner".into(),
+        to_rpm: 3600.0,
+        start: 0.0,
+        end: 2.0,
+    });
+    loaded.run.solver.duration = 3.0;
+    loaded.run.solver.run_in = 0.2;
+    loaded.run.output.nodes = vec![11, 16];
+    loaded.revalidate().unwrap();
+    let (model, _, trace) = run_trace(&loaded).unwrap();
+    let eq = static_equilibrium(&model).unwrap();
+    let k = model.stiffness_in(&eq.regimes);
+    let w = [
+        3600.0 * std::f64::consts::PI / 30.0,
+        5400.0 * std::f64::consts::PI / 30.0,
+    ];
+    let resp = unbalance_response(&model, &k, &w).unwrap();
+    let d = model.node_dof(11).unwrap();
+    let expect = resp[0][d + 1].0.hypot(resp[0][d + 1].1);
+    // last second, at constant 3600 rpm: the 60 Hz line
+    let y = trace.channel("node11_y").unwrap();
+    let last: Vec<f64> = y[y.len() - 10_001..y.len() - 1].to_vec();
+    let got = rotordaq::spectrum::line(&last, 1e4, 60.0);
+    assert!(
+        (got / expect - 1.0).abs() < 0.01,
+        "60 Hz at node 11: {got:e} vs steady state {expect:e}"
+    );
+}

@@ -8,6 +8,29 @@
 
 use super::Dense;
 
+/// Dot product with four partial sums (lets the compiler use SIMD lanes;
+/// the summation order is fixed, so results are deterministic).
+#[inline(always)]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0f64; 4];
+    let ca = a.chunks_exact(4);
+    let cb = b.chunks_exact(4);
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        acc[0] += x[0] * y[0];
+        acc[1] += x[1] * y[1];
+        acc[2] += x[2] * y[2];
+        acc[3] += x[3] * y[3];
+    }
+    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for (x, y) in ra.iter().zip(rb) {
+        s += x * y;
+    }
+    s
+}
+
 /// A square band matrix with equal lower and upper half-bandwidth `b`.
 #[derive(Clone, Debug)]
 pub struct BandMatrix {
@@ -76,6 +99,20 @@ impl BandMatrix {
         }
     }
 
+    /// `y = A x + B z` with `x` and `z` padded: `n + 2b` long, the vector at
+    /// offset `b` and zeros around it, so every row is a full-width dot
+    /// product without bounds arithmetic. `y` is not padded.
+    #[inline]
+    pub fn mul_vec2_padded(a: &Self, xp: &[f64], bm: &Self, zp: &[f64], y: &mut [f64]) {
+        debug_assert_eq!(a.b, bm.b);
+        let (n, w) = (a.n, a.w);
+        debug_assert!(xp.len() >= n + 2 * a.b && zp.len() >= n + 2 * a.b);
+        for i in 0..n {
+            let r = i * w..(i + 1) * w;
+            y[i] = dot(&a.data[r.clone()], &xp[i..i + w]) + dot(&bm.data[r], &zp[i..i + w]);
+        }
+    }
+
     /// `y = A x + B z` for two band matrices of the same shape, in one pass.
     #[inline]
     pub fn mul_vec2(a: &Self, x: &[f64], bm: &Self, z: &[f64], y: &mut [f64]) {
@@ -100,12 +137,20 @@ impl BandMatrix {
 }
 
 /// LU factors of a band matrix (unit lower `L`, upper `U`, same band).
+///
+/// Besides the row layout, the factors are kept column by column
+/// (`lcol[k b + j] = L[k + 1 + j, k]`, `ucol[i b + j] = U[i - b + j, i]`) with
+/// reciprocal pivots, so that the padded solve runs as column sweeps whose
+/// inner loops are independent multiply-adds.
 #[derive(Clone, Debug)]
 pub struct BandLu {
     n: usize,
     b: usize,
     w: usize,
     data: Vec<f64>,
+    lcol: Vec<f64>,
+    ucol: Vec<f64>,
+    dinv: Vec<f64>,
 }
 
 impl BandLu {
@@ -130,15 +175,67 @@ impl BandLu {
                 let f = d[ik] / piv;
                 d[ik] = f;
                 if f != 0.0 {
-                    for j in k + 1..jend {
-                        let ij = i * w + (j + b - i);
-                        let kj = k * w + (j + b - k);
-                        d[ij] -= f * d[kj];
+                    // row i, columns k+1..jend -= f * row k, same columns
+                    let len = jend - (k + 1);
+                    let (head, tail) = d.split_at_mut(i * w);
+                    let src = &head[k * w + b + 1..k * w + b + 1 + len];
+                    let dst = &mut tail[k + 1 + b - i..k + 1 + b - i + len];
+                    for (x, y) in dst.iter_mut().zip(src) {
+                        *x -= f * y;
                     }
                 }
             }
         }
-        Some(Self { n, b, w, data: d })
+        let mut lcol = vec![0.0; n * b];
+        let mut ucol = vec![0.0; n * b];
+        let mut dinv = vec![0.0; n];
+        for k in 0..n {
+            dinv[k] = 1.0 / d[k * w + b];
+            for j in 0..b {
+                let i = k + 1 + j;
+                if i < n {
+                    lcol[k * b + j] = d[i * w + (k + b - i)];
+                }
+                if k + j >= b {
+                    let r = k + j - b; // row of U in column k
+                    ucol[k * b + j] = d[r * w + (k + b - r)];
+                }
+            }
+        }
+        Some(Self {
+            n,
+            b,
+            w,
+            data: d,
+            lcol,
+            ucol,
+            dinv,
+        })
+    }
+
+    /// Solves `A x = rhs` in place on a padded vector (`n + 2b` long, the
+    /// right-hand side at offset `b`, zeros around it that stay zero).
+    #[inline]
+    pub fn solve_padded(&self, xp: &mut [f64]) {
+        let (n, b) = (self.n, self.b);
+        debug_assert!(xp.len() >= n + 2 * b);
+        // forward, column sweep: x[k+1..k+b] -= L[.., k] x[k]
+        for k in 0..n {
+            let xk = xp[b + k];
+            let col = &self.lcol[k * b..(k + 1) * b];
+            for (x, l) in xp[b + k + 1..b + k + 1 + b].iter_mut().zip(col) {
+                *x -= l * xk;
+            }
+        }
+        // backward, column sweep: x[i] /= U[i, i]; x[i-b..i] -= U[.., i] x[i]
+        for i in (0..n).rev() {
+            let xi = xp[b + i] * self.dinv[i];
+            xp[b + i] = xi;
+            let col = &self.ucol[i * b..(i + 1) * b];
+            for (x, u) in xp[i..i + b].iter_mut().zip(col) {
+                *x -= u * xi;
+            }
+        }
     }
 
     /// Solves `A x = rhs` in place.
@@ -195,6 +292,31 @@ mod tests {
         for i in 0..n {
             assert!((x[i] - x_dense[i]).abs() < 1e-13, "{i}");
         }
+    }
+
+    #[test]
+    fn padded_kernels_match_plain_ones() {
+        let (n, b) = (19, 5);
+        let a = test_matrix(n, b);
+        let bm = BandMatrix::from_dense(&a, b);
+        let x: Vec<f64> = (0..n).map(|i| (i as f64 * 0.7).sin()).collect();
+        let mut xp = vec![0.0; n + 2 * b];
+        xp[b..b + n].copy_from_slice(&x);
+        let mut y1 = vec![0.0; n];
+        let mut y2 = vec![0.0; n];
+        BandMatrix::mul_vec2(&bm, &x, &bm, &x, &mut y1);
+        BandMatrix::mul_vec2_padded(&bm, &xp, &bm, &xp, &mut y2);
+        for i in 0..n {
+            assert!((y1[i] - y2[i]).abs() < 1e-12);
+        }
+        let lu = BandLu::factor(&bm).unwrap();
+        let mut x1 = x.clone();
+        lu.solve_in_place(&mut x1);
+        lu.solve_padded(&mut xp);
+        for i in 0..n {
+            assert!((x1[i] - xp[b + i]).abs() < 1e-13);
+        }
+        assert!(xp[..b].iter().chain(&xp[b + n..]).all(|&v| v == 0.0));
     }
 
     #[test]

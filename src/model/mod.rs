@@ -10,6 +10,7 @@
 //! `gyroscopic` matrices; the only nonlinearity is the vertical force law of
 //! each pedestal edge ([`EdgeLaw`]), kept separate in [`Edge`].
 
+pub mod ordering;
 pub mod pedestal;
 pub mod timoshenko;
 
@@ -148,7 +149,7 @@ pub enum ModelError {
 impl Model {
     /// Assembles the model of `rig` with an optional pedestal fault.
     pub fn build(rig: &RigConfig, fault: Option<&FaultConfig>) -> Result<Model, ModelError> {
-        // --- DOF numbering: nodes sorted along Z, pedestals after their node.
+        // --- DOF numbering: a narrow-band order of nodes and pedestals.
         let mut nodes: Vec<(u32, usize, f64)> = Vec::new();
         for (s, sh) in rig.shafts.iter().enumerate() {
             for (k, &id) in sh.nodes.iter().enumerate() {
@@ -156,48 +157,60 @@ impl Model {
             }
         }
         nodes.sort_by(|a, b| a.2.total_cmp(&b.2).then(a.0.cmp(&b.0)));
-        let ped_node: Vec<Option<u32>> = rig
-            .pedestals
-            .iter()
-            .map(|p| {
-                rig.bearings
-                    .iter()
-                    .find(|b| parse_target(&b.to) == Some(BearingTarget::Pedestal(p.name.clone())))
-                    .map(|b| b.node)
-            })
-            .collect();
-        let mut dofs = Vec::new();
-        let mut model_nodes = Vec::new();
-        let mut ped_dof = vec![usize::MAX; rig.pedestals.len()];
-        let push_ped = |p: usize, dofs: &mut Vec<DofKind>, ped_dof: &mut Vec<usize>| {
-            let name = rig.pedestals[p].name.clone();
-            ped_dof[p] = dofs.len();
-            dofs.push(DofKind::PedestalX(name.clone()));
-            dofs.push(DofKind::PedestalY(name.clone()));
-            dofs.push(DofKind::PedestalTheta(name));
+        let nn = nodes.len();
+        let np = rig.pedestals.len();
+        let vertex_of_node = |id: u32| nodes.iter().position(|n| n.0 == id);
+        let mut adjacency = vec![Vec::new(); nn + np];
+        let mut link = |a: Option<usize>, b: Option<usize>| {
+            if let (Some(a), Some(b)) = (a, b) {
+                adjacency[a].push(b);
+                adjacency[b].push(a);
+            }
         };
-        for &(id, s, z) in &nodes {
-            model_nodes.push(Node {
-                id,
-                shaft: s,
-                z,
-                dof: dofs.len(),
-            });
-            dofs.extend([
-                DofKind::X(id),
-                DofKind::Y(id),
-                DofKind::ThetaX(id),
-                DofKind::ThetaY(id),
-            ]);
-            for (p, pn) in ped_node.iter().enumerate() {
-                if *pn == Some(id) {
-                    push_ped(p, &mut dofs, &mut ped_dof);
-                }
+        for sh in &rig.shafts {
+            for w in sh.nodes.windows(2) {
+                link(vertex_of_node(w[0]), vertex_of_node(w[1]));
             }
         }
-        for p in 0..rig.pedestals.len() {
-            if ped_dof[p] == usize::MAX {
-                push_ped(p, &mut dofs, &mut ped_dof);
+        for b in &rig.bearings {
+            let other = match parse_target(&b.to) {
+                Some(BearingTarget::Node(o)) => vertex_of_node(o),
+                Some(BearingTarget::Pedestal(p)) => rig
+                    .pedestals
+                    .iter()
+                    .position(|q| q.name == p)
+                    .map(|i| nn + i),
+                _ => None,
+            };
+            link(vertex_of_node(b.node), other);
+        }
+        let sizes: Vec<usize> = (0..nn + np).map(|v| if v < nn { 4 } else { 3 }).collect();
+        let rank: Vec<usize> = (0..nn + np).collect();
+        let order = ordering::narrow_band_order(&sizes, &adjacency, &rank);
+        let mut dofs = Vec::new();
+        let mut model_nodes = Vec::new();
+        let mut ped_dof = vec![usize::MAX; np];
+        for &v in &order {
+            if v < nn {
+                let (id, s, z) = nodes[v];
+                model_nodes.push(Node {
+                    id,
+                    shaft: s,
+                    z,
+                    dof: dofs.len(),
+                });
+                dofs.extend([
+                    DofKind::X(id),
+                    DofKind::Y(id),
+                    DofKind::ThetaX(id),
+                    DofKind::ThetaY(id),
+                ]);
+            } else {
+                let name = rig.pedestals[v - nn].name.clone();
+                ped_dof[v - nn] = dofs.len();
+                dofs.push(DofKind::PedestalX(name.clone()));
+                dofs.push(DofKind::PedestalY(name.clone()));
+                dofs.push(DofKind::PedestalTheta(name));
             }
         }
         let n = dofs.len();
@@ -299,6 +312,14 @@ impl Model {
             }
         }
 
+        if let Some(f) = fault
+            && !rig.pedestals.iter().any(|p| p.name == f.pedestal)
+        {
+            return Err(ModelError::Reference(format!(
+                "the fault names pedestal `{}`, which the rig does not have",
+                f.pedestal
+            )));
+        }
         // --- pedestals: mass, gravity, lateral joints, vertical damping, edges
         let mut pedestals = Vec::new();
         let mut edges = Vec::new();

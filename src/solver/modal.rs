@@ -25,6 +25,10 @@ const IM_REL_TOL: f64 = 1e-9;
 /// modes form 2x2 Jordan blocks in `A`, so rounding scatters them by about `sqrt(eps)`
 /// relative to the largest eigenvalue; an absolute tolerance alone would not catch them.
 const ZERO_REL_TOL: f64 = 1e-8;
+/// ... but never above this, rad/s (0.16 Hz): with very stiff supports on
+/// light nodes `max |lambda|` reaches 1e12 s^-1, and the relative test alone
+/// would drop the physical modes of the rotor.
+const ZERO_ABS_CAP: f64 = 1.0;
 /// Whirl is Planar when `|signed area| < PLANAR_TOL * total`.
 const PLANAR_TOL: f64 = 0.01;
 
@@ -134,7 +138,10 @@ pub fn complex_modes(
     for j in 0..2 * n {
         let (re, im) = (s[j].re, s[j].im);
         let abs = re.hypot(im);
-        if abs <= ZERO_REL_TOL * lam_max || im <= IM_ABS_TOL || im <= IM_REL_TOL * abs {
+        if abs <= (ZERO_REL_TOL * lam_max).min(ZERO_ABS_CAP)
+            || im <= IM_ABS_TOL
+            || im <= IM_REL_TOL * abs
+        {
             continue;
         }
         let raw: Vec<(f64, f64)> = (0..n)

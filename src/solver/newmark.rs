@@ -131,7 +131,9 @@ pub struct Integrator<'a> {
     v1: Vec<f64>,
     a1: Vec<f64>,
     pv: Vec<f64>,
-    qv: Vec<f64>,
+    pp: Vec<f64>,
+    qp: Vec<f64>,
+    rp: Vec<f64>,
     f: Vec<f64>,
     /// Counters.
     pub stats: Stats,
@@ -185,7 +187,9 @@ impl<'a> Integrator<'a> {
             v1: vec![0.0; n],
             a1: vec![0.0; n],
             pv: vec![0.0; n],
-            qv: vec![0.0; n],
+            pp: vec![0.0; n + 2 * b],
+            qp: vec![0.0; n + 2 * b],
+            rp: vec![0.0; n + 2 * b],
             f: vec![0.0; n],
             stats: Stats::default(),
             impacts: Vec::new(),
@@ -296,16 +300,19 @@ impl<'a> Integrator<'a> {
         let a3 = 0.5 / bt - 1.0;
         let a4 = g / bt - 1.0;
         let a5 = 0.5 * h * (g / bt - 2.0);
-        for i in 0..self.u.len() {
+        let b = self.m.half_bandwidth();
+        let n = self.u.len();
+        for i in 0..n {
             let (u, v, a) = (self.u[i], self.v[i], self.a[i]);
-            self.pv[i] = a0 * u + a2 * v + a3 * a;
-            self.qv[i] = a1 * u + a4 * v + a5 * a;
+            self.pp[b + i] = a0 * u + a2 * v + a3 * a;
+            self.qp[b + i] = a1 * u + a4 * v + a5 * a;
         }
-        BandMatrix::mul_vec2(&self.m, &self.pv, &self.c, &self.qv, &mut self.u1);
-        for (r, f) in self.u1.iter_mut().zip(&self.f) {
+        BandMatrix::mul_vec2_padded(&self.m, &self.pp, &self.c, &self.qp, &mut self.rp[b..b + n]);
+        for (r, f) in self.rp[b..b + n].iter_mut().zip(&self.f) {
             *r += f;
         }
-        lu.solve_in_place(&mut self.u1);
+        lu.solve_padded(&mut self.rp);
+        self.u1.copy_from_slice(&self.rp[b..b + n]);
         for i in 0..self.u.len() {
             let an = a0 * (self.u1[i] - self.u[i]) - a2 * self.v[i] - a3 * self.a[i];
             self.a1[i] = an;
@@ -416,7 +423,17 @@ impl<'a> Integrator<'a> {
             if (tb - ta) * h < 1e-14 * self.p.dt {
                 break;
             }
-            tau = (ta * fb - tb * fa) / (fb - fa);
+            // Newton on the sub-step length (the slope of the violation is
+            // the edge's outward velocity at the sub-step's end), kept inside
+            // the bracket; regula falsi (Illinois) when it would leave it.
+            let sgn = if upper { 1.0 } else { -1.0 };
+            let slope = sgn * dot(&self.model.edges[e].lift, &self.v1) * h;
+            let newton = tau - ft / slope;
+            tau = if slope > 0.0 && newton > ta && newton < tb {
+                newton
+            } else {
+                (ta * fb - tb * fa) / (fb - fa)
+            };
             if !(tau > ta && tau < tb) {
                 tau = 0.5 * (ta + tb);
             }

@@ -1,0 +1,51 @@
+//! Speed of the paper's case 1 in full: 10 s of output (plus the 1 s
+//! run-in), loose and normal, at the default accuracy (dt = 1e-5 s, every
+//! contact event located). Prints the median of several runs.
+//!
+//!     cargo bench --bench case1            # 3 runs each
+//!     ROTORDAQ_BENCH_RUNS=5 cargo bench --bench case1
+
+use rotordaq::config::LoadedRun;
+use rotordaq::solver::transient::run;
+use std::time::Instant;
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn bench(name: &str, runs: usize) -> f64 {
+    let loaded = LoadedRun::embedded(name).expect("embedded config");
+    let mut walls = Vec::new();
+    let mut steps = 0;
+    let mut events = 0;
+    for _ in 0..runs {
+        let t = Instant::now();
+        let (_, s) = run(&loaded, |_, _| Ok(())).expect("run");
+        walls.push(t.elapsed().as_secs_f64());
+        steps = s.steps;
+        events = s.stats.regime_changes + s.impacts;
+    }
+    let m = median(walls.clone());
+    println!(
+        "{name:<26} {steps} steps, {events} contact events: median {m:.3} s wall ({:.3e} steps/s), runs {:?}",
+        steps as f64 / m,
+        walls.iter().map(|w| format!("{w:.3}")).collect::<Vec<_>>()
+    );
+    m
+}
+
+fn main() {
+    // `cargo bench` passes --bench; `cargo test --benches` would pass nothing
+    if std::env::args().any(|a| a == "--list") {
+        return;
+    }
+    let runs: usize = std::env::var("ROTORDAQ_BENCH_RUNS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(3);
+    println!("paper case 1, 10 s output + 1 s run-in, dt 1e-5 s, one core");
+    let loose = bench("paper_case1_loose.toml", runs);
+    let normal = bench("paper_case1_normal.toml", runs);
+    println!("loose / normal wall-time ratio: {:.2}", loose / normal);
+}
