@@ -158,6 +158,16 @@ fn check_case(loose: &Case, normal: &Case, low_line: (f64, &str)) {
     );
     let r14l = orbit_axis_ratio(loose.ch("node14_x"), loose.ch("node14_y"));
     let r14n = orbit_axis_ratio(normal.ch("node14_x"), normal.ch("node14_y"));
+    eprintln!(
+        "orbit ratio node 13: loose {r13l:.4}, normal {r13n:.4}; node 14: loose {r14l:.4}, normal {r14n:.4}"
+    );
+    eprintln!(
+        "node 13 y: asymmetry loose {al:.3} normal {an:.3}; plateau loose {pl:.3} normal {pn:.3}"
+    );
+    eprintln!(
+        "impacts in output {}, edge B max lift {:.3e} m",
+        loose.summary.impacts_in_output, loose.summary.max_lift[1]
+    );
     assert!(
         (r14l / r14n - 1.0).abs() < 0.05,
         "outer orbit ratio loose {r14l} vs normal {r14n}"
@@ -172,6 +182,16 @@ fn case1_loose_against_normal() {
     let third = loose.x2 / 3.0;
     assert!((third - (3.0 * loose.x1 - 2.0 * loose.x2)).abs() < 1e-9);
     check_case(&loose, &normal, (third, "1/3 X2 = 3X1 - 2X2"));
+    // lines that are not combination tones: genuine subharmonics, if any
+    // (reported in docs/model.md; the model need not show them)
+    for (f, label) in [
+        (loose.x1 / 2.0, "1/2 X1"),
+        (loose.x2 / 2.0, "1/2 X2"),
+        (loose.x1 / 3.0, "1/3 X1"),
+    ] {
+        let rel = loose.amp("node13_y", f) / loose.amp("node13_y", loose.x1);
+        eprintln!("node13_y {label} ({f:.2} Hz) relative to 1X1: {rel:.2e}");
+    }
 }
 
 /// Case 2 (86.67 / 108.33 Hz): 1/2 X1 = 43.33 Hz coincides with 2X2 - 2X1.
@@ -203,6 +223,10 @@ fn loose_case1_lines_converge_with_the_step() {
         ] {
             let (a, b) = (coarse.amp(ch, f), fine.amp(ch, f));
             let err = (a / b - 1.0).abs();
+            eprintln!(
+                "{ch} {label}: dt 1e-5 {a:.4e}, dt 2e-6 {b:.4e}, difference {:.2}%",
+                100.0 * err
+            );
             assert!(
                 err < tol,
                 "{ch} {label}: dt 1e-5 {a:e} vs 2e-6 {b:e} ({:.2}%)",
