@@ -104,6 +104,17 @@ impl BandMatrix {
     /// product without bounds arithmetic. `y` is not padded.
     #[inline]
     pub fn mul_vec2_padded(a: &Self, xp: &[f64], bm: &Self, zp: &[f64], y: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        if simd::avx2() {
+            // SAFETY: the CPU supports AVX2 (checked at run time).
+            unsafe { simd::mul_vec2_padded_avx2(a, xp, bm, zp, y) };
+            return;
+        }
+        Self::mul_vec2_padded_impl(a, xp, bm, zp, y)
+    }
+
+    #[inline(always)]
+    fn mul_vec2_padded_impl(a: &Self, xp: &[f64], bm: &Self, zp: &[f64], y: &mut [f64]) {
         debug_assert_eq!(a.b, bm.b);
         let (n, w) = (a.n, a.w);
         debug_assert!(xp.len() >= n + 2 * a.b && zp.len() >= n + 2 * a.b);
@@ -217,6 +228,17 @@ impl BandLu {
     /// right-hand side at offset `b`, zeros around it that stay zero).
     #[inline]
     pub fn solve_padded(&self, xp: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        if simd::avx2() {
+            // SAFETY: the CPU supports AVX2 (checked at run time).
+            unsafe { simd::solve_padded_avx2(self, xp) };
+            return;
+        }
+        self.solve_padded_impl(xp)
+    }
+
+    #[inline(always)]
+    fn solve_padded_impl(&self, xp: &mut [f64]) {
         let (n, b) = (self.n, self.b);
         debug_assert!(xp.len() >= n + 2 * b);
         // forward, column sweep: x[k+1..k+b] -= L[.., k] x[k]
@@ -262,6 +284,40 @@ impl BandLu {
             }
             x[i] = s / self.data[i * w + b];
         }
+    }
+}
+
+/// AVX2 builds of the two hot kernels. They run the same operations in the
+/// same order as the baseline (no FMA contraction: Rust never fuses a
+/// multiply and an add on its own), so results are bit-identical with and
+/// without AVX2 and files stay reproducible across machines.
+/// `ROTORDAQ_NO_SIMD=1` forces the baseline.
+#[cfg(target_arch = "x86_64")]
+mod simd {
+    use super::{BandLu, BandMatrix};
+    use std::sync::OnceLock;
+
+    pub fn avx2() -> bool {
+        static ON: OnceLock<bool> = OnceLock::new();
+        *ON.get_or_init(|| {
+            std::env::var_os("ROTORDAQ_NO_SIMD").is_none() && is_x86_feature_detected!("avx2")
+        })
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn mul_vec2_padded_avx2(
+        a: &BandMatrix,
+        xp: &[f64],
+        bm: &BandMatrix,
+        zp: &[f64],
+        y: &mut [f64],
+    ) {
+        BandMatrix::mul_vec2_padded_impl(a, xp, bm, zp, y)
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn solve_padded_avx2(lu: &BandLu, xp: &mut [f64]) {
+        lu.solve_padded_impl(xp)
     }
 }
 

@@ -84,14 +84,46 @@ pub struct RunSummary {
     pub impacts_in_output: u64,
 }
 
+/// Receives a run's state. Times count from the start of output (t = 0
+/// after the run-in).
+pub trait RunObserver {
+    /// After every solver step of the output period, and once at t = 0.
+    fn step(&mut self, _t: f64, _it: &Integrator) -> Result<(), String> {
+        Ok(())
+    }
+    /// At every output sample: t = 0, interval, 2 interval, ...
+    fn sample(&mut self, _t: f64, _it: &Integrator) -> Result<(), String> {
+        Ok(())
+    }
+}
+
+struct SampleFn<F>(F);
+
+impl<F: FnMut(f64, &Integrator) -> Result<(), String>> RunObserver for SampleFn<F> {
+    fn sample(&mut self, t: f64, it: &Integrator) -> Result<(), String> {
+        (self.0)(t, it)
+    }
+}
+
 /// Runs `loaded`, calling `observe(t, integrator)` at every output sample
 /// (t = 0, interval, ..., duration; the run-in before t = 0 is not sampled).
-pub fn run<F>(loaded: &LoadedRun, mut observe: F) -> Result<(Model, RunSummary), RunError>
+pub fn run<F>(loaded: &LoadedRun, observe: F) -> Result<(Model, RunSummary), RunError>
 where
     F: FnMut(f64, &Integrator) -> Result<(), String>,
 {
     let model = Model::build(&loaded.rig, loaded.run.fault.as_ref())?;
-    let speeds = SpeedProfile::from_run(&loaded.run, &model);
+    let summary = run_model(loaded, &model, &mut SampleFn(observe))?;
+    Ok((model, summary))
+}
+
+/// Runs `loaded` on an already built `model` with an observer of every
+/// step and every output sample.
+pub fn run_model(
+    loaded: &LoadedRun,
+    model: &Model,
+    obs: &mut dyn RunObserver,
+) -> Result<RunSummary, RunError> {
+    let speeds = SpeedProfile::from_run(&loaded.run, model);
     let s = &loaded.run.solver;
     let params = NewmarkParams {
         dt: s.dt,
@@ -102,37 +134,37 @@ where
     };
     let run_in_steps = (s.run_in / s.dt).round() as u64;
     let t0 = -(run_in_steps as f64) * s.dt;
-    let (u, v, regimes) = initial_state(&model, &speeds, s.start, t0)?;
+    let (u, v, regimes) = initial_state(model, &speeds, s.start, t0)?;
     let out_steps = (s.duration / s.dt).round() as u64;
     let stride = ((loaded.run.output.interval / s.dt).round() as u64).max(1);
-    let summary = {
-        let mut it = Integrator::new(&model, speeds, params, t0, u, v, regimes)?;
-        let start = Instant::now();
-        for _ in 0..run_in_steps {
-            it.step()?;
+    let mut it = Integrator::new(model, speeds, params, t0, u, v, regimes)?;
+    let start = Instant::now();
+    for _ in 0..run_in_steps {
+        it.step()?;
+    }
+    let impacts_before = it.stats.impacts;
+    it.max_lift.iter_mut().for_each(|m| *m = f64::NEG_INFINITY);
+    it.lifted_off.iter_mut().for_each(|l| *l = false);
+    it.t = 0.0;
+    obs.step(0.0, &it).map_err(RunError::Output)?;
+    obs.sample(0.0, &it).map_err(RunError::Output)?;
+    for k in 1..=out_steps {
+        it.step()?;
+        let t = k as f64 * s.dt;
+        obs.step(t, &it).map_err(RunError::Output)?;
+        if k % stride == 0 {
+            obs.sample(t, &it).map_err(RunError::Output)?;
         }
-        let impacts_before = it.stats.impacts;
-        it.max_lift.iter_mut().for_each(|m| *m = f64::NEG_INFINITY);
-        it.lifted_off.iter_mut().for_each(|l| *l = false);
-        it.t = 0.0;
-        observe(0.0, &it).map_err(RunError::Output)?;
-        for k in 1..=out_steps {
-            it.step()?;
-            if k % stride == 0 {
-                observe(k as f64 * s.dt, &it).map_err(RunError::Output)?;
-            }
-        }
-        RunSummary {
-            steps: it.stats.steps,
-            wall_time: start.elapsed().as_secs_f64(),
-            stats: it.stats,
-            impacts: it.stats.impacts,
-            max_lift: it.max_lift.clone(),
-            lifted_off: it.lifted_off.clone(),
-            impacts_in_output: it.stats.impacts - impacts_before,
-        }
-    };
-    Ok((model, summary))
+    }
+    Ok(RunSummary {
+        steps: it.stats.steps,
+        wall_time: start.elapsed().as_secs_f64(),
+        stats: it.stats,
+        impacts: it.stats.impacts,
+        max_lift: it.max_lift.clone(),
+        lifted_off: it.lifted_off.clone(),
+        impacts_in_output: it.stats.impacts - impacts_before,
+    })
 }
 
 /// Sampled ground truth of a run, for tests and CSV output.
