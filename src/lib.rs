@@ -7,7 +7,11 @@
 //! amplitudes used by the checks and summaries).
 
 pub mod config;
+pub mod daq;
 pub mod linalg;
 pub mod model;
+pub mod pipeline;
+pub mod record;
+pub mod recording;
 pub mod solver;
 pub mod spectrum;

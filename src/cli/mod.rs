@@ -2,6 +2,8 @@
 //! stderr; any error exits with status 1.
 
 mod common;
+mod export;
+mod info;
 mod modes;
 mod simulate;
 
@@ -26,6 +28,11 @@ enum Command {
     Campbell(modes::CampbellArgs),
     /// Linear steady-state unbalance response at every node.
     UnbalanceResponse(modes::UnbalanceArgs),
+    /// Channels, rates, durations, message counts and metadata of a log
+    /// (exit status 2 when the file is damaged or unfinished).
+    Info(info::Args),
+    /// Waveforms of a log to WAV or CSV.
+    Export(export::Args),
 }
 
 /// Entry point of the binary.
@@ -36,6 +43,12 @@ pub fn main() -> ExitCode {
         Command::Modes(a) => modes::modes(a),
         Command::Campbell(a) => modes::campbell(a),
         Command::UnbalanceResponse(a) => modes::unbalance(a),
+        Command::Info(a) => match info::run(a) {
+            Ok(true) => return ExitCode::from(2),
+            Ok(false) => Ok(()),
+            Err(e) => Err(e),
+        },
+        Command::Export(a) => export::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,7 +1,10 @@
 //! `rotordaq simulate`: run a transient and write the ground truth.
 
 use super::common::{CliResult, load};
-use rotordaq::solver::transient::{Trace, run as transient_run};
+use rotordaq::config::LoadedRun;
+use rotordaq::model::Model;
+use rotordaq::pipeline::{PipelineOptions, simulate_to_mcap};
+use rotordaq::solver::transient::{RunSummary, Trace, run as transient_run};
 use std::io::Write;
 use std::path::PathBuf;
 
@@ -20,9 +23,17 @@ pub struct Args {
     /// Time step, s (overrides solver.dt).
     #[arg(long)]
     dt: Option<f64>,
-    /// Output file (CSV ground truth: time, node x/y, pedestal state).
-    #[arg(long, short, default_value = "run.csv")]
+    /// Output file: an MCAP recording (every DAQ channel, keyphasors, ground
+    /// truth, rig/daq/run metadata), or, for a `.csv` name, the ground truth
+    /// alone (time, node x/y, pedestal Zx/Zy/theta, edge lifts and states).
+    #[arg(long, short, default_value = "run.mcap")]
     out: PathBuf,
+    /// Seed of the sensor and ADC noise (overrides `seed`).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Leave the `/truth/...` topics out of the MCAP file.
+    #[arg(long)]
+    no_truth: bool,
 }
 
 /// Runs `simulate`.
@@ -37,7 +48,17 @@ pub fn run(args: Args) -> CliResult {
     if let Some(dt) = args.dt {
         loaded.run.solver.dt = dt;
     }
+    if let Some(seed) = args.seed {
+        loaded.run.seed = seed;
+    }
     loaded.revalidate()?;
+    let is_csv = args
+        .out
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("csv"));
+    if !is_csv {
+        return run_mcap(&loaded, &args);
+    }
     let tmp = args.out.with_extension("csv.partial");
     let file = std::fs::File::create(&tmp)
         .map_err(|e| format!("{}: cannot create: {e}", tmp.display()))?;
@@ -82,6 +103,20 @@ pub fn run(args: Args) -> CliResult {
     drop(w);
     std::fs::rename(&tmp, &args.out)?;
 
+    print_header(&loaded, &model);
+    print_summary(&model, &summary);
+    for (k, n) in nodes.iter().enumerate() {
+        let (x, y) = (peaks[2 * k], peaks[2 * k + 1]);
+        println!(
+            "  node {n:<3}      x {:+.3e} .. {:+.3e} m, y {:+.3e} .. {:+.3e} m",
+            x.0, x.1, y.0, y.1
+        );
+    }
+    println!("  wrote         {}", args.out.display());
+    Ok(())
+}
+
+fn print_header(loaded: &LoadedRun, model: &Model) {
     let s = &loaded.run.solver;
     println!("rotordaq simulate: {}", loaded.run.case);
     println!("  config        {}", loaded.run_source.path.display());
@@ -101,6 +136,9 @@ pub fn run(args: Args) -> CliResult {
         "  time          {} s run-in + {} s output, dt {:e} s",
         s.run_in, s.duration, s.dt
     );
+}
+
+fn print_summary(model: &Model, summary: &RunSummary) {
     println!(
         "  steps         {} in {:.2} s wall ({:.3e} steps/s)",
         summary.steps,
@@ -124,13 +162,36 @@ pub fn run(args: Args) -> CliResult {
             if summary.lifted_off[e] { "yes" } else { "no" }
         );
     }
-    for (k, n) in nodes.iter().enumerate() {
-        let (x, y) = (peaks[2 * k], peaks[2 * k + 1]);
-        println!(
-            "  node {n:<3}      x {:+.3e} .. {:+.3e} m, y {:+.3e} .. {:+.3e} m",
-            x.0, x.1, y.0, y.1
-        );
+}
+
+fn run_mcap(loaded: &LoadedRun, args: &Args) -> CliResult {
+    let opts = PipelineOptions {
+        truth: !args.no_truth,
+        ..PipelineOptions::default()
+    };
+    let model = Model::build(&loaded.rig, loaded.run.fault.as_ref())?;
+    print_header(loaded, &model);
+    let out = simulate_to_mcap(loaded, &args.out, &opts)?;
+    print_summary(&out.model, &out.run);
+    let r = &out.record;
+    println!(
+        "  recorded      {} waveform blocks ({} samples), {} JSON messages, {} chunks",
+        r.waveform_blocks, r.samples, r.json_messages, r.chunks
+    );
+    let clipped: u64 = out.clipped.iter().map(|c| c.1).sum();
+    if clipped > 0 {
+        let list: Vec<String> = out
+            .clipped
+            .iter()
+            .filter(|c| c.1 > 0)
+            .map(|c| format!("{} {}", c.0, c.1))
+            .collect();
+        println!("  clipped       {clipped} samples ({})", list.join(", "));
     }
-    println!("  wrote         {}", args.out.display());
+    println!(
+        "  wrote         {} ({:.2} MB)",
+        args.out.display(),
+        r.bytes as f64 / 1e6
+    );
     Ok(())
 }

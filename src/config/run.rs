@@ -30,6 +30,10 @@ pub struct RunConfig {
     /// Master seed for everything random in the run (noise, draws).
     #[serde(default)]
     pub seed: u64,
+    /// The acquisition chain (default: the reference proximity-probe setup,
+    /// `docs/acquisition.md`).
+    #[serde(default)]
+    pub daq: crate::daq::DaqConfig,
 }
 
 /// A linear change of one shaft's speed between two times.

@@ -152,7 +152,7 @@ pub fn run_model(
         it.step()?;
         let t = k as f64 * s.dt;
         obs.step(t, &it).map_err(RunError::Output)?;
-        if k % stride == 0 {
+        if k.is_multiple_of(stride) {
             obs.sample(t, &it).map_err(RunError::Output)?;
         }
     }

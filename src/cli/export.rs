@@ -1,0 +1,184 @@
+//! `rotordaq export FILE.mcap --format wav|csv -o OUT`: waveforms out of a
+//! log, in engineering units (CSV, float32 WAV) or as ADC codes (int WAV).
+
+use super::common::CliResult;
+use rotordaq::recording::{Recording, Waveform};
+use std::io::Write;
+use std::path::PathBuf;
+
+/// Output formats.
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum Format {
+    /// Multichannel WAV (hound).
+    Wav,
+    /// CSV with a time column.
+    Csv,
+}
+
+/// WAV sample formats.
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum WavSample {
+    /// 32-bit float in engineering units.
+    Float32,
+    /// 16-bit integers: the ADC codes of 16-bit channels.
+    Int16,
+    /// 24-bit integers: ADC codes scaled to 24 bits.
+    Int24,
+}
+
+/// Arguments of `export`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// The MCAP log.
+    file: PathBuf,
+    /// Output format.
+    #[arg(long, value_enum)]
+    format: Format,
+    /// Channels (names or topics), comma separated; default: all.
+    #[arg(long, value_delimiter = ',')]
+    channels: Vec<String>,
+    /// WAV sample format.
+    #[arg(long, value_enum, default_value = "float32")]
+    wav_sample: WavSample,
+    /// Output file.
+    #[arg(short, long)]
+    out: PathBuf,
+}
+
+/// Runs `export`.
+pub fn run(args: Args) -> CliResult {
+    let rec = Recording::open(&args.file)?;
+    for w in &rec.warnings {
+        eprintln!("warning: {}: {w}", args.file.display());
+    }
+    let names: Vec<String> = if args.channels.is_empty() {
+        rec.waveforms.iter().map(|w| w.name.clone()).collect()
+    } else {
+        args.channels.clone()
+    };
+    if names.is_empty() {
+        return Err(format!("{}: no waveform channels to export", args.file.display()).into());
+    }
+    let waves: Vec<Waveform> = names
+        .iter()
+        .map(|n| rec.waveform(n))
+        .collect::<Result<_, _>>()?;
+    let dt = waves[0].dt;
+    if let Some(w) = waves.iter().find(|w| (w.dt - dt).abs() > 1e-12 * dt) {
+        return Err(format!(
+            "channels `{}` ({} Hz) and `{}` ({} Hz) have different sample rates; export them separately",
+            waves[0].name,
+            1.0 / dt,
+            w.name,
+            1.0 / w.dt
+        )
+        .into());
+    }
+    let n = waves.iter().map(|w| w.values.len()).min().unwrap_or(0);
+    let tmp = args.out.with_extension("partial");
+    match args.format {
+        Format::Csv => write_csv(&tmp, &waves, n)?,
+        Format::Wav => write_wav(&tmp, &rec, &waves, &names, n, args.wav_sample)?,
+    }
+    std::fs::rename(&tmp, &args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
+    eprintln!(
+        "wrote {} ({} channels x {} samples at {} Hz)",
+        args.out.display(),
+        waves.len(),
+        n,
+        1.0 / dt
+    );
+    Ok(())
+}
+
+fn write_csv(path: &PathBuf, waves: &[Waveform], n: usize) -> CliResult {
+    let f = std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut w = std::io::BufWriter::new(f);
+    let head: Vec<String> = waves
+        .iter()
+        .map(|c| format!("{} ({})", c.name, c.unit))
+        .collect();
+    writeln!(w, "time (s),{}", head.join(","))?;
+    let mut line = String::new();
+    for k in 0..n {
+        line.clear();
+        line.push_str(&format!("{:.9}", waves[0].t0 + k as f64 * waves[0].dt));
+        for c in waves {
+            line.push_str(&format!(",{:.9e}", c.values[k]));
+        }
+        writeln!(w, "{line}")?;
+    }
+    w.flush()?;
+    Ok(())
+}
+
+fn write_wav(
+    path: &PathBuf,
+    rec: &Recording,
+    waves: &[Waveform],
+    names: &[String],
+    n: usize,
+    sample: WavSample,
+) -> CliResult {
+    let rate = (1.0 / waves[0].dt).round() as u32;
+    let (bits, fmt) = match sample {
+        WavSample::Float32 => (32, hound::SampleFormat::Float),
+        WavSample::Int16 => (16, hound::SampleFormat::Int),
+        WavSample::Int24 => (24, hound::SampleFormat::Int),
+    };
+    let spec = hound::WavSpec {
+        channels: waves.len() as u16,
+        sample_rate: rate,
+        bits_per_sample: bits,
+        sample_format: fmt,
+    };
+    let mut w =
+        hound::WavWriter::create(path, spec).map_err(|e| format!("{}: {e}", path.display()))?;
+    // integer WAV carries ADC codes: recover them from value = offset + scale * code
+    let scales: Vec<(f64, f64, u32)> = names
+        .iter()
+        .map(|nm| {
+            let info = rec
+                .waveforms
+                .iter()
+                .find(|x| &x.name == nm || &x.topic == nm);
+            let bits = info
+                .map(|x| if x.format == "s16le" { 16 } else { 32 })
+                .unwrap_or(16);
+            let (scale, offset) = rec.block_scale(nm).unwrap_or((1.0, 0.0));
+            (scale, offset, bits)
+        })
+        .collect();
+    for k in 0..n {
+        for (c, wave) in waves.iter().enumerate() {
+            let v = wave.values[k];
+            match sample {
+                WavSample::Float32 => w.write_sample(v as f32)?,
+                WavSample::Int16 | WavSample::Int24 => {
+                    let (scale, offset, src_bits) = scales[c];
+                    let code = ((v - offset) / scale).round() as i64;
+                    let target = if matches!(sample, WavSample::Int16) {
+                        16
+                    } else {
+                        24
+                    };
+                    let shifted = if target >= src_bits {
+                        code << (target - src_bits)
+                    } else {
+                        code >> (src_bits - target)
+                    };
+                    let lim = 1i64 << (target - 1);
+                    let s = shifted.clamp(-lim, lim - 1) as i32;
+                    if target == 16 {
+                        w.write_sample(s as i16)?
+                    } else {
+                        w.write_sample(s)?
+                    }
+                }
+            }
+        }
+    }
+    w.finalize()
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(())
+}

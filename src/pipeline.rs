@@ -1,0 +1,344 @@
+//! The whole virtual rig in one call: simulate a run, acquire it through the
+//! DAQ chain and record every channel, the ground truth and the description
+//! of rig, sensors and run to one MCAP file.
+
+use crate::config::{LoadedRun, PedestalState};
+use crate::daq::{Acquisition, Block, DaqError, KeyphasorEvent};
+use crate::model::{Model, ModelError};
+use crate::record::{
+    ChannelId, JsonSchema, RecordError, RecordSummary, Recorder, RecorderOptions, SampleFormat,
+    TRUTH_CONTACTS, TRUTH_NODES, TRUTH_PEDESTAL, WaveformChannel, waveform_topic,
+};
+use crate::solver::transient::{RunError, RunObserver, RunSummary, run_model};
+use crate::solver::{Integrator, SpeedProfile};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// Impact events on `/truth/impacts`.
+pub const TRUTH_IMPACTS: JsonSchema = JsonSchema {
+    name: "rotordaq.TruthImpacts",
+    json: include_str!("../schemas/truth_impacts.json"),
+};
+
+/// Errors of [`simulate_to_mcap`].
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineError {
+    /// The acquisition setup does not fit the model or the solver step.
+    #[error("{file}: {source}")]
+    Daq {
+        /// The run config.
+        file: String,
+        /// Cause.
+        source: DaqError,
+    },
+    /// Building the model failed.
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    /// The simulation failed (the file holds everything recorded until then).
+    #[error("{0} (the recording up to that point was kept)")]
+    Run(#[from] RunError),
+    /// Writing the file failed.
+    #[error(transparent)]
+    Record(#[from] RecordError),
+}
+
+/// What a recorded run produced.
+#[derive(Debug)]
+pub struct PipelineSummary {
+    /// The simulation.
+    pub run: RunSummary,
+    /// The file.
+    pub record: RecordSummary,
+    /// Clipped samples per analog channel: (name, count).
+    pub clipped: Vec<(String, u64)>,
+    /// The model that ran.
+    pub model: Model,
+}
+
+/// Options of [`simulate_to_mcap`].
+#[derive(Clone, Debug)]
+pub struct PipelineOptions {
+    /// Record `/truth/...` topics (default true).
+    pub truth: bool,
+    /// Ground-truth sample interval, s (default 1e-3).
+    pub truth_interval: f64,
+    /// Recorder settings.
+    pub recorder: RecorderOptions,
+}
+
+impl Default for PipelineOptions {
+    fn default() -> Self {
+        Self {
+            truth: true,
+            truth_interval: 1e-3,
+            recorder: RecorderOptions::new(),
+        }
+    }
+}
+
+struct Recording<'a> {
+    rec: Recorder,
+    acq: Acquisition,
+    ids: Vec<ChannelId>,
+    nodes: Vec<(u32, usize)>,
+    model: &'a Model,
+    truth_stride: u64,
+    steps: u64,
+    impacts_done: usize,
+    truth: bool,
+    acquire: bool,
+}
+
+impl Recording<'_> {
+    fn write(&mut self, blocks: Vec<Block>, events: Vec<KeyphasorEvent>) -> Result<(), String> {
+        for b in blocks {
+            self.rec
+                .write_block(self.ids[b.channel], b.t0, b.dt, b.first_index, &b.codes)
+                .map_err(|e| e.to_string())?;
+        }
+        for e in events {
+            self.rec
+                .write_keyphasor(&e.shaft, e.t, e.revolution, e.speed_rpm)
+                .map_err(|e| e.to_string())?;
+        }
+        Ok(())
+    }
+
+    fn write_truth(&mut self, t: f64, it: &Integrator) -> Result<(), String> {
+        let nodes: Vec<serde_json::Value> = self
+            .nodes
+            .iter()
+            .map(|&(id, d)| serde_json::json!({"node": id, "x": it.u[d], "y": it.u[d + 1]}))
+            .collect();
+        let r = |e: RecordError| e.to_string();
+        self.rec
+            .write_json(
+                "/truth/nodes",
+                TRUTH_NODES.name,
+                TRUTH_NODES.json,
+                t,
+                &serde_json::json!({"time": t, "nodes": nodes}),
+            )
+            .map_err(r)?;
+        let lifts = it.lifts();
+        for (p, ped) in self.model.pedestals.iter().enumerate() {
+            let d = ped.geometry.dof;
+            let v = serde_json::json!({"time": t, "pedestal": ped.name, "zx": it.u[d], "zy": it.u[d + 1], "theta": it.u[d + 2]});
+            self.rec
+                .write_json(
+                    "/truth/pedestal",
+                    TRUTH_PEDESTAL.name,
+                    TRUTH_PEDESTAL.json,
+                    t,
+                    &v,
+                )
+                .map_err(r)?;
+            let edges: Vec<serde_json::Value> = self
+                .model
+                .edges
+                .iter()
+                .enumerate()
+                .filter(|(_, e)| e.pedestal == p)
+                .map(|(k, e)| serde_json::json!({"edge": format!("{:?}", e.side), "lift": lifts[k], "regime": it.regimes()[k]}))
+                .collect();
+            let v = serde_json::json!({"time": t, "pedestal": ped.name, "edges": edges});
+            self.rec
+                .write_json(
+                    "/truth/contacts",
+                    TRUTH_CONTACTS.name,
+                    TRUTH_CONTACTS.json,
+                    t,
+                    &v,
+                )
+                .map_err(r)?;
+        }
+        while self.impacts_done < it.impacts.len() {
+            let ev = &it.impacts[self.impacts_done];
+            self.impacts_done += 1;
+            if ev.t < 0.0 {
+                continue;
+            }
+            let e = &self.model.edges[ev.edge];
+            let v = serde_json::json!({
+                "time": ev.t, "pedestal": self.model.pedestals[e.pedestal].name, "edge": format!("{:?}", e.side),
+                "kind": ev.kind, "normal_velocity_before": ev.normal_velocity.0, "normal_velocity_after": ev.normal_velocity.1,
+                "impulse": ev.impulse, "restitution": ev.restitution,
+            });
+            self.rec
+                .write_json(
+                    "/truth/impacts",
+                    TRUTH_IMPACTS.name,
+                    TRUTH_IMPACTS.json,
+                    ev.t,
+                    &v,
+                )
+                .map_err(r)?;
+        }
+        Ok(())
+    }
+}
+
+impl RunObserver for Recording<'_> {
+    fn step(&mut self, t: f64, it: &Integrator) -> Result<(), String> {
+        if self.acquire {
+            self.acq.push(t, &it.u, &it.v, &it.a);
+        }
+        if self.truth && self.steps.is_multiple_of(self.truth_stride) {
+            self.write_truth(t, it)?;
+        }
+        self.steps += 1;
+        if self.steps.is_multiple_of(256) {
+            let (b, e) = self.acq.drain();
+            self.write(b, e)?;
+        }
+        Ok(())
+    }
+}
+
+/// The `run` metadata entries.
+fn run_metadata(loaded: &LoadedRun, seed: u64) -> BTreeMap<String, String> {
+    let run = &loaded.run;
+    let mut m = BTreeMap::new();
+    m.insert("case".into(), run.case.clone());
+    let state = match &run.fault {
+        Some(f) if f.state == PedestalState::Loose => {
+            format!("loose ({} side {:?})", f.pedestal, f.loose_side)
+        }
+        Some(f) => format!("normal ({})", f.pedestal),
+        None => "normal".into(),
+    };
+    m.insert("fault_state".into(), state);
+    m.insert("simulated".into(), "true".into());
+    m.insert("source".into(), "rotordaq simulate".into());
+    m.insert("software_version".into(), env!("CARGO_PKG_VERSION").into());
+    m.insert("seed".into(), seed.to_string());
+    m.insert(
+        "speeds_rpm".into(),
+        serde_json::to_string(&run.speeds).unwrap_or_default(),
+    );
+    m.insert(
+        "config_file".into(),
+        loaded.run_source.path.display().to_string(),
+    );
+    m.insert(
+        "rig_file".into(),
+        loaded.rig_source.path.display().to_string(),
+    );
+    m.insert(
+        "json".into(),
+        serde_json::to_string(run).unwrap_or_default(),
+    );
+    m
+}
+
+/// Simulates `loaded`, acquires it and records it to `out`.
+///
+/// The acquisition setup is checked against the model and the solver step
+/// before the simulation starts. If the simulation fails midway, the file is
+/// finished with what was recorded until then and the error is returned.
+pub fn simulate_to_mcap(
+    loaded: &LoadedRun,
+    out: &Path,
+    opts: &PipelineOptions,
+) -> Result<PipelineSummary, PipelineError> {
+    let model = Model::build(&loaded.rig, loaded.run.fault.as_ref())?;
+    let speeds = SpeedProfile::from_run(&loaded.run, &model);
+    let dt = loaded.run.solver.dt;
+    let seed = loaded.run.seed;
+    let acq = Acquisition::new(&loaded.run.daq, &model, &speeds, dt, seed).map_err(|source| {
+        PipelineError::Daq {
+            file: loaded.run_source.path.display().to_string(),
+            source,
+        }
+    })?;
+    let mut rec = Recorder::create(out, opts.recorder.clone())?;
+    rec.add_metadata_json(
+        "rig",
+        &serde_json::to_value(&loaded.rig).unwrap_or_default(),
+        &[("name", loaded.rig.name.as_str())],
+    )?;
+    let channels = serde_json::to_value(acq.channels()).unwrap_or_default();
+    let mut daq_meta = BTreeMap::new();
+    daq_meta.insert("channels".to_string(), channels.to_string());
+    daq_meta.insert(
+        "config".to_string(),
+        serde_json::to_string(&loaded.run.daq).unwrap_or_default(),
+    );
+    rec.add_metadata("daq", daq_meta)?;
+    rec.add_metadata("run", run_metadata(loaded, seed))?;
+    for src in [&loaded.run_source, &loaded.rig_source] {
+        let name = src
+            .path
+            .file_name()
+            .map(|n| n.to_string_lossy().to_string())
+            .unwrap_or_else(|| "config.toml".into());
+        rec.add_attachment(&name, "application/toml", src.text.as_bytes(), 0)?;
+    }
+    let mut ids = Vec::new();
+    for ch in acq.channels().iter().filter(|_| loaded.run.daq.enabled) {
+        let format = if ch.bits <= 16 {
+            SampleFormat::S16Le
+        } else {
+            SampleFormat::S32Le
+        };
+        ids.push(rec.add_waveform_channel(&WaveformChannel {
+            topic: waveform_topic(&ch.device, &ch.name),
+            name: ch.name.clone(),
+            unit: ch.unit.to_string(),
+            scale: ch.scale,
+            offset: ch.offset,
+            format,
+            sample_rate: ch.sample_rate,
+        })?);
+    }
+    let nodes = loaded
+        .run
+        .output
+        .nodes
+        .iter()
+        .filter_map(|&n| model.node_dof(n).map(|d| (n, d)))
+        .collect();
+    let mut obs = Recording {
+        rec,
+        acq,
+        ids,
+        nodes,
+        model: &model,
+        truth_stride: ((opts.truth_interval / dt).round() as u64).max(1),
+        steps: 0,
+        impacts_done: 0,
+        truth: opts.truth,
+        acquire: loaded.run.daq.enabled,
+    };
+    let result = run_model(loaded, &model, &mut obs);
+    let (blocks, events) = obs.acq.finish();
+    let tail = obs.write(blocks, events);
+    let clipped: Vec<(String, u64)> = obs
+        .acq
+        .channels()
+        .iter()
+        .map(|c| c.name.clone())
+        .zip(obs.acq.clipped_counts())
+        .collect();
+    let mut acq_meta = BTreeMap::new();
+    for (name, n) in &clipped {
+        acq_meta.insert(format!("clipped_samples.{name}"), n.to_string());
+    }
+    acq_meta.insert("completed".into(), result.is_ok().to_string());
+    let meta = obs.rec.add_metadata("acquisition", acq_meta);
+    let record = obs.rec.finish()?;
+    let run = result?;
+    tail.map_err(|e| {
+        PipelineError::Record(RecordError::Io {
+            path: out.to_path_buf(),
+            source: std::io::Error::other(e),
+        })
+    })?;
+    meta?;
+    Ok(PipelineSummary {
+        run,
+        record,
+        clipped,
+        model,
+    })
+}

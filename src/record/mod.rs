@@ -1,0 +1,892 @@
+//! MCAP recording of an acquisition run.
+//!
+//! One file holds everything a reader needs, decodable by generic tools
+//! (mcap CLI, Foxglove, the Python `mcap` package) without our code:
+//!
+//! * `/daq/<device>/<channel>`: protobuf [`WaveformBlock`] messages with the
+//!   raw ADC codes of one analog channel; the Schema record carries the
+//!   serialized `FileDescriptorSet` ([`WAVEFORM_DESCRIPTOR_SET`]).
+//! * `/daq/<device>/<channel>/overall`: JSON per-block mean, AC RMS and
+//!   peak-to-peak in engineering units ([`OVERALL`]), for trend plots.
+//! * `/daq/keyphasor/<shaft>` ([`KEYPHASOR`]), `/truth/...` simulation ground
+//!   truth ([`TRUTH_NODES`], [`TRUTH_PEDESTAL`], [`TRUTH_CONTACTS`]) and any
+//!   other JSON topic through [`Recorder::write_json`].
+//! * Metadata records (`rig`, `daq`, `run`) and attachments (config files).
+//!
+//! Messages go into zstd chunks. The recorder closes the open chunk and
+//! flushes the file whenever the acquisition time passed to a write is
+//! `flush_interval` past the last flush, so a writer killed outright loses at
+//! most about that much data: everything before the last flush is complete
+//! chunks that a linear reader decodes. Output is a pure function of the calls
+//! (no wall clock, fixed zstd level, single-threaded compression).
+//! See `docs/recording.md`.
+
+mod proto;
+
+pub use proto::{WAVEFORM_DESCRIPTOR_SET, WAVEFORM_PROTO, WAVEFORM_SCHEMA_NAME, WaveformBlock};
+
+use std::borrow::Cow;
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use prost::Message as _;
+
+/// A JSON topic's schema: MCAP Schema name and JSON Schema text
+/// (schema encoding `jsonschema`, message encoding `json`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct JsonSchema {
+    pub name: &'static str,
+    pub json: &'static str,
+}
+
+/// Keyphasor events on `/daq/keyphasor/<shaft>`.
+pub const KEYPHASOR: JsonSchema = JsonSchema {
+    name: "rotordaq.Keyphasor",
+    json: include_str!("../../schemas/keyphasor.json"),
+};
+/// Per-block overall values on `<waveform topic>/overall`.
+pub const OVERALL: JsonSchema = JsonSchema {
+    name: "rotordaq.Overall",
+    json: include_str!("../../schemas/overall.json"),
+};
+/// Simulation ground truth (not measured): node displacements, `/truth/nodes`.
+pub const TRUTH_NODES: JsonSchema = JsonSchema {
+    name: "rotordaq.TruthNodes",
+    json: include_str!("../../schemas/truth_nodes.json"),
+};
+/// Simulation ground truth (not measured): pedestal state, `/truth/pedestal`.
+pub const TRUTH_PEDESTAL: JsonSchema = JsonSchema {
+    name: "rotordaq.TruthPedestal",
+    json: include_str!("../../schemas/truth_pedestal.json"),
+};
+/// Simulation ground truth (not measured): edge contacts, `/truth/contacts`.
+pub const TRUTH_CONTACTS: JsonSchema = JsonSchema {
+    name: "rotordaq.TruthContacts",
+    json: include_str!("../../schemas/truth_contacts.json"),
+};
+
+/// The waveform topic of a channel: `/daq/<device>/<channel>`.
+pub fn waveform_topic(device: &str, channel: &str) -> String {
+    format!("/daq/{device}/{channel}")
+}
+
+/// Recorder settings, built in the style of `mcap::WriteOptions`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RecorderOptions {
+    /// Target uncompressed chunk size, bytes; a chunk is also closed at
+    /// every flush.
+    pub chunk_size: u64,
+    /// Acquisition time between flushes, s: the crash-loss bound.
+    pub flush_interval_s: f64,
+    /// zstd level, 1..=22 (fixed, so output is reproducible).
+    pub compression_level: i32,
+    /// Epoch of t = 0, ns (message log times are `start_time_ns + t`). Fixed,
+    /// never the wall clock, unless the caller passes one.
+    pub start_time_ns: u64,
+    /// Write `<topic>/overall` with every waveform block.
+    pub overall: bool,
+}
+
+impl Default for RecorderOptions {
+    fn default() -> Self {
+        Self {
+            chunk_size: 4 << 20,
+            flush_interval_s: 1.0,
+            compression_level: 3,
+            start_time_ns: 0,
+            overall: true,
+        }
+    }
+}
+
+impl RecorderOptions {
+    pub fn new() -> Self {
+        Self::default()
+    }
+    pub fn chunk_size(self, bytes: u64) -> Self {
+        Self {
+            chunk_size: bytes,
+            ..self
+        }
+    }
+    pub fn flush_interval(self, s: f64) -> Self {
+        Self {
+            flush_interval_s: s,
+            ..self
+        }
+    }
+    pub fn compression_level(self, level: i32) -> Self {
+        Self {
+            compression_level: level,
+            ..self
+        }
+    }
+    pub fn start_time_ns(self, ns: u64) -> Self {
+        Self {
+            start_time_ns: ns,
+            ..self
+        }
+    }
+    pub fn overall(self, on: bool) -> Self {
+        Self {
+            overall: on,
+            ..self
+        }
+    }
+}
+
+/// A recording error; every variant names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}: MCAP: {message}")]
+    Mcap { path: PathBuf, message: String },
+    /// A bad argument (option, channel, time, code out of range, ...).
+    #[error("{path}: {message}")]
+    Invalid { path: PathBuf, message: String },
+}
+
+/// How raw codes are packed in [`WaveformBlock::codes`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SampleFormat {
+    /// Signed 16-bit little-endian, 2 bytes per sample.
+    S16Le,
+    /// Signed 32-bit little-endian, 4 bytes per sample.
+    S32Le,
+}
+
+impl SampleFormat {
+    /// The `format` string in the message.
+    pub fn name(self) -> &'static str {
+        match self {
+            SampleFormat::S16Le => "s16le",
+            SampleFormat::S32Le => "s32le",
+        }
+    }
+    pub fn from_name(s: &str) -> Option<Self> {
+        match s {
+            "s16le" => Some(SampleFormat::S16Le),
+            "s32le" => Some(SampleFormat::S32Le),
+            _ => None,
+        }
+    }
+    /// Bytes per sample.
+    pub fn width(self) -> usize {
+        match self {
+            SampleFormat::S16Le => 2,
+            SampleFormat::S32Le => 4,
+        }
+    }
+}
+
+/// An analog channel to record.
+#[derive(Clone, Debug, PartialEq)]
+pub struct WaveformChannel {
+    /// E.g. `/daq/dev1/disk1_x` (see [`waveform_topic`]).
+    pub topic: String,
+    pub name: String,
+    /// Engineering unit of `offset + scale * code`.
+    pub unit: String,
+    pub scale: f64,
+    pub offset: f64,
+    pub format: SampleFormat,
+    /// Samples per second (also stored in the MCAP Channel metadata).
+    pub sample_rate: f64,
+}
+
+/// Handle of a waveform channel of one [`Recorder`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct ChannelId(usize);
+
+/// What [`Recorder::finish`] wrote.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RecordSummary {
+    pub path: PathBuf,
+    /// All messages, waveform and JSON.
+    pub messages: u64,
+    pub waveform_blocks: u64,
+    pub samples: u64,
+    pub json_messages: u64,
+    pub chunks: u32,
+    pub metadata: u32,
+    pub attachments: u32,
+    /// Flushes done on the way (excluding the final one).
+    pub flushes: u64,
+    /// File size, bytes.
+    pub bytes: u64,
+}
+
+struct Waveform {
+    mcap_id: u16,
+    sequence: u32,
+    format: SampleFormat,
+    /// Reused message; only t0, first_index and codes change per block.
+    template: WaveformBlock,
+    /// `<topic>/overall`, if overall values are on.
+    overall_topic: Option<String>,
+}
+
+struct JsonTopic {
+    mcap_id: u16,
+    sequence: u32,
+    schema_name: String,
+}
+
+/// Writes one MCAP file. Call [`finish`](Self::finish) at the end; dropping
+/// an unfinished recorder still finishes the file, best effort and silently.
+pub struct Recorder {
+    path: PathBuf,
+    options: RecorderOptions,
+    writer: Option<mcap::Writer<BufWriter<File>>>,
+    waveform_schema: Option<u16>,
+    waveforms: Vec<Waveform>,
+    json_topics: BTreeMap<String, JsonTopic>,
+    last_flush: Option<f64>,
+    flushed_until: Option<f64>,
+    flushes: u64,
+    waveform_blocks: u64,
+    samples: u64,
+    json_messages: u64,
+    buf: Vec<u8>,
+}
+
+impl Recorder {
+    /// Creates (truncates) `path` and writes the MCAP header.
+    pub fn create(path: &Path, options: RecorderOptions) -> Result<Self, RecordError> {
+        let invalid = |message: String| RecordError::Invalid {
+            path: path.to_owned(),
+            message,
+        };
+        if !(options.flush_interval_s > 0.0) || !options.flush_interval_s.is_finite() {
+            return Err(invalid(format!(
+                "flush interval {} s is not a positive number",
+                options.flush_interval_s
+            )));
+        }
+        if !(1..=22).contains(&options.compression_level) {
+            return Err(invalid(format!(
+                "zstd level {} not in 1..=22",
+                options.compression_level
+            )));
+        }
+        if options.chunk_size == 0 {
+            return Err(invalid("chunk size 0".into()));
+        }
+        let file = File::create(path).map_err(|source| RecordError::Io {
+            path: path.to_owned(),
+            source,
+        })?;
+        let write_options = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .compression_level(options.compression_level as u32)
+            // Threads would make the output depend on the machine.
+            .compression_threads(0)
+            .chunk_size(Some(options.chunk_size))
+            // Buffer each chunk in memory and write it whole when closed, so
+            // the file never holds a chunk with a placeholder header.
+            .disable_seeking(true)
+            .library(format!("rotordaq {}", env!("CARGO_PKG_VERSION")));
+        let writer = write_options
+            .create(BufWriter::new(file))
+            .map_err(|e| mcap_error(path, e))?;
+        Ok(Self {
+            path: path.to_owned(),
+            options,
+            writer: Some(writer),
+            waveform_schema: None,
+            waveforms: Vec::new(),
+            json_topics: BTreeMap::new(),
+            last_flush: None,
+            flushed_until: None,
+            flushes: 0,
+            waveform_blocks: 0,
+            samples: 0,
+            json_messages: 0,
+            buf: Vec::new(),
+        })
+    }
+
+    /// The file being written.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Acquisition time (s) of the write that triggered the last automatic
+    /// flush: everything written before that write is in complete chunks in
+    /// the file (the OS has it, so a killed process does not lose it).
+    /// `None` before the first flush.
+    pub fn flushed_until(&self) -> Option<f64> {
+        self.flushed_until
+    }
+
+    /// Flushes done so far.
+    pub fn flushes(&self) -> u64 {
+        self.flushes
+    }
+
+    /// Writes a Metadata record (written at once, outside chunks).
+    pub fn add_metadata(
+        &mut self,
+        name: &str,
+        entries: BTreeMap<String, String>,
+    ) -> Result<(), RecordError> {
+        let metadata = mcap::records::Metadata {
+            name: name.to_owned(),
+            metadata: entries,
+        };
+        let r = self.writer()?.write_metadata(&metadata);
+        self.check(r)
+    }
+
+    /// Writes a Metadata record from a JSON document: key `json` holds the
+    /// whole document, each top-level string/number/bool member is also a
+    /// flat key, and `software_version` is this crate's version; `extra`
+    /// entries (e.g. `case`, `simulated` = "true"/"false") override these.
+    pub fn add_metadata_json(
+        &mut self,
+        name: &str,
+        json: &serde_json::Value,
+        extra: &[(&str, &str)],
+    ) -> Result<(), RecordError> {
+        let mut entries = BTreeMap::new();
+        if let serde_json::Value::Object(map) = json {
+            for (k, v) in map {
+                let flat = match v {
+                    serde_json::Value::String(s) => s.clone(),
+                    serde_json::Value::Number(n) => n.to_string(),
+                    serde_json::Value::Bool(b) => b.to_string(),
+                    _ => continue,
+                };
+                entries.insert(k.clone(), flat);
+            }
+        }
+        entries.insert("json".into(), json.to_string());
+        entries.insert(
+            "software_version".into(),
+            env!("CARGO_PKG_VERSION").to_owned(),
+        );
+        for (k, v) in extra {
+            entries.insert((*k).to_owned(), (*v).to_owned());
+        }
+        self.add_metadata(name, entries)
+    }
+
+    /// Writes an Attachment record, e.g. a config file with media type
+    /// `application/toml`; its create time is `log_time_ns` too.
+    pub fn add_attachment(
+        &mut self,
+        name: &str,
+        media_type: &str,
+        data: &[u8],
+        log_time_ns: u64,
+    ) -> Result<(), RecordError> {
+        let attachment = mcap::Attachment {
+            log_time: log_time_ns,
+            create_time: log_time_ns,
+            name: name.to_owned(),
+            media_type: media_type.to_owned(),
+            data: Cow::Borrowed(data),
+        };
+        let r = self.writer()?.attach(&attachment);
+        self.check(r)
+    }
+
+    /// Registers a waveform channel (and its `/overall` topic, if on).
+    pub fn add_waveform_channel(&mut self, ch: &WaveformChannel) -> Result<ChannelId, RecordError> {
+        if ch.topic.is_empty() || self.json_topics.contains_key(&ch.topic) {
+            return Err(self.invalid(format!("waveform topic {:?} empty or taken", ch.topic)));
+        }
+        if !(ch.sample_rate > 0.0) || !ch.sample_rate.is_finite() {
+            return Err(self.invalid(format!(
+                "{}: sample rate {} not positive",
+                ch.topic, ch.sample_rate
+            )));
+        }
+        if !ch.scale.is_finite() || !ch.offset.is_finite() {
+            return Err(self.invalid(format!("{}: scale or offset not finite", ch.topic)));
+        }
+        let schema = match self.waveform_schema {
+            Some(id) => id,
+            None => {
+                let r = self.writer()?.add_schema(
+                    WAVEFORM_SCHEMA_NAME,
+                    "protobuf",
+                    WAVEFORM_DESCRIPTOR_SET,
+                );
+                let id = self.check(r)?;
+                self.waveform_schema = Some(id);
+                id
+            }
+        };
+        let metadata: BTreeMap<String, String> = [
+            ("channel", ch.name.clone()),
+            ("unit", ch.unit.clone()),
+            ("scale", ch.scale.to_string()),
+            ("offset", ch.offset.to_string()),
+            ("format", ch.format.name().to_owned()),
+            ("sample_rate", ch.sample_rate.to_string()),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_owned(), v))
+        .collect();
+        let r = self
+            .writer()?
+            .add_channel(schema, &ch.topic, "protobuf", &metadata);
+        let mcap_id = self.check(r)?;
+        // Reserve the topic name against JSON use.
+        self.json_topics.insert(
+            ch.topic.clone(),
+            JsonTopic {
+                mcap_id,
+                sequence: 0,
+                schema_name: WAVEFORM_SCHEMA_NAME.into(),
+            },
+        );
+        self.waveforms.push(Waveform {
+            mcap_id,
+            sequence: 0,
+            format: ch.format,
+            template: WaveformBlock {
+                t0: None,
+                dt: 0.0,
+                first_index: 0,
+                format: ch.format.name().to_owned(),
+                codes: Vec::new(),
+                scale: ch.scale,
+                offset: ch.offset,
+                unit: ch.unit.clone(),
+                channel: ch.name.clone(),
+            },
+            overall_topic: self
+                .options
+                .overall
+                .then(|| format!("{}/overall", ch.topic)),
+        });
+        Ok(ChannelId(self.waveforms.len() - 1))
+    }
+
+    /// Writes one block of raw codes (as s16le or s32le per the channel;
+    /// a code out of that range is an error). `t0` is the time of
+    /// `codes[0]` in s since the run start, `dt` the sample interval and
+    /// `first_index` the sample index of `codes[0]`. Log and publish time is
+    /// t0, which is also the acquisition time for the flush policy.
+    pub fn write_block(
+        &mut self,
+        ch: ChannelId,
+        t0: f64,
+        dt: f64,
+        first_index: u64,
+        codes: &[i32],
+    ) -> Result<(), RecordError> {
+        if ch.0 >= self.waveforms.len() {
+            return Err(self.invalid(format!("unknown waveform channel {}", ch.0)));
+        }
+        if !(dt > 0.0) || !dt.is_finite() {
+            return Err(self.invalid(format!("dt {dt} not positive")));
+        }
+        if codes.is_empty() {
+            return Err(self.invalid("empty waveform block".into()));
+        }
+        let log_time = self.time_ns(t0)?;
+        self.maybe_flush(t0)?;
+        let w = &mut self.waveforms[ch.0];
+        let mut block = std::mem::take(&mut w.template);
+        block.codes.clear();
+        let packed = pack_codes(w.format, codes, &mut block.codes);
+        block.t0 = Some(prost_types::Timestamp {
+            seconds: (log_time / 1_000_000_000) as i64,
+            nanos: (log_time % 1_000_000_000) as i32,
+        });
+        block.dt = dt;
+        block.first_index = first_index;
+        self.buf.clear();
+        block.encode(&mut self.buf).expect("Vec grows as needed");
+        let overall = w
+            .overall_topic
+            .clone()
+            .map(|topic| (topic, overall_json(&block, t0, dt, codes)));
+        let header = mcap::records::MessageHeader {
+            channel_id: w.mcap_id,
+            sequence: w.sequence,
+            log_time,
+            publish_time: log_time,
+        };
+        w.template = block;
+        if let Err(i) = packed {
+            let format = w.format.name();
+            return Err(self.invalid(format!(
+                "code {} at index {i} does not fit {format}",
+                codes[i]
+            )));
+        }
+        w.sequence = w.sequence.wrapping_add(1);
+        let r = self
+            .writer
+            .as_mut()
+            .ok_or_else(|| finished(&self.path))?
+            .write_to_known_channel(&header, &self.buf);
+        self.check(r)?;
+        self.waveform_blocks += 1;
+        self.samples += codes.len() as u64;
+        if let Some((topic, value)) = overall {
+            self.write_json_unflushed(&topic, OVERALL.name, OVERALL.json, t0, &value)?;
+        }
+        Ok(())
+    }
+
+    /// Writes a JSON message on `topic` at time `t` (s since the run start;
+    /// also the acquisition time for the flush policy). The first write to a
+    /// topic registers its channel and its schema (`schema_name`, JSON Schema
+    /// `schema_json`; one Schema record per distinct schema); later writes
+    /// must use the same `schema_name`.
+    pub fn write_json(
+        &mut self,
+        topic: &str,
+        schema_name: &str,
+        schema_json: &str,
+        t: f64,
+        value: &serde_json::Value,
+    ) -> Result<(), RecordError> {
+        self.maybe_flush(t)?;
+        self.write_json_unflushed(topic, schema_name, schema_json, t, value)
+    }
+
+    /// Like [`write_json`](Self::write_json) for an already serialized JSON
+    /// document (not checked).
+    pub fn write_json_bytes(
+        &mut self,
+        topic: &str,
+        schema_name: &str,
+        schema_json: &str,
+        t: f64,
+        json: &[u8],
+    ) -> Result<(), RecordError> {
+        self.maybe_flush(t)?;
+        self.write_raw(topic, schema_name, schema_json, t, json)
+    }
+
+    /// A keyphasor event on `/daq/keyphasor/<shaft>` ([`KEYPHASOR`]).
+    pub fn write_keyphasor(
+        &mut self,
+        shaft: &str,
+        t: f64,
+        revolution: u64,
+        speed_rpm: f64,
+    ) -> Result<(), RecordError> {
+        let value = serde_json::json!({
+            "time": t, "shaft": shaft, "revolution": revolution, "speed_rpm": speed_rpm,
+        });
+        let topic = format!("/daq/keyphasor/{shaft}");
+        self.write_json(&topic, KEYPHASOR.name, KEYPHASOR.json, t, &value)
+    }
+
+    /// Closes the open chunk and flushes the file now.
+    pub fn flush(&mut self) -> Result<(), RecordError> {
+        let r = self.writer()?.flush();
+        self.check(r)?;
+        self.flushes += 1;
+        Ok(())
+    }
+
+    /// Closes the last chunk, writes the summary section and footer, flushes
+    /// and syncs the file. Errors are returned, never swallowed.
+    pub fn finish(mut self) -> Result<RecordSummary, RecordError> {
+        let mut writer = self.writer.take().ok_or_else(|| finished(&self.path))?;
+        let summary = writer.finish().map_err(|e| mcap_error(&self.path, e))?;
+        let io = |source| RecordError::Io {
+            path: self.path.clone(),
+            source,
+        };
+        let file = writer
+            .into_inner()
+            .into_inner()
+            .map_err(|e| io(e.into_error()))?;
+        file.sync_all().map_err(io)?;
+        let bytes = file.metadata().map_err(io)?.len();
+        let stats = summary.stats.unwrap_or_default();
+        Ok(RecordSummary {
+            path: self.path.clone(),
+            messages: stats.message_count,
+            waveform_blocks: self.waveform_blocks,
+            samples: self.samples,
+            json_messages: self.json_messages,
+            chunks: stats.chunk_count,
+            metadata: stats.metadata_count,
+            attachments: stats.attachment_count,
+            flushes: self.flushes,
+            bytes,
+        })
+    }
+
+    fn write_json_unflushed(
+        &mut self,
+        topic: &str,
+        schema_name: &str,
+        schema_json: &str,
+        t: f64,
+        value: &serde_json::Value,
+    ) -> Result<(), RecordError> {
+        let data = serde_json::to_vec(value).map_err(|e| self.invalid(format!("{topic}: {e}")))?;
+        self.write_raw(topic, schema_name, schema_json, t, &data)
+    }
+
+    fn write_raw(
+        &mut self,
+        topic: &str,
+        schema_name: &str,
+        schema_json: &str,
+        t: f64,
+        data: &[u8],
+    ) -> Result<(), RecordError> {
+        let log_time = self.time_ns(t)?;
+        if !self.json_topics.contains_key(topic) {
+            self.register_json(topic, schema_name, schema_json)?;
+        }
+        let path = &self.path;
+        let entry = self.json_topics.get_mut(topic).expect("registered above");
+        if entry.schema_name != schema_name {
+            return Err(RecordError::Invalid {
+                path: path.clone(),
+                message: format!(
+                    "{topic} has schema {}, not {schema_name}",
+                    entry.schema_name
+                ),
+            });
+        }
+        let header = mcap::records::MessageHeader {
+            channel_id: entry.mcap_id,
+            sequence: entry.sequence,
+            log_time,
+            publish_time: log_time,
+        };
+        entry.sequence = entry.sequence.wrapping_add(1);
+        let r = self
+            .writer
+            .as_mut()
+            .ok_or_else(|| finished(path))?
+            .write_to_known_channel(&header, data);
+        self.check(r)?;
+        self.json_messages += 1;
+        Ok(())
+    }
+
+    fn register_json(
+        &mut self,
+        topic: &str,
+        schema_name: &str,
+        schema_json: &str,
+    ) -> Result<(), RecordError> {
+        if topic.is_empty() {
+            return Err(self.invalid("empty topic".into()));
+        }
+        if let Err(e) = serde_json::from_str::<serde_json::Value>(schema_json) {
+            return Err(self.invalid(format!("{topic}: schema {schema_name} is not JSON: {e}")));
+        }
+        let r = self
+            .writer()?
+            .add_schema(schema_name, "jsonschema", schema_json.as_bytes());
+        let schema = self.check(r)?;
+        let r = self
+            .writer()?
+            .add_channel(schema, topic, "json", &BTreeMap::new());
+        let mcap_id = self.check(r)?;
+        self.json_topics.insert(
+            topic.to_owned(),
+            JsonTopic {
+                mcap_id,
+                sequence: 0,
+                schema_name: schema_name.to_owned(),
+            },
+        );
+        Ok(())
+    }
+
+    /// Before a write at acquisition time `t`: if `t` is a flush interval
+    /// past the last flush, closes the chunk and flushes what was written so
+    /// far (so with channels written in time order, all data before `t`).
+    fn maybe_flush(&mut self, t: f64) -> Result<(), RecordError> {
+        if !t.is_finite() {
+            return Ok(()); // the write itself reports it
+        }
+        match self.last_flush {
+            None => self.last_flush = Some(t),
+            Some(last) if t >= last + self.options.flush_interval_s => {
+                self.flush()?;
+                self.last_flush = Some(t);
+                self.flushed_until = Some(t);
+            }
+            Some(_) => {}
+        }
+        Ok(())
+    }
+
+    /// `start_time_ns + t`, rounded to the ns.
+    fn time_ns(&self, t: f64) -> Result<u64, RecordError> {
+        let ns = (t * 1e9).round();
+        if ns.is_finite()
+            && ns.abs() < 9e18
+            && let Some(v) = self.options.start_time_ns.checked_add_signed(ns as i64)
+        {
+            return Ok(v);
+        }
+        Err(self.invalid(format!("time {t} s out of range")))
+    }
+
+    fn writer(&mut self) -> Result<&mut mcap::Writer<BufWriter<File>>, RecordError> {
+        self.writer.as_mut().ok_or_else(|| finished(&self.path))
+    }
+
+    fn check<T>(&self, r: mcap::McapResult<T>) -> Result<T, RecordError> {
+        r.map_err(|e| mcap_error(&self.path, e))
+    }
+
+    fn invalid(&self, message: String) -> RecordError {
+        RecordError::Invalid {
+            path: self.path.clone(),
+            message,
+        }
+    }
+}
+
+impl Drop for Recorder {
+    /// Finishes an unfinished file, ignoring errors (never panics): callers
+    /// who care call [`Recorder::finish`].
+    fn drop(&mut self) {
+        if let Some(mut w) = self.writer.take() {
+            let _ = w.finish();
+            let _ = w.into_inner().flush();
+        }
+    }
+}
+
+fn mcap_error(path: &Path, e: mcap::McapError) -> RecordError {
+    match e {
+        mcap::McapError::Io(source) => RecordError::Io {
+            path: path.to_owned(),
+            source,
+        },
+        e => RecordError::Mcap {
+            path: path.to_owned(),
+            message: e.to_string(),
+        },
+    }
+}
+
+fn finished(path: &Path) -> RecordError {
+    RecordError::Invalid {
+        path: path.to_owned(),
+        message: "recorder already finished".into(),
+    }
+}
+
+/// Appends `codes` little-endian; `Err(i)` for the first code out of range.
+fn pack_codes(format: SampleFormat, codes: &[i32], out: &mut Vec<u8>) -> Result<(), usize> {
+    out.reserve(codes.len() * format.width());
+    for (i, &c) in codes.iter().enumerate() {
+        match format {
+            SampleFormat::S16Le => {
+                let c = i16::try_from(c).map_err(|_| i)?;
+                out.extend_from_slice(&c.to_le_bytes());
+            }
+            SampleFormat::S32Le => out.extend_from_slice(&c.to_le_bytes()),
+        }
+    }
+    Ok(())
+}
+
+/// The `/overall` message of a block (see `schemas/overall.json`).
+fn overall_json(block: &WaveformBlock, t0: f64, dt: f64, codes: &[i32]) -> serde_json::Value {
+    let n = codes.len() as f64;
+    let (mut sum, mut lo, mut hi) = (0.0, i32::MAX, i32::MIN);
+    for &c in codes {
+        sum += c as f64;
+        lo = lo.min(c);
+        hi = hi.max(c);
+    }
+    let mean_code = sum / n;
+    let var = codes
+        .iter()
+        .map(|&c| (c as f64 - mean_code).powi(2))
+        .sum::<f64>()
+        / n;
+    let value = |c: f64| block.offset + block.scale * c;
+    let (a, b) = (value(lo as f64), value(hi as f64));
+    serde_json::json!({
+        "t0": t0,
+        "duration": n * dt,
+        "channel": block.channel,
+        "unit": block.unit,
+        "count": codes.len(),
+        "mean": value(mean_code),
+        "rms": block.scale.abs() * var.sqrt(),
+        "peak_to_peak": (b - a).abs(),
+        "min": a.min(b),
+        "max": a.max(b),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn record_pack_and_overall() {
+        let mut out = Vec::new();
+        pack_codes(SampleFormat::S16Le, &[1, -2], &mut out).unwrap();
+        assert_eq!(out, [1, 0, 0xfe, 0xff]);
+        assert_eq!(
+            pack_codes(SampleFormat::S16Le, &[0, 40000], &mut out),
+            Err(1)
+        );
+        let block = WaveformBlock {
+            scale: -2.0,
+            offset: 1.0,
+            ..Default::default()
+        };
+        let v = overall_json(&block, 0.0, 0.5, &[1, -1, 1, -1]);
+        assert_eq!(v["mean"], 1.0);
+        assert_eq!(v["rms"], 2.0);
+        assert_eq!(v["peak_to_peak"], 4.0);
+        assert_eq!(v["min"], -1.0);
+        assert_eq!(v["duration"], 2.0);
+    }
+
+    #[test]
+    fn record_schemas_are_json_and_truth_says_so() {
+        for s in [
+            KEYPHASOR,
+            OVERALL,
+            TRUTH_NODES,
+            TRUTH_PEDESTAL,
+            TRUTH_CONTACTS,
+        ] {
+            let v: serde_json::Value = serde_json::from_str(s.json).unwrap();
+            assert_eq!(v["title"], s.name);
+        }
+        for s in [TRUTH_NODES, TRUTH_PEDESTAL, TRUTH_CONTACTS] {
+            assert!(s.json.contains("SIMULATION GROUND TRUTH, NOT MEASURED"));
+        }
+    }
+
+    #[test]
+    fn record_options_are_checked() {
+        let dir = std::env::temp_dir().join(format!("rotordaq_rec_opt_{}", std::process::id()));
+        for o in [
+            RecorderOptions::new().flush_interval(0.0),
+            RecorderOptions::new().compression_level(0),
+            RecorderOptions::new().chunk_size(0),
+        ] {
+            match Recorder::create(&dir, o) {
+                Err(RecordError::Invalid { path, .. }) => assert_eq!(path, dir),
+                Err(e) => panic!("{e}"),
+                Ok(_) => panic!("accepted"),
+            }
+        }
+    }
+}

@@ -1,0 +1,148 @@
+//! The protobuf waveform message and its schema.
+//!
+//! [`WaveformBlock`] is written by hand with `prost`'s derive (no code
+//! generation step) and mirrors `schemas/waveform_block.proto` field by field;
+//! the unit test below checks it against the descriptor set that `build.rs`
+//! compiles from that file, so the two cannot drift apart silently.
+
+/// Serialized `google.protobuf.FileDescriptorSet` of
+/// `schemas/waveform_block.proto` and its import
+/// `google/protobuf/timestamp.proto`, compiled by `build.rs` with protox. It is
+/// the data of the MCAP Schema record (encoding `protobuf`).
+pub const WAVEFORM_DESCRIPTOR_SET: &[u8] =
+    include_bytes!(concat!(env!("OUT_DIR"), "/waveform_block.fds"));
+
+/// Fully qualified message name: the MCAP Schema record's name.
+pub const WAVEFORM_SCHEMA_NAME: &str = "rotordaq.WaveformBlock";
+
+/// The `.proto` source, for documentation and for tools that want the text.
+pub const WAVEFORM_PROTO: &str = include_str!("../../schemas/waveform_block.proto");
+
+/// One block of consecutive raw samples of one channel (see the `.proto`).
+#[derive(Clone, PartialEq, prost::Message)]
+pub struct WaveformBlock {
+    /// Acquisition time of `codes[0]`.
+    #[prost(message, optional, tag = "1")]
+    pub t0: Option<prost_types::Timestamp>,
+    /// Sample interval, s.
+    #[prost(double, tag = "2")]
+    pub dt: f64,
+    /// Sample index of `codes[0]` since the run start.
+    #[prost(uint64, tag = "3")]
+    pub first_index: u64,
+    /// `"s16le"` or `"s32le"`.
+    #[prost(string, tag = "4")]
+    pub format: String,
+    /// Raw ADC codes, little-endian, packed per `format`.
+    #[prost(bytes = "vec", tag = "5")]
+    pub codes: Vec<u8>,
+    /// value = offset + scale * code.
+    #[prost(double, tag = "6")]
+    pub scale: f64,
+    #[prost(double, tag = "7")]
+    pub offset: f64,
+    #[prost(string, tag = "8")]
+    pub unit: String,
+    #[prost(string, tag = "9")]
+    pub channel: String,
+}
+
+impl WaveformBlock {
+    /// Decodes `codes` per `format` (`None` for an unknown format or a byte
+    /// count that is not a whole number of samples).
+    pub fn decode_codes(&self) -> Option<Vec<i32>> {
+        let width = super::SampleFormat::from_name(&self.format)?.width();
+        if !self.codes.len().is_multiple_of(width) {
+            return None;
+        }
+        Some(
+            self.codes
+                .chunks_exact(width)
+                .map(|c| match c {
+                    [a, b] => i16::from_le_bytes([*a, *b]) as i32,
+                    [a, b, c, d] => i32::from_le_bytes([*a, *b, *c, *d]),
+                    _ => unreachable!("width is 2 or 4"),
+                })
+                .collect(),
+        )
+    }
+
+    /// Engineering values `offset + scale * code`.
+    pub fn values(&self) -> Option<Vec<f64>> {
+        let codes = self.decode_codes()?;
+        Some(
+            codes
+                .iter()
+                .map(|&c| self.offset + self.scale * c as f64)
+                .collect(),
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use prost::Message;
+    use prost_types::field_descriptor_proto::Type;
+
+    /// The hand-written struct matches the compiled `.proto`: same names,
+    /// tags and wire types, and the set carries the Timestamp import.
+    #[test]
+    fn record_struct_matches_descriptor_set() {
+        let fds = prost_types::FileDescriptorSet::decode(WAVEFORM_DESCRIPTOR_SET).unwrap();
+        let names: Vec<&str> = fds.file.iter().map(|f| f.name()).collect();
+        assert!(
+            names.contains(&"google/protobuf/timestamp.proto"),
+            "{names:?}"
+        );
+        let file = fds
+            .file
+            .iter()
+            .find(|f| f.name() == "waveform_block.proto")
+            .unwrap();
+        assert_eq!(file.package(), "rotordaq");
+        let msg = &file.message_type[0];
+        assert_eq!(
+            format!("{}.{}", file.package(), msg.name()),
+            WAVEFORM_SCHEMA_NAME
+        );
+        let fields: Vec<(&str, i32, Type)> = msg
+            .field
+            .iter()
+            .map(|f| (f.name(), f.number(), f.r#type()))
+            .collect();
+        let expected = [
+            ("t0", 1, Type::Message),
+            ("dt", 2, Type::Double),
+            ("first_index", 3, Type::Uint64),
+            ("format", 4, Type::String),
+            ("codes", 5, Type::Bytes),
+            ("scale", 6, Type::Double),
+            ("offset", 7, Type::Double),
+            ("unit", 8, Type::String),
+            ("channel", 9, Type::String),
+        ];
+        assert_eq!(fields, expected);
+        assert_eq!(msg.field[0].type_name(), ".google.protobuf.Timestamp");
+
+        // And a message round-trips through prost.
+        let m = WaveformBlock {
+            t0: Some(prost_types::Timestamp {
+                seconds: 3,
+                nanos: 5,
+            }),
+            dt: 1e-3,
+            first_index: 7,
+            format: "s16le".into(),
+            codes: vec![0xff, 0xff, 2, 0],
+            scale: 0.5,
+            offset: 1.0,
+            unit: "V".into(),
+            channel: "c".into(),
+        };
+        let back = WaveformBlock::decode(m.encode_to_vec().as_slice()).unwrap();
+        assert_eq!(back, m);
+        assert_eq!(back.decode_codes(), Some(vec![-1, 2]));
+        assert_eq!(back.values(), Some(vec![0.5, 2.0]));
+    }
+}
