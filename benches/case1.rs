@@ -6,6 +6,7 @@
 //!     ROTORDAQ_BENCH_RUNS=5 cargo bench --bench case1
 
 use rotordaq::config::LoadedRun;
+use rotordaq::pipeline::{PipelineOptions, simulate_to_mcap};
 use rotordaq::solver::transient::run;
 use std::time::Instant;
 
@@ -35,6 +36,29 @@ fn bench(name: &str, runs: usize) -> f64 {
     m
 }
 
+/// The same run acquired (7 channels: 4 proximity probes, a pedestal
+/// accelerometer, 2 keyphasors) and recorded to MCAP with ground truth.
+fn bench_recorded(name: &str, runs: usize) -> f64 {
+    let loaded = LoadedRun::embedded(name).expect("embedded config");
+    let out = std::env::temp_dir().join(format!("rotordaq-bench-{}.mcap", std::process::id()));
+    let mut walls = Vec::new();
+    let mut bytes = 0;
+    for _ in 0..runs {
+        let t = Instant::now();
+        let s = simulate_to_mcap(&loaded, &out, &PipelineOptions::default()).expect("recorded run");
+        walls.push(t.elapsed().as_secs_f64());
+        bytes = s.record.bytes;
+    }
+    let _ = std::fs::remove_file(&out);
+    let m = median(walls.clone());
+    println!(
+        "{name:<26} recorded to MCAP ({:.1} MB): median {m:.3} s wall, runs {:?}",
+        bytes as f64 / 1e6,
+        walls.iter().map(|w| format!("{w:.3}")).collect::<Vec<_>>()
+    );
+    m
+}
+
 fn main() {
     // `cargo bench` passes --bench; `cargo test --benches` would pass nothing
     if std::env::args().any(|a| a == "--list") {
@@ -48,4 +72,6 @@ fn main() {
     let loose = bench("paper_case1_loose.toml", runs);
     let normal = bench("paper_case1_normal.toml", runs);
     println!("loose / normal wall-time ratio: {:.2}", loose / normal);
+    let recorded = bench_recorded("paper_case1_loose.toml", runs);
+    println!("recorded / simulation-only wall-time ratio (loose): {:.3}", recorded / loose);
 }

@@ -64,6 +64,8 @@ pub struct PipelineOptions {
     pub truth_interval: f64,
     /// Recorder settings.
     pub recorder: RecorderOptions,
+    /// Print `progress: t = X s` to stderr every simulated second.
+    pub progress: bool,
 }
 
 impl Default for PipelineOptions {
@@ -72,6 +74,7 @@ impl Default for PipelineOptions {
             truth: true,
             truth_interval: 1e-3,
             recorder: RecorderOptions::new(),
+            progress: false,
         }
     }
 }
@@ -87,6 +90,8 @@ struct Recording<'a> {
     impacts_done: usize,
     truth: bool,
     acquire: bool,
+    progress: bool,
+    steps_per_second: u64,
 }
 
 impl Recording<'_> {
@@ -187,6 +192,9 @@ impl RunObserver for Recording<'_> {
             self.write_truth(t, it)?;
         }
         self.steps += 1;
+        if self.progress && self.steps.is_multiple_of(self.steps_per_second) {
+            eprintln!("progress: t = {t:.3} s");
+        }
         if self.steps.is_multiple_of(256) {
             let (b, e) = self.acq.drain();
             self.write(b, e)?;
@@ -309,6 +317,8 @@ pub fn simulate_to_mcap(
         impacts_done: 0,
         truth: opts.truth,
         acquire: loaded.run.daq.enabled,
+        progress: opts.progress,
+        steps_per_second: ((1.0 / dt).round() as u64).max(1),
     };
     let result = run_model(loaded, &model, &mut obs);
     let (blocks, events) = obs.acq.finish();

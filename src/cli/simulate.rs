@@ -34,6 +34,9 @@ pub struct Args {
     /// Leave the `/truth/...` topics out of the MCAP file.
     #[arg(long)]
     no_truth: bool,
+    /// Report the simulated time on stderr every simulated second.
+    #[arg(long)]
+    progress: bool,
 }
 
 /// Runs `simulate`.
@@ -167,6 +170,7 @@ fn print_summary(model: &Model, summary: &RunSummary) {
 fn run_mcap(loaded: &LoadedRun, args: &Args) -> CliResult {
     let opts = PipelineOptions {
         truth: !args.no_truth,
+        progress: args.progress,
         ..PipelineOptions::default()
     };
     let model = Model::build(&loaded.rig, loaded.run.fault.as_ref())?;

@@ -1,0 +1,225 @@
+//! `rotordaq simulate` records MCAP: a generic Python client reads it, runs
+//! are reproducible, a killed recording keeps its data, bad DAQ input fails
+//! before any simulation, and the file stays small.
+
+use rotordaq::recording::Recording;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_rotordaq"))
+}
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("rotordaq-sim-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A run of the reference rig (case 1, loose) with a custom `[daq]` and
+/// duration, written next to a copy of the rig.
+fn write_run(dir: &Path, duration: f64, daq: &str) -> PathBuf {
+    write_case(dir, include_str!("../configs/paper_case1_loose.toml"), duration, daq)
+}
+
+fn write_case(dir: &Path, case: &str, duration: f64, daq: &str) -> PathBuf {
+    std::fs::write(dir.join("reference_rig.toml"), include_str!("../configs/reference_rig.toml")).unwrap();
+    let run = case
+        .replace("duration = 10.0", &format!("duration = {duration}"))
+        .replace("run_in = 1.0", "run_in = 0.2");
+    let p = dir.join("run.toml");
+    std::fs::write(&p, format!("{run}\n{daq}\n")).unwrap();
+    p
+}
+
+fn simulate(run: &Path, out: &Path, extra: &[&str]) -> String {
+    let o = bin()
+        .args(["simulate", "--config"])
+        .arg(run)
+        .arg("--out")
+        .arg(out)
+        .args(extra)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(o.status.success(), "simulate failed: {err}");
+    String::from_utf8_lossy(&o.stdout).to_string()
+}
+
+/// The Python interpreter of the interop virtual environment (`.ci/run`
+/// creates it and sets `ROTORDAQ_PYTHON`). Under CI its absence is an error.
+fn python() -> Option<String> {
+    match std::env::var("ROTORDAQ_PYTHON") {
+        Ok(p) => Some(p),
+        Err(_) if std::env::var_os("CI").is_some() => panic!("CI: ROTORDAQ_PYTHON must point to the interop venv's python"),
+        Err(_) => {
+            eprintln!("ROTORDAQ_PYTHON not set: the Python interop check is skipped outside CI");
+            None
+        }
+    }
+}
+
+/// PyPI's `mcap` + `mcap-protobuf-support` decode our file from the schema
+/// stored in it alone; the displacement they compute from the ADC codes
+/// matches the ground truth within the quantization (noise off) and within
+/// quantization plus noise (noise on). The normal case is used: its motion
+/// lies inside the anti-alias passband, whereas the impacts of the loose case
+/// put content above the filter corner into the truth that the acquisition
+/// rightly removes.
+#[test]
+fn python_mcap_client_decodes_and_matches_truth() {
+    let Some(py) = python() else { return };
+    let dir = tmpdir("interop");
+    // DC coupling so that absolute displacement is recorded; 20 V range for
+    // the -10 V gap voltage
+    for (noise, label) in [(false, "quiet"), (true, "noisy")] {
+        let daq = format!(
+            "[daq]\nnoise = {noise}\n[[daq.devices]]\nname = \"Dev1\"\ncoupling = \"dc\"\ninput_range = 20.0\n"
+        );
+        let run = write_case(&dir, include_str!("../configs/paper_case1_normal.toml"), 1.0, &daq);
+        let out = dir.join(format!("{label}.mcap"));
+        simulate(&run, &out, &[]);
+        let rec = Recording::open(&out).unwrap();
+        let channels: serde_json::Value = serde_json::from_str(&rec.metadata["daq"]["channels"]).unwrap();
+        let ch = channels.as_array().unwrap().iter().find(|c| c["name"] == "prox13x").unwrap();
+        let lsb_m = ch["lsb"].as_f64().unwrap() / ch["sensitivity"].as_f64().unwrap();
+        let delay = ch["filter_delay"].as_f64().unwrap();
+        // bound: half an LSB of quantization plus 0.1 LSB for the linear
+        // interpolation and filter-phase residuals; with noise, 5 sigma of
+        // the sensor and device noise at the ADC (about 0.6 mV rms)
+        let noise_m = if noise { 5.0 * 0.61e-3 / ch["sensitivity"].as_f64().unwrap() } else { 0.0 };
+        let tol = 0.6 * lsb_m + noise_m;
+        let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/interop/read_mcap.py");
+        let o = Command::new(&py)
+            .arg(script)
+            .arg(&out)
+            .args(["--expect", "/daq/Dev1/prox13x", "--expect", "/daq/Dev1/prox14y"])
+            .args(["--compare", "/daq/Dev1/prox13x=/truth/nodes:nodes[0].x"])
+            .args(["--compare", "/daq/Dev1/prox13y=/truth/nodes:nodes[0].y"])
+            .args(["--compare", "/daq/Dev1/prox14x=/truth/nodes:nodes[1].x"])
+            .arg("--tolerance")
+            .arg(tol.to_string())
+            .arg("--delay")
+            .arg(delay.to_string())
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&o.stdout);
+        eprintln!("{label}: tolerance {tol:e} m (lsb {lsb_m:e} m), delay {delay:e} s\n{stdout}");
+        assert!(o.status.success(), "python check failed: {stdout}{}", String::from_utf8_lossy(&o.stderr));
+    }
+}
+
+/// Same config and seed: bit-identical files; another seed: other noise.
+#[test]
+fn same_seed_same_bytes() {
+    let dir = tmpdir("determinism");
+    let run = write_run(&dir, 0.3, "");
+    let (a, b, c) = (dir.join("a.mcap"), dir.join("b.mcap"), dir.join("c.mcap"));
+    simulate(&run, &a, &[]);
+    simulate(&run, &b, &[]);
+    simulate(&run, &c, &["--seed", "7"]);
+    let (a, b, c) = (std::fs::read(a).unwrap(), std::fs::read(b).unwrap(), std::fs::read(c).unwrap());
+    assert_eq!(a, b, "same seed, different bytes");
+    assert_ne!(a, c, "another seed, same bytes");
+    // only the noise differs: the truth is the same
+    let ra = Recording::open(&dir.join("a.mcap")).unwrap();
+    let rc = Recording::open(&dir.join("c.mcap")).unwrap();
+    assert_eq!(ra.json["/truth/nodes"].len(), rc.json["/truth/nodes"].len());
+    assert_eq!(ra.json["/truth/nodes"][100].1, rc.json["/truth/nodes"][100].1);
+    let (wa, wc) = (ra.waveform("prox13x").unwrap(), rc.waveform("prox13x").unwrap());
+    assert_ne!(wa.values, wc.values);
+}
+
+/// A recording process killed with SIGKILL leaves a readable file holding
+/// everything up to about the last second before the kill.
+#[test]
+fn killed_recording_keeps_its_data() {
+    let dir = tmpdir("kill");
+    let run = write_run(&dir, 60.0, "");
+    let out = dir.join("killed.mcap");
+    let mut child = bin()
+        .args(["simulate", "--progress", "--config"])
+        .arg(&run)
+        .arg("--out")
+        .arg(&out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // read progress lines "t = X s" until the run is past 3 s of output
+    use std::io::BufRead;
+    let stderr = child.stderr.take().unwrap();
+    let mut reached = 0.0;
+    let start = Instant::now();
+    for line in std::io::BufReader::new(stderr).lines() {
+        let line = line.unwrap();
+        if let Some(t) = line.strip_prefix("progress: t = ").and_then(|r| r.split(' ').next()) {
+            reached = t.parse::<f64>().unwrap();
+            if reached >= 3.0 {
+                break;
+            }
+        }
+        assert!(start.elapsed() < Duration::from_secs(120), "no progress");
+    }
+    // SIGKILL: no destructor, no finish()
+    child.kill().unwrap();
+    let _ = child.wait();
+    let rec = Recording::open(&out).unwrap();
+    assert!(!rec.warnings.is_empty(), "a killed file must be reported as unfinished");
+    for w in &rec.waveforms {
+        let end = w.t_start + w.duration();
+        assert!(end >= reached - 1.2, "{}: data up to {end} s, the run had reached {reached} s", w.name);
+    }
+    let nodes = &rec.json["/truth/nodes"];
+    assert!(nodes.last().unwrap().0 >= reached - 1.2);
+    // the metadata and attachments written at the start survive
+    assert!(rec.metadata.contains_key("rig") && rec.metadata.contains_key("run"));
+    assert_eq!(rec.attachments.len(), 2);
+}
+
+/// A 16-bit channel costs at most 2.2 bytes per sample on disk, overhead
+/// (truth off) included.
+#[test]
+fn sixteen_bit_channels_cost_at_most_2_2_bytes_per_sample() {
+    let dir = tmpdir("size");
+    let run = write_run(&dir, 3.0, "");
+    let out = dir.join("size.mcap");
+    simulate(&run, &out, &["--no-truth"]);
+    let rec = Recording::open(&out).unwrap();
+    let samples: u64 = rec.waveforms.iter().map(|w| w.samples).sum();
+    assert!(rec.waveforms.iter().all(|w| w.format == "s16le"));
+    let per = rec.bytes as f64 / samples as f64;
+    eprintln!("{} bytes for {samples} samples: {per:.3} bytes/sample", rec.bytes);
+    assert!(per <= 2.2, "{per} bytes per sample");
+}
+
+/// Bad acquisition input fails before any simulation, naming the key.
+#[test]
+fn bad_daq_input_fails_before_simulating() {
+    let dir = tmpdir("baddaq");
+    let cases = [
+        ("[[daq.sensors]]\nname = \"p\"\nkind = \"proximity\"\nnode = 99\n", "node 99"),
+        ("[[daq.devices]]\nname = \"Dev1\"\nsample_rate = 60000.0\n", "sample_rate"),
+        ("[[daq.devices]]\nname = \"Dev1\"\nbits = 40\n", "bits"),
+        ("[[daq.devices]]\nname = \"Dev1\"\ninput_range = 0.0\n", "input_range"),
+        (
+            "[[daq.sensors]]\nname = \"p\"\nkind = \"proximity\"\nnode = 13\n[[daq.sensors]]\nname = \"p\"\nkind = \"proximity\"\nnode = 14\n",
+            "duplicate",
+        ),
+    ];
+    for (daq, needle) in cases {
+        let run = write_run(&dir, 5.0, &format!("[daq]\n{}", daq.trim_start_matches("[daq]\n")));
+        let out = dir.join("bad.mcap");
+        let _ = std::fs::remove_file(&out);
+        let t = Instant::now();
+        let o = bin().args(["simulate", "--config"]).arg(&run).arg("--out").arg(&out).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "accepted: {daq}");
+        assert!(!err.contains("panicked"), "{err}");
+        assert!(err.contains(needle), "`{needle}` not in: {err}");
+        assert!(err.contains("run.toml"), "file not named: {err}");
+        assert!(!out.exists(), "a file was created for a rejected config");
+        assert!(t.elapsed() < Duration::from_secs(5), "it simulated before failing");
+    }
+}
