@@ -73,5 +73,8 @@ fn main() {
     let normal = bench("paper_case1_normal.toml", runs);
     println!("loose / normal wall-time ratio: {:.2}", loose / normal);
     let recorded = bench_recorded("paper_case1_loose.toml", runs);
-    println!("recorded / simulation-only wall-time ratio (loose): {:.3}", recorded / loose);
+    println!(
+        "recorded / simulation-only wall-time ratio (loose): {:.3}",
+        recorded / loose
+    );
 }

@@ -20,11 +20,20 @@ fn tmpdir(name: &str) -> PathBuf {
 /// A run of the reference rig (case 1, loose) with a custom `[daq]` and
 /// duration, written next to a copy of the rig.
 fn write_run(dir: &Path, duration: f64, daq: &str) -> PathBuf {
-    write_case(dir, include_str!("../configs/paper_case1_loose.toml"), duration, daq)
+    write_case(
+        dir,
+        include_str!("../configs/paper_case1_loose.toml"),
+        duration,
+        daq,
+    )
 }
 
 fn write_case(dir: &Path, case: &str, duration: f64, daq: &str) -> PathBuf {
-    std::fs::write(dir.join("reference_rig.toml"), include_str!("../configs/reference_rig.toml")).unwrap();
+    std::fs::write(
+        dir.join("reference_rig.toml"),
+        include_str!("../configs/reference_rig.toml"),
+    )
+    .unwrap();
     let run = case
         .replace("duration = 10.0", &format!("duration = {duration}"))
         .replace("run_in = 1.0", "run_in = 0.2");
@@ -52,7 +61,9 @@ fn simulate(run: &Path, out: &Path, extra: &[&str]) -> String {
 fn python() -> Option<String> {
     match std::env::var("ROTORDAQ_PYTHON") {
         Ok(p) => Some(p),
-        Err(_) if std::env::var_os("CI").is_some() => panic!("CI: ROTORDAQ_PYTHON must point to the interop venv's python"),
+        Err(_) if std::env::var_os("CI").is_some() => {
+            panic!("CI: ROTORDAQ_PYTHON must point to the interop venv's python")
+        }
         Err(_) => {
             eprintln!("ROTORDAQ_PYTHON not set: the Python interop check is skipped outside CI");
             None
@@ -77,24 +88,44 @@ fn python_mcap_client_decodes_and_matches_truth() {
         let daq = format!(
             "[daq]\nnoise = {noise}\n[[daq.devices]]\nname = \"Dev1\"\ncoupling = \"dc\"\ninput_range = 20.0\n"
         );
-        let run = write_case(&dir, include_str!("../configs/paper_case1_normal.toml"), 1.0, &daq);
+        let run = write_case(
+            &dir,
+            include_str!("../configs/paper_case1_normal.toml"),
+            1.0,
+            &daq,
+        );
         let out = dir.join(format!("{label}.mcap"));
         simulate(&run, &out, &[]);
         let rec = Recording::open(&out).unwrap();
-        let channels: serde_json::Value = serde_json::from_str(&rec.metadata["daq"]["channels"]).unwrap();
-        let ch = channels.as_array().unwrap().iter().find(|c| c["name"] == "prox13x").unwrap();
+        let channels: serde_json::Value =
+            serde_json::from_str(&rec.metadata["daq"]["channels"]).unwrap();
+        let ch = channels
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|c| c["name"] == "prox13x")
+            .unwrap();
         let lsb_m = ch["lsb"].as_f64().unwrap() / ch["sensitivity"].as_f64().unwrap();
         let delay = ch["filter_delay"].as_f64().unwrap();
         // bound: half an LSB of quantization plus 0.1 LSB for the linear
         // interpolation and filter-phase residuals; with noise, 5 sigma of
         // the sensor and device noise at the ADC (about 0.6 mV rms)
-        let noise_m = if noise { 5.0 * 0.61e-3 / ch["sensitivity"].as_f64().unwrap() } else { 0.0 };
+        let noise_m = if noise {
+            5.0 * 0.61e-3 / ch["sensitivity"].as_f64().unwrap()
+        } else {
+            0.0
+        };
         let tol = 0.6 * lsb_m + noise_m;
         let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/interop/read_mcap.py");
         let o = Command::new(&py)
             .arg(script)
             .arg(&out)
-            .args(["--expect", "/daq/Dev1/prox13x", "--expect", "/daq/Dev1/prox14y"])
+            .args([
+                "--expect",
+                "/daq/Dev1/prox13x",
+                "--expect",
+                "/daq/Dev1/prox14y",
+            ])
             .args(["--compare", "/daq/Dev1/prox13x=/truth/nodes:nodes[0].x"])
             .args(["--compare", "/daq/Dev1/prox13y=/truth/nodes:nodes[0].y"])
             .args(["--compare", "/daq/Dev1/prox14x=/truth/nodes:nodes[1].x"])
@@ -106,7 +137,11 @@ fn python_mcap_client_decodes_and_matches_truth() {
             .unwrap();
         let stdout = String::from_utf8_lossy(&o.stdout);
         eprintln!("{label}: tolerance {tol:e} m (lsb {lsb_m:e} m), delay {delay:e} s\n{stdout}");
-        assert!(o.status.success(), "python check failed: {stdout}{}", String::from_utf8_lossy(&o.stderr));
+        assert!(
+            o.status.success(),
+            "python check failed: {stdout}{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
     }
 }
 
@@ -119,15 +154,25 @@ fn same_seed_same_bytes() {
     simulate(&run, &a, &[]);
     simulate(&run, &b, &[]);
     simulate(&run, &c, &["--seed", "7"]);
-    let (a, b, c) = (std::fs::read(a).unwrap(), std::fs::read(b).unwrap(), std::fs::read(c).unwrap());
+    let (a, b, c) = (
+        std::fs::read(a).unwrap(),
+        std::fs::read(b).unwrap(),
+        std::fs::read(c).unwrap(),
+    );
     assert_eq!(a, b, "same seed, different bytes");
     assert_ne!(a, c, "another seed, same bytes");
     // only the noise differs: the truth is the same
     let ra = Recording::open(&dir.join("a.mcap")).unwrap();
     let rc = Recording::open(&dir.join("c.mcap")).unwrap();
     assert_eq!(ra.json["/truth/nodes"].len(), rc.json["/truth/nodes"].len());
-    assert_eq!(ra.json["/truth/nodes"][100].1, rc.json["/truth/nodes"][100].1);
-    let (wa, wc) = (ra.waveform("prox13x").unwrap(), rc.waveform("prox13x").unwrap());
+    assert_eq!(
+        ra.json["/truth/nodes"][100].1,
+        rc.json["/truth/nodes"][100].1
+    );
+    let (wa, wc) = (
+        ra.waveform("prox13x").unwrap(),
+        rc.waveform("prox13x").unwrap(),
+    );
     assert_ne!(wa.values, wc.values);
 }
 
@@ -154,7 +199,10 @@ fn killed_recording_keeps_its_data() {
     let start = Instant::now();
     for line in std::io::BufReader::new(stderr).lines() {
         let line = line.unwrap();
-        if let Some(t) = line.strip_prefix("progress: t = ").and_then(|r| r.split(' ').next()) {
+        if let Some(t) = line
+            .strip_prefix("progress: t = ")
+            .and_then(|r| r.split(' ').next())
+        {
             reached = t.parse::<f64>().unwrap();
             if reached >= 3.0 {
                 break;
@@ -166,10 +214,17 @@ fn killed_recording_keeps_its_data() {
     child.kill().unwrap();
     let _ = child.wait();
     let rec = Recording::open(&out).unwrap();
-    assert!(!rec.warnings.is_empty(), "a killed file must be reported as unfinished");
+    assert!(
+        !rec.warnings.is_empty(),
+        "a killed file must be reported as unfinished"
+    );
     for w in &rec.waveforms {
         let end = w.t_start + w.duration();
-        assert!(end >= reached - 1.2, "{}: data up to {end} s, the run had reached {reached} s", w.name);
+        assert!(
+            end >= reached - 1.2,
+            "{}: data up to {end} s, the run had reached {reached} s",
+            w.name
+        );
     }
     let nodes = &rec.json["/truth/nodes"];
     assert!(nodes.last().unwrap().0 >= reached - 1.2);
@@ -190,7 +245,10 @@ fn sixteen_bit_channels_cost_at_most_2_2_bytes_per_sample() {
     let samples: u64 = rec.waveforms.iter().map(|w| w.samples).sum();
     assert!(rec.waveforms.iter().all(|w| w.format == "s16le"));
     let per = rec.bytes as f64 / samples as f64;
-    eprintln!("{} bytes for {samples} samples: {per:.3} bytes/sample", rec.bytes);
+    eprintln!(
+        "{} bytes for {samples} samples: {per:.3} bytes/sample",
+        rec.bytes
+    );
     assert!(per <= 2.2, "{per} bytes per sample");
 }
 
@@ -199,27 +257,49 @@ fn sixteen_bit_channels_cost_at_most_2_2_bytes_per_sample() {
 fn bad_daq_input_fails_before_simulating() {
     let dir = tmpdir("baddaq");
     let cases = [
-        ("[[daq.sensors]]\nname = \"p\"\nkind = \"proximity\"\nnode = 99\n", "node 99"),
-        ("[[daq.devices]]\nname = \"Dev1\"\nsample_rate = 60000.0\n", "sample_rate"),
+        (
+            "[[daq.sensors]]\nname = \"p\"\nkind = \"proximity\"\nnode = 99\n",
+            "node 99",
+        ),
+        (
+            "[[daq.devices]]\nname = \"Dev1\"\nsample_rate = 60000.0\n",
+            "sample_rate",
+        ),
         ("[[daq.devices]]\nname = \"Dev1\"\nbits = 40\n", "bits"),
-        ("[[daq.devices]]\nname = \"Dev1\"\ninput_range = 0.0\n", "input_range"),
+        (
+            "[[daq.devices]]\nname = \"Dev1\"\ninput_range = 0.0\n",
+            "input_range",
+        ),
         (
             "[[daq.sensors]]\nname = \"p\"\nkind = \"proximity\"\nnode = 13\n[[daq.sensors]]\nname = \"p\"\nkind = \"proximity\"\nnode = 14\n",
             "duplicate",
         ),
     ];
     for (daq, needle) in cases {
-        let run = write_run(&dir, 5.0, &format!("[daq]\n{}", daq.trim_start_matches("[daq]\n")));
+        let run = write_run(
+            &dir,
+            5.0,
+            &format!("[daq]\n{}", daq.trim_start_matches("[daq]\n")),
+        );
         let out = dir.join("bad.mcap");
         let _ = std::fs::remove_file(&out);
         let t = Instant::now();
-        let o = bin().args(["simulate", "--config"]).arg(&run).arg("--out").arg(&out).output().unwrap();
+        let o = bin()
+            .args(["simulate", "--config"])
+            .arg(&run)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(!o.status.success(), "accepted: {daq}");
         assert!(!err.contains("panicked"), "{err}");
         assert!(err.contains(needle), "`{needle}` not in: {err}");
         assert!(err.contains("run.toml"), "file not named: {err}");
         assert!(!out.exists(), "a file was created for a rejected config");
-        assert!(t.elapsed() < Duration::from_secs(5), "it simulated before failing");
+        assert!(
+            t.elapsed() < Duration::from_secs(5),
+            "it simulated before failing"
+        );
     }
 }
