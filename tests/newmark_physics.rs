@@ -258,3 +258,20 @@ fn run_up_settles_on_the_steady_state_response() {
         "60 Hz at node 11: {got:e} vs steady state {expect:e}"
     );
 }
+
+/// An exploding state stops the run with the time and the DOF.
+#[test]
+fn divergence_names_time_and_dof() {
+    use rotordaq::solver::transient::{RunError, run_trace};
+    let mut loaded = LoadedRun::embedded("paper_case1_loose.toml").unwrap();
+    loaded.run.solver.divergence_limit = 2e-5; // below the loose motion
+    loaded.run.solver.run_in = 0.0;
+    loaded.run.solver.duration = 0.5;
+    let err = match run_trace(&loaded) {
+        Err(RunError::Solver(e)) => e.to_string(),
+        Err(e) => panic!("unexpected error {e}"),
+        Ok(_) => panic!("no divergence reported"),
+    };
+    assert!(err.contains("diverged at t = "), "{err}");
+    assert!(err.contains("node ") || err.contains("pedestal "), "{err}");
+}
