@@ -40,18 +40,23 @@ kxx = 2e7
 kyy = 2e7
 "#;
 
+/// The conservative shaft and an initial deflection mixing many modes.
+fn conservative_model() -> (Model, Vec<f64>) {
+    let rig = parse_rig(CONSERVATIVE_RIG, "conservative.toml").unwrap();
+    let model = Model::build(&rig, None).unwrap();
+    let u0 = (0..model.ndof)
+        .map(|i| 1e-5 * ((i * 7 % 11) as f64 - 5.0) / 5.0)
+        .collect();
+    (model, u0)
+}
+
 /// Average-acceleration Newmark is the trapezoidal rule, which preserves the
 /// quadratic invariant v'Mv/2 + u'Ku/2 of a linear undamped system exactly
 /// (up to round-off), gyroscopic terms included.
 #[test]
 fn average_acceleration_conserves_energy_over_1e5_steps() {
-    let rig = parse_rig(CONSERVATIVE_RIG, "conservative.toml").unwrap();
-    let model = Model::build(&rig, None).unwrap();
+    let (model, u0) = conservative_model();
     let n = model.ndof;
-    // an initial deflection mixing many modes
-    let u0: Vec<f64> = (0..n)
-        .map(|i| 1e-5 * ((i * 7 % 11) as f64 - 5.0) / 5.0)
-        .collect();
     let speeds = SpeedProfile::constant(&[6000.0]);
     let p = NewmarkParams {
         dt: 1e-5,
@@ -78,12 +83,8 @@ fn average_acceleration_conserves_energy_over_1e5_steps() {
 /// that the conservation test above measures something.
 #[test]
 fn dissipative_newmark_loses_energy() {
-    let rig = parse_rig(CONSERVATIVE_RIG, "conservative.toml").unwrap();
-    let model = Model::build(&rig, None).unwrap();
+    let (model, u0) = conservative_model();
     let n = model.ndof;
-    let u0: Vec<f64> = (0..n)
-        .map(|i| 1e-5 * ((i * 7 % 11) as f64 - 5.0) / 5.0)
-        .collect();
     let p = NewmarkParams {
         dt: 1e-5,
         gamma: 0.6,
