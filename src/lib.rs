@@ -6,6 +6,7 @@
 //! Newmark stepping, modal and harmonic analysis) -> [`spectrum`] (line
 //! amplitudes used by the checks and summaries).
 
+pub mod analysis;
 pub mod config;
 pub mod daq;
 pub mod linalg;

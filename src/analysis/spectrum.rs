@@ -1,0 +1,379 @@
+//! One-sided amplitude spectra and Welch power spectral densities.
+//!
+//! Bin `k` of an `N`-point record is at `k fs / N`, `k = 0 ..= N/2`
+//! (`N/2 + 1` bins for even `N`, `(N+1)/2` for odd `N`). Windows are the
+//! periodic forms of [`Window`]. FFTs come from RustFFT (unnormalised
+//! forward transform `X_k = sum_n x_n e^{-2 pi i k n / N}`); plans are cached
+//! per length in a thread-local planner and buffers are reused across
+//! segments.
+
+use super::{AnalysisError, Window, invalid};
+use rustfft::{Fft, FftPlanner, num_complex::Complex};
+use std::cell::RefCell;
+use std::sync::Arc;
+
+thread_local! {
+    static PLANNER: RefCell<FftPlanner<f64>> = RefCell::new(FftPlanner::new());
+}
+
+/// Forward FFT plan of length `n` from the thread's cached planner.
+pub(crate) fn plan(n: usize) -> Arc<dyn Fft<f64>> {
+    PLANNER.with(|p| p.borrow_mut().plan_fft_forward(n))
+}
+
+/// Amplitude scaling of a one-sided spectrum. With `S = sum(w)`, a bin other
+/// than DC and Nyquist holds `2 |X_k| / S` for `Peak`; DC and Nyquist hold
+/// `|X_k| / S`. `Rms` and `PeakToPeak` multiply every bin by `1/sqrt(2)` and
+/// `2` respectively (uniformly, DC included).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Scaling {
+    /// 0-peak amplitude `A` of `A cos(2 pi f t + p)` on a bin.
+    Peak,
+    /// RMS `A / sqrt(2)`.
+    Rms,
+    /// Peak-to-peak `2 A`.
+    PeakToPeak,
+}
+
+impl Scaling {
+    fn factor(self) -> f64 {
+        match self {
+            Scaling::Peak => 1.0,
+            Scaling::Rms => std::f64::consts::FRAC_1_SQRT_2,
+            Scaling::PeakToPeak => 2.0,
+        }
+    }
+
+    fn suffix(self) -> &'static str {
+        match self {
+            Scaling::Peak => "0-pk",
+            Scaling::Rms => "rms",
+            Scaling::PeakToPeak => "pk-pk",
+        }
+    }
+}
+
+/// Trend removed from each record or segment before windowing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Detrend {
+    /// Use the samples as they are.
+    None,
+    /// Subtract the record's (segment's) mean (scipy `detrend='constant'`).
+    Constant,
+}
+
+/// How Welch segments are combined.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Average {
+    /// Arithmetic mean. For the PSD: mean of `|X|^2` (scipy `average='mean'`);
+    /// for amplitudes: mean of magnitudes.
+    Linear,
+    /// Root-mean-square of magnitudes (for amplitudes; for the PSD identical
+    /// to `Linear`, since the PSD already averages powers).
+    Rms,
+    /// Per-bin maximum over segments.
+    PeakHold,
+}
+
+/// A one-sided spectrum: `values[k]` at `freqs[k]` Hz.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Spectrum {
+    pub freqs: Vec<f64>,
+    pub values: Vec<f64>,
+    /// Appended to the signal's unit: `"0-pk"`, `"rms"`, `"pk-pk"` for
+    /// amplitudes, `"^2/Hz"` for a PSD.
+    pub unit_suffix: &'static str,
+    /// Window used (needed by window-model peak interpolation).
+    pub window: Window,
+}
+
+impl Spectrum {
+    /// Bin spacing in Hz (0 for fewer than two bins).
+    pub fn df(&self) -> f64 {
+        if self.freqs.len() > 1 {
+            self.freqs[1] - self.freqs[0]
+        } else {
+            0.0
+        }
+    }
+}
+
+/// Welch segmentation and averaging, mirroring `scipy.signal.welch`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WelchOptions {
+    pub window: Window,
+    /// Samples per segment (`nperseg`).
+    pub segment_len: usize,
+    /// Samples shared by consecutive segments (`noverlap`), `< segment_len`.
+    pub overlap: usize,
+    pub detrend: Detrend,
+    pub average: Average,
+}
+
+impl Default for WelchOptions {
+    /// Hann, 1024 samples, 50 % overlap, mean removed, linear averaging.
+    fn default() -> Self {
+        WelchOptions {
+            window: Window::Hann,
+            segment_len: 1024,
+            overlap: 512,
+            detrend: Detrend::Constant,
+            average: Average::Linear,
+        }
+    }
+}
+
+/// Frequencies of the one-sided bins of an `n`-point DFT.
+fn one_sided_freqs(n: usize, fs: f64) -> Vec<f64> {
+    (0..n / 2 + 1).map(|k| k as f64 * fs / n as f64).collect()
+}
+
+/// True if bin `k` of an `n`-point DFT is doubled in a one-sided spectrum
+/// (everything except DC and, for even `n`, Nyquist).
+fn doubled(k: usize, n: usize) -> bool {
+    k != 0 && !(n.is_multiple_of(2) && k == n / 2)
+}
+
+fn check_fs(fs: f64) -> Result<(), AnalysisError> {
+    if fs.is_finite() && fs > 0.0 {
+        Ok(())
+    } else {
+        invalid(format!("sampling rate must be positive, got {fs}"))
+    }
+}
+
+/// Windowed one-sided magnitudes `|X_k|` of successive segments, handed to
+/// `each` one segment at a time (buffers reused).
+fn for_each_segment(
+    x: &[f64],
+    win: &[f64],
+    step: usize,
+    detrend: Detrend,
+    mut each: impl FnMut(&[Complex<f64>]),
+) {
+    let n = win.len();
+    let fft = plan(n);
+    let mut buf = vec![Complex::new(0.0, 0.0); n];
+    let mut scratch = vec![Complex::new(0.0, 0.0); fft.get_inplace_scratch_len()];
+    let mut start = 0;
+    while start + n <= x.len() {
+        let seg = &x[start..start + n];
+        let mean = match detrend {
+            Detrend::None => 0.0,
+            Detrend::Constant => seg.iter().sum::<f64>() / n as f64,
+        };
+        for ((b, &v), &w) in buf.iter_mut().zip(seg).zip(win) {
+            *b = Complex::new((v - mean) * w, 0.0);
+        }
+        fft.process_with_scratch(&mut buf, &mut scratch);
+        each(&buf[..n / 2 + 1]);
+        start += step;
+    }
+}
+
+/// One-sided amplitude spectrum of the whole record `x` (one FFT of length
+/// `x.len()`, no zero padding), scaled per [`Scaling`]. `detrend` says
+/// whether the mean is removed first (it then leaves bin 0 near zero).
+/// An on-bin tone reads its exact amplitude with any window; off-bin it
+/// reads low by the window's scalloping unless interpolated
+/// ([`super::find_peaks`]) or using [`Window::FlatTop`].
+pub fn amplitude_spectrum(
+    x: &[f64],
+    fs: f64,
+    window: Window,
+    scaling: Scaling,
+    detrend: Detrend,
+) -> Result<Spectrum, AnalysisError> {
+    check_fs(fs)?;
+    if x.len() < 2 {
+        return Err(AnalysisError::TooShort {
+            needed: 2,
+            got: x.len(),
+        });
+    }
+    let n = x.len();
+    let win = window.periodic(n);
+    let s: f64 = win.iter().sum();
+    let mut values = Vec::with_capacity(n / 2 + 1);
+    for_each_segment(x, &win, n, detrend, |bins| {
+        values.extend(bins.iter().enumerate().map(|(k, c)| {
+            let d = if doubled(k, n) { 2.0 } else { 1.0 };
+            d * c.norm() / s * scaling.factor()
+        }))
+    });
+    Ok(Spectrum {
+        freqs: one_sided_freqs(n, fs),
+        values,
+        unit_suffix: scaling.suffix(),
+        window,
+    })
+}
+
+fn check_welch(x: &[f64], fs: f64, o: &WelchOptions) -> Result<(), AnalysisError> {
+    check_fs(fs)?;
+    if o.segment_len < 2 {
+        return invalid("segment_len must be at least 2");
+    }
+    if o.overlap >= o.segment_len {
+        return invalid(format!(
+            "overlap {} must be less than segment_len {}",
+            o.overlap, o.segment_len
+        ));
+    }
+    if x.len() < o.segment_len {
+        return Err(AnalysisError::TooShort {
+            needed: o.segment_len,
+            got: x.len(),
+        });
+    }
+    Ok(())
+}
+
+/// Combine per-segment bin values (`power` = squared quantity) per `average`.
+struct Accumulator {
+    acc: Vec<f64>,
+    count: usize,
+    average: Average,
+}
+
+impl Accumulator {
+    fn new(len: usize, average: Average) -> Self {
+        Accumulator {
+            acc: vec![0.0; len],
+            count: 0,
+            average,
+        }
+    }
+
+    /// Add one segment; `v` is the per-bin quantity, `sq` whether `Rms`
+    /// should square it (amplitudes) or not (powers).
+    fn add(&mut self, v: impl Iterator<Item = f64>, sq: bool) {
+        for (a, v) in self.acc.iter_mut().zip(v) {
+            match self.average {
+                Average::PeakHold => *a = a.max(v),
+                Average::Rms if sq => *a += v * v,
+                _ => *a += v,
+            }
+        }
+        self.count += 1;
+    }
+
+    fn finish(mut self, sq: bool) -> Vec<f64> {
+        let c = self.count.max(1) as f64;
+        for a in &mut self.acc {
+            match self.average {
+                Average::PeakHold => {}
+                Average::Rms if sq => *a = (*a / c).sqrt(),
+                _ => *a /= c,
+            }
+        }
+        self.acc
+    }
+}
+
+/// Welch power spectral density in unit^2/Hz, exactly
+/// `scipy.signal.welch(x, fs, window, nperseg=segment_len,
+/// noverlap=overlap, detrend, scaling='density', average='mean')`:
+/// segments start at `0, step, 2 step, ...` (`step = segment_len - overlap`)
+/// and only whole segments are used (trailing samples are dropped); each is
+/// detrended, windowed, and `|X_k|^2 / (fs sum(w^2))` is doubled for all bins
+/// but DC and Nyquist. Summing the PSD times `df` gives the variance.
+pub fn welch_psd(x: &[f64], fs: f64, o: &WelchOptions) -> Result<Spectrum, AnalysisError> {
+    check_welch(x, fs, o)?;
+    let n = o.segment_len;
+    let win = o.window.periodic(n);
+    let scale = 1.0 / (fs * win.iter().map(|w| w * w).sum::<f64>());
+    let mut acc = Accumulator::new(n / 2 + 1, o.average);
+    for_each_segment(x, &win, n - o.overlap, o.detrend, |bins| {
+        let p = bins.iter().enumerate().map(|(k, c)| {
+            let d = if doubled(k, n) { 2.0 } else { 1.0 };
+            d * c.norm_sqr() * scale
+        });
+        acc.add(p, false);
+    });
+    Ok(Spectrum {
+        freqs: one_sided_freqs(n, fs),
+        values: acc.finish(false),
+        unit_suffix: "^2/Hz",
+        window: o.window,
+    })
+}
+
+/// Averaged one-sided amplitude spectrum with Welch segmentation: each
+/// segment scaled as in [`amplitude_spectrum`], then combined per
+/// `o.average` (linear mean of magnitudes, RMS of magnitudes, or peak hold).
+/// For a steady tone all three agree; on noise, linear < RMS < peak hold.
+pub fn welch_amplitude(
+    x: &[f64],
+    fs: f64,
+    o: &WelchOptions,
+    scaling: Scaling,
+) -> Result<Spectrum, AnalysisError> {
+    check_welch(x, fs, o)?;
+    let n = o.segment_len;
+    let win = o.window.periodic(n);
+    let s: f64 = win.iter().sum();
+    let mut acc = Accumulator::new(n / 2 + 1, o.average);
+    for_each_segment(x, &win, n - o.overlap, o.detrend, |bins| {
+        let a = bins.iter().enumerate().map(|(k, c)| {
+            let d = if doubled(k, n) { 2.0 } else { 1.0 };
+            d * c.norm() / s * scaling.factor()
+        });
+        acc.add(a, true);
+    });
+    Ok(Spectrum {
+        freqs: one_sided_freqs(n, fs),
+        values: acc.finish(true),
+        unit_suffix: scaling.suffix(),
+        window: o.window,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    #[test]
+    fn on_bin_tone_and_dc() {
+        let (n, fs) = (256, 256.0);
+        let x: Vec<f64> = (0..n)
+            .map(|k| 0.25 + 1.5 * (2.0 * PI * 10.0 * k as f64 / fs).cos())
+            .collect();
+        for w in [Window::Rectangular, Window::Hann, Window::FlatTop] {
+            let s = amplitude_spectrum(&x, fs, w, Scaling::Peak, Detrend::None).unwrap();
+            assert!((s.values[10] - 1.5).abs() < 1e-12, "{w:?}");
+            assert!((s.values[0] - 0.25).abs() < 1e-12, "{w:?}");
+        }
+        let s = amplitude_spectrum(&x, fs, Window::Hann, Scaling::Rms, Detrend::Constant).unwrap();
+        assert!((s.values[10] - 1.5 / 2f64.sqrt()).abs() < 1e-12);
+        assert!(s.values[0].abs() < 1e-12);
+    }
+
+    #[test]
+    fn errors_on_short_input() {
+        assert!(
+            amplitude_spectrum(&[1.0], 1.0, Window::Hann, Scaling::Peak, Detrend::None).is_err()
+        );
+        let o = WelchOptions::default();
+        assert!(welch_psd(&[0.0; 100], 1.0, &o).is_err());
+        let bad = WelchOptions { overlap: 1024, ..o };
+        assert!(welch_psd(&[0.0; 2048], 1.0, &bad).is_err());
+    }
+
+    #[test]
+    fn welch_amplitude_averages() {
+        let fs = 1024.0;
+        let x: Vec<f64> = (0..8192)
+            .map(|k| 2.0 * (2.0 * PI * 64.0 * k as f64 / fs).sin())
+            .collect();
+        for average in [Average::Linear, Average::Rms, Average::PeakHold] {
+            let o = WelchOptions {
+                average,
+                ..WelchOptions::default()
+            };
+            let s = welch_amplitude(&x, fs, &o, Scaling::Peak).unwrap();
+            assert!((s.values[64] - 2.0).abs() < 1e-9, "{average:?}");
+        }
+    }
+}
