@@ -2,15 +2,36 @@
 //! waveform channels, metadata and attachments, and the waveforms decoded to
 //! engineering units.
 //!
-//! The file is scanned linearly record by record (chunks decompressed as
-//! they come), so a file cut short by a crash, without footer or summary, is
-//! read as far as it is whole and the rest is reported as a warning.
+//! The file is scanned linearly record by record with its own framing
+//! parser (`framing.rs`; opcode u8 + length u64 LE + body), one record or
+//! one chunk in memory at a time, so that:
+//! - a file cut short by a crash, without footer or summary, is read as far
+//!   as it is whole and the rest is reported as a warning saying how much
+//!   was recovered;
+//! - a damaged chunk (bad zstd data, bad CRC, bad records inside) is
+//!   reported with its byte offset and skipped: its length field says where
+//!   the next record starts;
+//! - a length field that cannot be right (beyond the end of the file, or
+//!   landing on something that is not a record) stops the scan with a
+//!   warning naming the offset;
+//! - no length is trusted before it is checked against the bytes present
+//!   (allocation is bounded by the file size, a chunk's by
+//!   [`framing::CHUNK_LIMIT`]), and any panic while decoding one record or
+//!   chunk is caught and reported as a warning with its offset.
+//!
+//! Waveform blocks are not kept: the scan records where each block is
+//! (chunk offset, record offset inside it) and [`Recording::waveform`]
+//! decodes the blocks of one channel on demand, chunk by chunk.
+
+mod framing;
 
 use crate::record::WaveformBlock;
-use mcap::records::Record;
+use framing::Input;
 use prost::Message;
 use std::collections::BTreeMap;
+use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// Errors reading a log.
 #[derive(Debug, thiserror::Error)]
@@ -117,6 +138,55 @@ pub struct Waveform {
     pub values: Vec<f64>,
 }
 
+/// Offset meaning "not in a chunk" in a [`BlockRef`].
+const NO_CHUNK: u64 = u64::MAX;
+
+/// Where a waveform block is: the file offset of the chunk record holding it
+/// (or [`NO_CHUNK`]) and the offset of its message record among the chunk's
+/// uncompressed records (or in the file).
+#[derive(Clone, Copy, Debug)]
+struct BlockRef {
+    chunk: u64,
+    at: u64,
+}
+
+/// The blocks of one waveform topic.
+#[derive(Clone, Debug, Default)]
+struct WaveIndex {
+    refs: Vec<BlockRef>,
+    /// (scale, offset) of the first block.
+    scale: (f64, f64),
+}
+
+/// Where the log's bytes are, to decode waveforms on demand.
+#[derive(Clone, Default)]
+enum Source {
+    #[default]
+    None,
+    File(PathBuf),
+    Bytes(Arc<[u8]>),
+}
+
+impl std::fmt::Debug for Source {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Source::None => write!(f, "None"),
+            Source::File(p) => write!(f, "File({})", p.display()),
+            Source::Bytes(b) => write!(f, "Bytes({} bytes)", b.len()),
+        }
+    }
+}
+
+impl Source {
+    fn input(&self) -> std::io::Result<Input<'_>> {
+        Ok(match self {
+            Source::None => Input::Bytes(&[]),
+            Source::File(p) => Input::File(std::fs::File::open(p)?),
+            Source::Bytes(b) => Input::Bytes(b),
+        })
+    }
+}
+
 /// The scanned contents of a log.
 #[derive(Clone, Debug, Default)]
 pub struct Recording {
@@ -136,122 +206,317 @@ pub struct Recording {
     pub warnings: Vec<String>,
     /// JSON messages by topic: (log time s, value).
     pub json: BTreeMap<String, Vec<(f64, serde_json::Value)>>,
-    blocks: BTreeMap<String, Vec<WaveformBlock>>,
+    /// Bytes from the start of the file read as whole records (up to the
+    /// footer, or up to where the file is cut or its framing is damaged).
+    pub recovered_bytes: u64,
+    /// Whether the file has no footer: unfinished (the recording process
+    /// stopped early) or cut.
+    pub truncated: bool,
+    blocks: BTreeMap<String, WaveIndex>,
+    source: Source,
+}
+
+/// Scan state: schemas and channels seen so far.
+#[derive(Default)]
+struct Scan {
+    schemas: BTreeMap<u16, (String, String)>,
+    channels: BTreeMap<u16, usize>,
+    unknown_channels: std::collections::BTreeSet<u16>,
 }
 
 fn ns_to_s(ns: u64) -> f64 {
     ns as f64 * 1e-9
 }
 
+/// A panic payload as text.
+fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
+    if let Some(s) = p.downcast_ref::<&str>() {
+        s.to_string()
+    } else if let Some(s) = p.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "panic".into()
+    }
+}
+
+/// Reads one whole record at `off`: (opcode, body).
+fn read_record<'a>(
+    input: &mut Input<'a>,
+    off: u64,
+) -> Result<(u8, std::borrow::Cow<'a, [u8]>), String> {
+    let len = input.len().map_err(|e| e.to_string())?;
+    let left = len.saturating_sub(off);
+    if left < framing::FRAME {
+        return Err(format!(
+            "no record at offset {off}: the file has {len} bytes"
+        ));
+    }
+    let h = input
+        .read_at(off, framing::FRAME)
+        .map_err(|e| e.to_string())?;
+    let op = h[0];
+    let n = u64::from_le_bytes(h[1..9].try_into().expect("8 bytes"));
+    if n > left - framing::FRAME {
+        return Err(format!(
+            "the record at offset {off} claims {n} bytes, beyond the end of the file"
+        ));
+    }
+    let body = input
+        .read_at(off + framing::FRAME, n)
+        .map_err(|e| e.to_string())?;
+    Ok((op, body))
+}
+
 impl Recording {
-    /// Reads a log.
+    /// Reads a log: scans it record by record (one chunk in memory at a
+    /// time), keeping topics, metadata, attachments, JSON messages and an
+    /// index of the waveform blocks.
     pub fn open(path: &Path) -> Result<Self, RecordingError> {
-        let buf = std::fs::read(path).map_err(|source| RecordingError::Io {
+        let f = std::fs::File::open(path).map_err(|source| RecordingError::Io {
             path: path.to_path_buf(),
             source,
         })?;
-        if buf.len() < 8 || &buf[..8] != mcap::MAGIC {
-            return Err(RecordingError::NotMcap {
-                path: path.to_path_buf(),
-            });
+        Self::scan(path, Input::File(f), Source::File(path.to_path_buf()))
+    }
+
+    /// Reads a log held in memory; `name` stands for its path in messages.
+    pub fn from_bytes(bytes: &[u8], name: impl AsRef<Path>) -> Result<Self, RecordingError> {
+        let data: Arc<[u8]> = Arc::from(bytes);
+        Self::scan(
+            name.as_ref(),
+            Input::Bytes(&data),
+            Source::Bytes(data.clone()),
+        )
+    }
+
+    fn scan(path: &Path, mut input: Input<'_>, source: Source) -> Result<Self, RecordingError> {
+        let io = |source| RecordingError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        let not_mcap = || RecordingError::NotMcap {
+            path: path.to_path_buf(),
+        };
+        let len = input.len().map_err(io)?;
+        if len < 8 || &input.read_at(0, 8).map_err(io)?[..] != mcap::MAGIC {
+            return Err(not_mcap());
         }
         let mut rec = Recording {
             path: path.to_path_buf(),
-            bytes: buf.len() as u64,
+            bytes: len,
+            source,
+            recovered_bytes: 8,
             ..Default::default()
         };
-        let mut schemas: BTreeMap<u16, (String, String)> = BTreeMap::new();
-        let mut channels: BTreeMap<u16, usize> = BTreeMap::new();
-        let opts = mcap::read::Options::IgnoreEndMagic.into();
-        let reader = match mcap::read::LinearReader::new_with_options(&buf, opts) {
-            Ok(r) => r,
-            Err(_) => {
-                return Err(RecordingError::NotMcap {
-                    path: path.to_path_buf(),
-                });
-            }
-        };
+        let mut st = Scan::default();
+        let mut pos = 8u64;
+        let mut first = true;
+        let mut in_summary = false;
         let mut saw_footer = false;
-        for item in reader {
-            match item {
-                Ok(Record::Chunk { header, data }) => {
-                    let inner = match mcap::read::ChunkReader::new(header, &data) {
-                        Ok(r) => r,
-                        Err(e) => {
-                            rec.warnings.push(format!("damaged chunk skipped: {e}"));
-                            continue;
-                        }
-                    };
-                    for r in inner {
-                        match r {
-                            Ok(r) => rec.take(r, &mut schemas, &mut channels)?,
+        // why the scan stopped before the end of the file
+        let mut stop: Option<String> = None;
+        while pos < len {
+            let left = len - pos;
+            if left < framing::FRAME {
+                stop = Some(format!(
+                    "{left} bytes at offset {pos}, less than a record header"
+                ));
+                break;
+            }
+            let h = match input.read_at(pos, framing::FRAME) {
+                Ok(h) => h,
+                Err(e) => {
+                    stop = Some(format!("cannot read at offset {pos}: {e}"));
+                    break;
+                }
+            };
+            let op = h[0];
+            let n = u64::from_le_bytes(h[1..9].try_into().expect("8 bytes"));
+            let avail = left - framing::FRAME;
+            if first && (op != framing::OP_HEADER || n > 1 << 20) {
+                return Err(not_mcap());
+            }
+            if !framing::plausible_opcode(op) {
+                stop = Some(format!(
+                    "no record at offset {pos} (0x{op:02x} is not an MCAP opcode: the data \
+                     there, or the length field of the record before it, is damaged)"
+                ));
+                break;
+            }
+            if n > avail {
+                stop = Some(format!(
+                    "the record at offset {pos} (opcode 0x{op:02x}) claims {n} bytes but only \
+                     {avail} follow"
+                ));
+                break;
+            }
+            let next = pos + framing::FRAME + n;
+            let wanted = match op {
+                framing::OP_FOOTER | framing::OP_DATA_END => true,
+                framing::OP_HEADER => first,
+                framing::OP_SCHEMA
+                | framing::OP_CHANNEL
+                | framing::OP_MESSAGE
+                | framing::OP_CHUNK
+                | framing::OP_ATTACHMENT
+                | framing::OP_METADATA => !in_summary,
+                _ => false,
+            };
+            if wanted {
+                match op {
+                    framing::OP_FOOTER => {
+                        saw_footer = true;
+                        rec.recovered_bytes = next;
+                        break;
+                    }
+                    framing::OP_DATA_END => in_summary = true,
+                    _ => {
+                        let body = match input.read_at(pos + framing::FRAME, n) {
+                            Ok(b) => b,
                             Err(e) => {
-                                rec.warnings
-                                    .push(format!("damaged record inside a chunk: {e}"));
+                                stop = Some(format!("cannot read at offset {pos}: {e}"));
                                 break;
                             }
+                        };
+                        if op == framing::OP_HEADER {
+                            if framing::header(&body).is_err() {
+                                return Err(not_mcap());
+                            }
+                        } else {
+                            rec.record(op, &body, pos, &mut st);
                         }
                     }
                 }
-                Ok(Record::Footer(_)) => saw_footer = true,
-                Ok(r) => rec.take(r, &mut schemas, &mut channels)?,
-                Err(e) => {
-                    rec.warnings.push(format!(
-                        "the file ends or is damaged after the data read so far ({e}); recovered what precedes it"
-                    ));
-                    break;
-                }
             }
-        }
-        if !saw_footer && rec.warnings.is_empty() {
-            rec.warnings.push(
-                "no footer: the file was not finished (the recording process stopped early)".into(),
-            );
+            first = false;
+            pos = next;
+            rec.recovered_bytes = pos;
         }
         for w in &mut rec.waveforms {
             if let Some(b) = rec.blocks.get(&w.topic) {
-                w.blocks = b.len() as u64;
+                w.blocks = b.refs.len() as u64;
             }
+        }
+        rec.truncated = !saw_footer;
+        if !saw_footer {
+            let recovered = rec.recovered_text();
+            rec.warnings.push(match stop {
+                Some(why) => format!("{recovered}; the rest is cut or damaged: {why}"),
+                None => format!(
+                    "no footer: the file was not finished (the recording process stopped \
+                     early); {recovered}"
+                ),
+            });
         }
         Ok(rec)
     }
 
-    fn take(
-        &mut self,
-        r: Record<'_>,
-        schemas: &mut BTreeMap<u16, (String, String)>,
-        channels: &mut BTreeMap<u16, usize>,
-    ) -> Result<(), RecordingError> {
-        match r {
-            Record::Schema { header, .. } => {
-                schemas.insert(header.id, (header.name.clone(), header.encoding.clone()));
+    /// "recovered 4.98 s of 7 waveform channels from the first 812345 of
+    /// 1000000 bytes".
+    fn recovered_text(&self) -> String {
+        let dur = self
+            .waveforms
+            .iter()
+            .map(WaveformInfo::duration)
+            .fold(0.0, f64::max);
+        let messages: u64 = self.topics.iter().map(|t| t.messages).sum();
+        format!(
+            "recovered {dur:.2} s of {} waveform channels ({messages} messages) from the first \
+             {} of {} bytes",
+            self.waveforms.len(),
+            self.recovered_bytes,
+            self.bytes
+        )
+    }
+
+    /// Takes one data-section record at file offset `pos`; a damaged
+    /// record or chunk (or a panic decoding it) becomes a warning.
+    fn record(&mut self, op: u8, body: &[u8], pos: u64, st: &mut Scan) {
+        let what = if op == framing::OP_CHUNK {
+            "chunk"
+        } else {
+            "record"
+        };
+        let r = catch_unwind(AssertUnwindSafe(|| {
+            if op == framing::OP_CHUNK {
+                self.chunk(body, pos, st)
+            } else {
+                let at = BlockRef {
+                    chunk: NO_CHUNK,
+                    at: pos,
+                };
+                self.take(op, body, at, st)
             }
-            Record::Channel(c) => {
-                // the summary section repeats every channel
-                if channels.contains_key(&c.id) {
+        }));
+        match r {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => self
+                .warnings
+                .push(format!("damaged {what} at byte offset {pos} skipped: {e}")),
+            Err(p) => self.warnings.push(format!(
+                "damaged {what} at byte offset {pos} skipped: decoding it panicked ({})",
+                panic_text(p.as_ref())
+            )),
+        }
+    }
+
+    /// Takes the records of the chunk record at file offset `pos`.
+    fn chunk(&mut self, body: &[u8], pos: u64, st: &mut Scan) -> Result<(), String> {
+        let data = framing::chunk(body)?;
+        let mut p = 0;
+        while p < data.len() {
+            let (op, b, next) = framing::frame(&data, p)
+                .map_err(|e| format!("inside it, {e} (the records before it were kept)"))?;
+            let at = BlockRef {
+                chunk: pos,
+                at: p as u64,
+            };
+            if let Err(e) = self.take(op, b, at, st) {
+                self.warnings.push(format!(
+                    "chunk at byte offset {pos}: damaged record at {p} inside it skipped: {e}"
+                ));
+            }
+            p = next;
+        }
+        Ok(())
+    }
+
+    fn take(&mut self, op: u8, body: &[u8], at: BlockRef, st: &mut Scan) -> Result<(), String> {
+        match op {
+            framing::OP_SCHEMA => {
+                let s = framing::schema(body)?;
+                st.schemas.insert(s.id, (s.name, s.encoding));
+            }
+            framing::OP_CHANNEL => {
+                let c = framing::channel(body)?;
+                if st.channels.contains_key(&c.id) {
                     return Ok(());
                 }
-                let schema = schemas
+                let schema = st
+                    .schemas
                     .get(&c.schema_id)
                     .map(|s| s.0.clone())
                     .unwrap_or_default();
-                channels.insert(c.id, self.topics.len());
+                st.channels.insert(c.id, self.topics.len());
                 self.topics.push(Topic {
-                    topic: c.topic.clone(),
+                    topic: c.topic,
                     schema,
-                    encoding: c.message_encoding.clone(),
+                    encoding: c.message_encoding,
                     messages: 0,
                     first_time: f64::NAN,
                     last_time: f64::NAN,
                 });
             }
-            Record::Message { header, data } => {
-                let Some(&ti) = channels.get(&header.channel_id) else {
-                    self.warnings
-                        .push(format!("message on unknown channel {}", header.channel_id));
+            framing::OP_MESSAGE => {
+                let (channel_id, log_time, data) = framing::message(body)?;
+                let Some(&ti) = st.channels.get(&channel_id) else {
+                    if st.unknown_channels.insert(channel_id) {
+                        self.warnings
+                            .push(format!("message on unknown channel {channel_id}"));
+                    }
                     return Ok(());
                 };
-                let t = ns_to_s(header.log_time);
+                let t = ns_to_s(log_time);
                 let topic = &mut self.topics[ti];
                 topic.messages += 1;
                 if topic.first_time.is_nan() {
@@ -260,25 +525,16 @@ impl Recording {
                 topic.last_time = t;
                 if topic.schema == crate::record::WAVEFORM_SCHEMA_NAME {
                     let name = topic.topic.clone();
-                    let block = WaveformBlock::decode(&data[..]).map_err(|e| {
-                        RecordingError::BadMessage {
-                            path: self.path.clone(),
-                            topic: name.clone(),
-                            log_time: header.log_time,
-                            message: e.to_string(),
-                        }
+                    let block = WaveformBlock::decode(data).map_err(|e| {
+                        format!("{name}: waveform block at log time {log_time} ns: {e}")
                     })?;
                     let n = block.decode_codes().map(|c| c.len()).ok_or_else(|| {
-                        RecordingError::BadMessage {
-                            path: self.path.clone(),
-                            topic: name.clone(),
-                            log_time: header.log_time,
-                            message: format!(
-                                "codes of {} bytes do not fit format `{}`",
-                                block.codes.len(),
-                                block.format
-                            ),
-                        }
+                        format!(
+                            "{name}: waveform block at log time {log_time} ns: codes of {} \
+                             bytes do not fit format `{}`",
+                            block.codes.len(),
+                            block.format
+                        )
                     })?;
                     match self.waveforms.iter_mut().find(|w| w.topic == name) {
                         Some(w) => w.samples += n as u64,
@@ -296,26 +552,30 @@ impl Recording {
                                 .unwrap_or(t),
                         }),
                     }
-                    self.blocks.entry(name).or_default().push(block);
+                    self.blocks
+                        .entry(name)
+                        .or_insert_with(|| WaveIndex {
+                            refs: Vec::new(),
+                            scale: (block.scale, block.offset),
+                        })
+                        .refs
+                        .push(at);
                 } else if topic.encoding == "json" {
                     let name = topic.topic.clone();
-                    match serde_json::from_slice(&data) {
+                    match serde_json::from_slice(data) {
                         Ok(v) => self.json.entry(name).or_default().push((t, v)),
                         Err(e) => self.warnings.push(format!("{name}: bad JSON message: {e}")),
                     }
                 }
             }
-            Record::Metadata(m) => {
+            framing::OP_METADATA => {
                 // (metadata records sit in the data section only once)
-                self.metadata
-                    .insert(m.name.clone(), m.metadata.into_iter().collect());
+                let (name, entries) = framing::metadata(body)?;
+                self.metadata.insert(name, entries);
             }
-            Record::Attachment { header, data, .. } => {
-                self.attachments.push((
-                    header.name.clone(),
-                    header.media_type.clone(),
-                    data.into_owned(),
-                ));
+            framing::OP_ATTACHMENT => {
+                let (name, media, data) = framing::attachment(body)?;
+                self.attachments.push((name, media, data.to_vec()));
             }
             _ => {}
         }
@@ -323,6 +583,7 @@ impl Recording {
     }
 
     /// A waveform channel by name or topic, decoded to engineering units.
+    /// The blocks are read back from the file (or buffer) chunk by chunk.
     pub fn waveform(&self, name: &str) -> Result<Waveform, RecordingError> {
         let info = self
             .waveforms
@@ -339,8 +600,28 @@ impl Recording {
                     .join(", "),
             })?;
         let mut values = Vec::with_capacity(info.samples as usize);
-        for b in self.blocks.get(&info.topic).into_iter().flatten() {
-            values.extend(b.values().unwrap_or_default());
+        let refs = self
+            .blocks
+            .get(&info.topic)
+            .map(|b| &b.refs[..])
+            .unwrap_or_default();
+        if !refs.is_empty() {
+            let mut input = self.source.input().map_err(|source| RecordingError::Io {
+                path: self.path.clone(),
+                source,
+            })?;
+            let mut cache: Option<(u64, Vec<u8>)> = None;
+            for r in refs {
+                let block = load_block(&mut input, &mut cache, *r).map_err(|message| {
+                    RecordingError::BadMessage {
+                        path: self.path.clone(),
+                        topic: info.topic.clone(),
+                        log_time: 0,
+                        message: format!("reading it back: {message}"),
+                    }
+                })?;
+                values.extend(block.values().unwrap_or_default());
+            }
         }
         Ok(Waveform {
             name: info.name.clone(),
@@ -357,8 +638,7 @@ impl Recording {
             .waveforms
             .iter()
             .find(|w| w.name == name || w.topic == name)?;
-        let b = self.blocks.get(&info.topic)?.first()?;
-        Some((b.scale, b.offset))
+        Some(self.blocks.get(&info.topic)?.scale)
     }
 
     /// Whether the `run` metadata says the log was simulated.
@@ -368,4 +648,35 @@ impl Recording {
             .get("simulated")
             .map(|s| s == "true")
     }
+}
+
+/// Reads back one waveform block (the last decompressed chunk is cached).
+fn load_block(
+    input: &mut Input<'_>,
+    cache: &mut Option<(u64, Vec<u8>)>,
+    r: BlockRef,
+) -> Result<WaveformBlock, String> {
+    let decode = |body: &[u8]| -> Result<WaveformBlock, String> {
+        let (_, _, data) = framing::message(body)?;
+        WaveformBlock::decode(data).map_err(|e| e.to_string())
+    };
+    if r.chunk == NO_CHUNK {
+        let (op, body) = read_record(input, r.at)?;
+        if op != framing::OP_MESSAGE {
+            return Err(format!("no message at offset {} any more", r.at));
+        }
+        return decode(&body);
+    }
+    if cache.as_ref().map(|c| c.0) != Some(r.chunk) {
+        let (op, body) = read_record(input, r.chunk)?;
+        if op != framing::OP_CHUNK {
+            return Err(format!("no chunk at offset {} any more", r.chunk));
+        }
+        let data = framing::chunk(&body).map_err(|e| format!("chunk at {}: {e}", r.chunk))?;
+        *cache = Some((r.chunk, data));
+    }
+    let data = &cache.as_ref().expect("just filled").1;
+    let at = usize::try_from(r.at).map_err(|e| e.to_string())?;
+    let (_, body, _) = framing::frame(data, at)?;
+    decode(body)
 }

@@ -1,0 +1,302 @@
+//! MCAP record framing and the few record bodies the reader needs, parsed
+//! by hand so that every length is checked against the bytes actually
+//! present before it is used (no allocation from an unchecked length, no
+//! panic on a short record), and every record's byte offset is known.
+//!
+//! Layout (MCAP spec): magic (8 bytes), then records: opcode u8, body
+//! length u64 LE, body. Strings are u32 LE length + UTF-8, maps are a u32 LE
+//! byte length followed by key/value string pairs.
+
+use std::borrow::Cow;
+use std::collections::BTreeMap;
+use std::io::{Read, Seek, SeekFrom};
+
+pub(super) const OP_HEADER: u8 = 0x01;
+pub(super) const OP_FOOTER: u8 = 0x02;
+pub(super) const OP_SCHEMA: u8 = 0x03;
+pub(super) const OP_CHANNEL: u8 = 0x04;
+pub(super) const OP_MESSAGE: u8 = 0x05;
+pub(super) const OP_CHUNK: u8 = 0x06;
+pub(super) const OP_ATTACHMENT: u8 = 0x09;
+pub(super) const OP_METADATA: u8 = 0x0C;
+pub(super) const OP_DATA_END: u8 = 0x0F;
+
+/// Bytes of a record's framing (opcode + length).
+pub(super) const FRAME: u64 = 9;
+
+/// Largest uncompressed chunk accepted (the recorder writes 4 MiB chunks).
+pub(super) const CHUNK_LIMIT: u64 = 1 << 30;
+
+/// Whether `op` is an opcode a record may have: the spec's 0x01..=0x0F or
+/// the private range 0x80..=0xFF. Anything else means the reader is not at
+/// a record boundary (damaged length field or garbage).
+pub(super) fn plausible_opcode(op: u8) -> bool {
+    (0x01..=0x0F).contains(&op) || op >= 0x80
+}
+
+/// Where the bytes come from: an open file (read record by record) or a
+/// buffer.
+pub(super) enum Input<'a> {
+    File(std::fs::File),
+    Bytes(&'a [u8]),
+}
+
+impl<'a> Input<'a> {
+    /// Size, bytes.
+    pub(super) fn len(&self) -> std::io::Result<u64> {
+        match self {
+            Input::File(f) => Ok(f.metadata()?.len()),
+            Input::Bytes(b) => Ok(b.len() as u64),
+        }
+    }
+
+    /// `n` bytes at `off` (the caller has checked `off + n` against
+    /// [`len`](Self::len); a file that shrank since gives an error, and the
+    /// buffer grows with what is actually read).
+    pub(super) fn read_at(&mut self, off: u64, n: u64) -> std::io::Result<Cow<'a, [u8]>> {
+        let short = || std::io::Error::new(std::io::ErrorKind::UnexpectedEof, "file shrank");
+        match self {
+            Input::File(f) => {
+                f.seek(SeekFrom::Start(off))?;
+                let mut v = Vec::new();
+                f.take(n).read_to_end(&mut v)?;
+                if (v.len() as u64) < n {
+                    return Err(short());
+                }
+                Ok(Cow::Owned(v))
+            }
+            Input::Bytes(b) => {
+                let b: &'a [u8] = b;
+                let s = usize::try_from(off).ok().ok_or_else(short)?;
+                let e = usize::try_from(off.saturating_add(n))
+                    .ok()
+                    .ok_or_else(short)?;
+                b.get(s..e).map(Cow::Borrowed).ok_or_else(short)
+            }
+        }
+    }
+}
+
+/// One record inside a buffer (a decompressed chunk): (opcode, body, offset
+/// of the next record), or what is wrong.
+pub(super) fn frame(buf: &[u8], pos: usize) -> Result<(u8, &[u8], usize), String> {
+    let rest = buf.get(pos..).unwrap_or_default();
+    if rest.len() < FRAME as usize {
+        return Err(format!(
+            "record at {pos}: {} bytes left, less than a record header",
+            rest.len()
+        ));
+    }
+    let op = rest[0];
+    let len = u64::from_le_bytes(rest[1..9].try_into().expect("8 bytes"));
+    let avail = (rest.len() - FRAME as usize) as u64;
+    if len > avail {
+        return Err(format!(
+            "record at {pos} (opcode 0x{op:02x}) claims {len} bytes, only {avail} remain"
+        ));
+    }
+    let end = FRAME as usize + len as usize;
+    Ok((op, &rest[FRAME as usize..end], pos + end))
+}
+
+/// A checked cursor over a record body.
+pub(super) struct Cur<'a> {
+    b: &'a [u8],
+    p: usize,
+}
+
+impl<'a> Cur<'a> {
+    pub(super) fn new(b: &'a [u8]) -> Self {
+        Cur { b, p: 0 }
+    }
+    fn left(&self) -> usize {
+        self.b.len() - self.p
+    }
+    pub(super) fn pos(&self) -> usize {
+        self.p
+    }
+    pub(super) fn take(&mut self, n: u64) -> Result<&'a [u8], String> {
+        if n > self.left() as u64 {
+            return Err(format!(
+                "a field of {n} bytes at {} runs past the end of the {}-byte record",
+                self.p,
+                self.b.len()
+            ));
+        }
+        let s = &self.b[self.p..self.p + n as usize];
+        self.p += n as usize;
+        Ok(s)
+    }
+    pub(super) fn u16(&mut self) -> Result<u16, String> {
+        Ok(u16::from_le_bytes(self.take(2)?.try_into().expect("2")))
+    }
+    pub(super) fn u32(&mut self) -> Result<u32, String> {
+        Ok(u32::from_le_bytes(self.take(4)?.try_into().expect("4")))
+    }
+    pub(super) fn u64(&mut self) -> Result<u64, String> {
+        Ok(u64::from_le_bytes(self.take(8)?.try_into().expect("8")))
+    }
+    pub(super) fn str(&mut self) -> Result<String, String> {
+        let n = self.u32()?;
+        let s = self.take(n as u64)?;
+        String::from_utf8(s.to_vec()).map_err(|_| "a string is not UTF-8".to_string())
+    }
+    pub(super) fn bytes32(&mut self) -> Result<&'a [u8], String> {
+        let n = self.u32()?;
+        self.take(n as u64)
+    }
+    pub(super) fn map(&mut self) -> Result<BTreeMap<String, String>, String> {
+        let n = self.u32()?;
+        let mut c = Cur::new(self.take(n as u64)?);
+        let mut m = BTreeMap::new();
+        while c.left() > 0 {
+            let k = c.str()?;
+            let v = c.str()?;
+            m.insert(k, v);
+        }
+        Ok(m)
+    }
+    pub(super) fn rest(&mut self) -> &'a [u8] {
+        let s = &self.b[self.p..];
+        self.p = self.b.len();
+        s
+    }
+}
+
+/// Header record: (profile, library).
+pub(super) fn header(body: &[u8]) -> Result<(String, String), String> {
+    let mut c = Cur::new(body);
+    Ok((c.str()?, c.str()?))
+}
+
+/// Schema record.
+pub(super) struct Schema {
+    pub id: u16,
+    pub name: String,
+    pub encoding: String,
+}
+
+pub(super) fn schema(body: &[u8]) -> Result<Schema, String> {
+    let mut c = Cur::new(body);
+    let id = c.u16()?;
+    let name = c.str()?;
+    let encoding = c.str()?;
+    c.bytes32()?;
+    Ok(Schema { id, name, encoding })
+}
+
+/// Channel record.
+pub(super) struct Channel {
+    pub id: u16,
+    pub schema_id: u16,
+    pub topic: String,
+    pub message_encoding: String,
+}
+
+pub(super) fn channel(body: &[u8]) -> Result<Channel, String> {
+    let mut c = Cur::new(body);
+    let id = c.u16()?;
+    let schema_id = c.u16()?;
+    let topic = c.str()?;
+    let message_encoding = c.str()?;
+    c.map()?;
+    Ok(Channel {
+        id,
+        schema_id,
+        topic,
+        message_encoding,
+    })
+}
+
+/// Message record: (channel id, log time ns, data).
+pub(super) fn message(body: &[u8]) -> Result<(u16, u64, &[u8]), String> {
+    let mut c = Cur::new(body);
+    let channel_id = c.u16()?;
+    let _sequence = c.u32()?;
+    let log_time = c.u64()?;
+    let _publish_time = c.u64()?;
+    Ok((channel_id, log_time, c.rest()))
+}
+
+/// Metadata record: (name, entries).
+pub(super) fn metadata(body: &[u8]) -> Result<(String, BTreeMap<String, String>), String> {
+    let mut c = Cur::new(body);
+    Ok((c.str()?, c.map()?))
+}
+
+/// Attachment record: (name, media type, data), CRC checked when set.
+pub(super) fn attachment(body: &[u8]) -> Result<(String, String, &[u8]), String> {
+    let mut c = Cur::new(body);
+    let _log_time = c.u64()?;
+    let _create_time = c.u64()?;
+    let name = c.str()?;
+    let media_type = c.str()?;
+    let n = c.u64()?;
+    let data = c.take(n)?;
+    let covered = c.pos();
+    let crc = c.u32()?;
+    if crc != 0 {
+        let calc = crc32fast::hash(&body[..covered]);
+        if calc != crc {
+            return Err(format!(
+                "attachment `{name}`: CRC {crc:08x} stored, {calc:08x} computed"
+            ));
+        }
+    }
+    Ok((name, media_type, data))
+}
+
+/// Decompresses a chunk record's body and checks its CRC: the records it
+/// holds, as one buffer. Allocation is bounded by the bytes actually
+/// produced and by the header's uncompressed size, itself capped at
+/// [`CHUNK_LIMIT`].
+pub(super) fn chunk(body: &[u8]) -> Result<Vec<u8>, String> {
+    let mut c = Cur::new(body);
+    let _start = c.u64()?;
+    let _end = c.u64()?;
+    let size = c.u64()?;
+    let crc = c.u32()?;
+    let compression = c.str()?;
+    let csize = c.u64()?;
+    let data = c.take(csize)?;
+    if size > CHUNK_LIMIT {
+        return Err(format!(
+            "uncompressed size {size} bytes is beyond the {CHUNK_LIMIT}-byte limit"
+        ));
+    }
+    let out = match compression.as_str() {
+        "" => {
+            if csize != size {
+                return Err(format!(
+                    "uncompressed chunk: {csize} bytes of data, header says {size}"
+                ));
+            }
+            data.to_vec()
+        }
+        "zstd" => {
+            let dec =
+                zstd::stream::read::Decoder::new(data).map_err(|e| format!("zstd decoder: {e}"))?;
+            let mut out = Vec::new();
+            dec.take(size + 1)
+                .read_to_end(&mut out)
+                .map_err(|e| format!("zstd data does not decode: {e}"))?;
+            if out.len() as u64 != size {
+                return Err(format!(
+                    "zstd data decodes to {} bytes, header says {size}",
+                    out.len()
+                ));
+            }
+            out
+        }
+        other => return Err(format!("unsupported compression `{other}`")),
+    };
+    if crc != 0 {
+        let calc = crc32fast::hash(&out);
+        if calc != crc {
+            return Err(format!(
+                "CRC of the uncompressed records {calc:08x}, header says {crc:08x}"
+            ));
+        }
+    }
+    Ok(out)
+}
