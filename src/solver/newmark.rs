@@ -399,7 +399,7 @@ impl<'a> Integrator<'a> {
             self.trial(tau * h)?;
             self.stats.event_solves += 1;
             let ft = target(self);
-            if ft.abs() < 0.1 * EVENT_TOL {
+            if ft.abs() < 0.4 * EVENT_TOL {
                 return Ok(tau);
             }
             if ft.abs() < best.1.abs() {
