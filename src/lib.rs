@@ -9,10 +9,12 @@
 pub mod analysis;
 pub mod config;
 pub mod daq;
+pub mod diagnosis;
 pub mod linalg;
 pub mod model;
 pub mod pipeline;
 pub mod record;
+pub mod report;
 pub mod recording;
 pub mod solver;
 pub mod spectrum;

@@ -1,6 +1,7 @@
 //! Argument parsing and dispatch. Results go to stdout, diagnostics to
 //! stderr; any error exits with status 1.
 
+mod analyze;
 mod common;
 mod export;
 mod info;
@@ -33,6 +34,8 @@ enum Command {
     Info(info::Args),
     /// Waveforms of a log to WAV or CSV.
     Export(export::Args),
+    /// Spectra, orders, orbits and a fault diagnosis of a log.
+    Analyze(analyze::Args),
 }
 
 /// Entry point of the binary.
@@ -49,6 +52,7 @@ pub fn main() -> ExitCode {
             Err(e) => Err(e),
         },
         Command::Export(a) => export::run(a),
+        Command::Analyze(a) => analyze::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

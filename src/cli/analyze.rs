@@ -1,0 +1,74 @@
+//! `rotordaq analyze FILE.mcap`: spectra, orders, orbits and a fault
+//! diagnosis of a log (see docs/diagnosis.md).
+
+use rotordaq::diagnosis::DiagnosisConfig;
+use rotordaq::recording::Recording;
+use rotordaq::report::{AnalyzeOptions, analyze, parse_speeds};
+use std::path::PathBuf;
+
+/// Arguments of `analyze`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// The MCAP log.
+    file: PathBuf,
+    /// Only these channels (comma-separated names).
+    #[arg(long, value_delimiter = ',')]
+    channels: Vec<String>,
+    /// Shaft speeds when the log has no keyphasor events, e.g.
+    /// inner=4200rpm,outer=5400rpm (rpm by default; `hz` also accepted).
+    #[arg(long = "speed")]
+    speeds: Vec<String>,
+    /// Write the report as JSON (schemas/report.schema.json) to this file
+    /// (`-` for stdout, which then carries the JSON only).
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Diagnosis thresholds (TOML, replaces the embedded configs/diagnosis.toml).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Healthy recording of the same machine to compare with (not implemented yet).
+    #[arg(long)]
+    baseline: Option<PathBuf>,
+}
+
+/// Runs `analyze`.
+pub fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
+    let config = match &args.config {
+        Some(p) => DiagnosisConfig::load(p)?,
+        None => DiagnosisConfig::default(),
+    };
+    let mut speeds = Vec::new();
+    for s in &args.speeds {
+        speeds.extend(parse_speeds(s)?);
+    }
+    let rec = Recording::open(&args.file)?;
+    for w in &rec.warnings {
+        eprintln!("warning: {}: {w}", args.file.display());
+    }
+    if rec.truncated {
+        eprintln!(
+            "warning: {}: truncated or unfinished file, analysing the data present",
+            args.file.display()
+        );
+    }
+    let opts = AnalyzeOptions {
+        channels: args.channels.clone(),
+        speeds,
+        config,
+    };
+    let mut report = analyze(&rec, &opts)?;
+    if args.baseline.is_some() {
+        report.baseline = Some("baseline comparison is not implemented yet".into());
+        eprintln!("warning: --baseline is not implemented yet; ignored");
+    }
+    let to_stdout = args.json.as_deref() == Some(std::path::Path::new("-"));
+    if to_stdout {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+        return Ok(());
+    }
+    print!("{}", report.render_text());
+    if let Some(p) = &args.json {
+        std::fs::write(p, serde_json::to_string_pretty(&report)?)
+            .map_err(|e| format!("{}: cannot write: {e}", p.display()))?;
+    }
+    Ok(())
+}

@@ -1,0 +1,639 @@
+//! From a recording to a [`Report`]: speeds, spectra, peaks, orders,
+//! waveform features, orbits, then the rules of [`crate::diagnosis`].
+
+use super::*;
+use crate::analysis::{
+    Average, Detrend, PeakOptions, ProbePair, Scaling, Spectrum, WelchOptions, Window,
+    filtered_orbit, find_peaks, label_peak, orbit_stats, waveform_features, welch_amplitude,
+};
+use crate::diagnosis::{ChannelOrders, DiagnosisConfig, LocationInput, diagnose};
+use crate::recording::Recording;
+use serde_json::Value;
+use std::collections::BTreeMap;
+
+/// A `--speed` entry: shaft and rpm.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpeedOverride {
+    pub shaft: String,
+    pub rpm: f64,
+}
+
+/// Parses `inner=4200rpm,outer=5400rpm` (units `rpm` (default) or `hz`).
+pub fn parse_speeds(text: &str) -> Result<Vec<SpeedOverride>, String> {
+    let mut out = Vec::new();
+    for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        let (name, val) = part
+            .split_once('=')
+            .ok_or_else(|| format!("--speed `{part}`: expected SHAFT=RPM, e.g. inner=4200rpm"))?;
+        let v = val.trim().to_ascii_lowercase();
+        let (num, factor) = if let Some(n) = v.strip_suffix("rpm") {
+            (n, 1.0)
+        } else if let Some(n) = v.strip_suffix("hz") {
+            (n, 60.0)
+        } else {
+            (v.as_str(), 1.0)
+        };
+        let x: f64 = num.trim().parse().map_err(|_| {
+            format!("--speed `{part}`: `{val}` is not a speed (e.g. 4200rpm, 70hz)")
+        })?;
+        if !(x > 0.0 && x.is_finite()) {
+            return Err(format!("--speed `{part}`: the speed must be positive"));
+        }
+        out.push(SpeedOverride {
+            shaft: name.trim().to_string(),
+            rpm: x * factor,
+        });
+    }
+    Ok(out)
+}
+
+/// What to analyse.
+#[derive(Debug, Clone, Default)]
+pub struct AnalyzeOptions {
+    /// Only these channels (all analog channels if empty).
+    pub channels: Vec<String>,
+    /// Speeds used when the log has no keyphasor events.
+    pub speeds: Vec<SpeedOverride>,
+    pub config: DiagnosisConfig,
+}
+
+/// A channel description from the `daq` metadata.
+#[derive(Debug, Clone, Default)]
+struct ChannelMeta {
+    kind: String,
+    node: Option<i64>,
+    pedestal: Option<String>,
+    shaft: Option<String>,
+    angle_deg: f64,
+}
+
+fn channel_meta(rec: &Recording) -> BTreeMap<String, ChannelMeta> {
+    let mut out = BTreeMap::new();
+    let Some(text) = rec.metadata.get("daq").and_then(|d| d.get("channels")) else {
+        return out;
+    };
+    let Ok(Value::Array(list)) = serde_json::from_str::<Value>(text) else {
+        return out;
+    };
+    for c in list {
+        let Some(name) = c.get("name").and_then(Value::as_str) else {
+            continue;
+        };
+        out.insert(
+            name.to_string(),
+            ChannelMeta {
+                kind: c
+                    .get("kind")
+                    .and_then(Value::as_str)
+                    .unwrap_or("unknown")
+                    .to_string(),
+                node: c.get("node").and_then(Value::as_i64),
+                pedestal: c.get("pedestal").and_then(Value::as_str).map(String::from),
+                shaft: c.get("shaft").and_then(Value::as_str).map(String::from),
+                angle_deg: c.get("angle_deg").and_then(Value::as_f64).unwrap_or(0.0),
+            },
+        );
+    }
+    out
+}
+
+/// Guesses the kind of a channel without metadata from its unit.
+fn kind_from_unit(unit: &str) -> &'static str {
+    match unit {
+        "m" | "mm" | "um" => "proximity",
+        "m/s^2" | "g" => "accelerometer",
+        _ => "unknown",
+    }
+}
+
+fn location_of(name: &str, m: &ChannelMeta) -> String {
+    if let Some(n) = m.node {
+        format!("node {n}")
+    } else if let Some(p) = &m.pedestal {
+        format!("pedestal {p}")
+    } else {
+        format!("channel {name}")
+    }
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// Shaft order: `inner` first, then by name.
+fn shaft_order(a: &str, b: &str) -> std::cmp::Ordering {
+    (a != "inner", a).cmp(&(b != "inner", b))
+}
+
+fn speeds_from_keyphasors(rec: &Recording) -> BTreeMap<String, f64> {
+    let mut out = BTreeMap::new();
+    for (topic, msgs) in &rec.json {
+        let Some(shaft) = topic.strip_prefix("/daq/keyphasor/") else {
+            continue;
+        };
+        let mut v: Vec<f64> = msgs
+            .iter()
+            .filter_map(|(_, m)| m.get("speed_rpm").and_then(Value::as_f64))
+            .filter(|x| x.is_finite() && *x > 0.0)
+            .collect();
+        if !v.is_empty() {
+            out.insert(shaft.to_string(), median(&mut v));
+        }
+    }
+    out
+}
+
+fn speeds_from_metadata(rec: &Recording) -> BTreeMap<String, f64> {
+    rec.metadata
+        .get("run")
+        .and_then(|r| r.get("speeds_rpm"))
+        .and_then(|t| serde_json::from_str::<BTreeMap<String, f64>>(t).ok())
+        .map(|m| m.into_iter().filter(|(_, v)| *v > 0.0).collect())
+        .unwrap_or_default()
+}
+
+/// Welch amplitude spectrum per the config.
+fn spectrum_of(
+    x: &[f64],
+    fs: f64,
+    cfg: &DiagnosisConfig,
+) -> Result<(Spectrum, usize, usize), String> {
+    let want = (fs / cfg.spectrum.target_resolution_hz).round() as usize;
+    let n = want.min(x.len()).max(8);
+    if x.len() < n {
+        return Err(format!("only {} samples", x.len()));
+    }
+    let overlap = ((n as f64 * cfg.spectrum.overlap).round() as usize).min(n - 1);
+    let o = WelchOptions {
+        window: Window::Hann,
+        segment_len: n,
+        overlap,
+        detrend: Detrend::Constant,
+        average: Average::Linear,
+    };
+    let s = welch_amplitude(x, fs, &o, Scaling::Peak).map_err(|e| e.to_string())?;
+    let segs = (x.len() - n) / (n - overlap) + 1;
+    Ok((s, n, segs))
+}
+
+/// Amplitude of a tone near `f`: the largest bin within one bin of `f`,
+/// refined by the window model if it is a local maximum; otherwise the
+/// spectrum interpolated linearly at `f` (a noise reading).
+pub fn amplitude_at(spec: &Spectrum, f: f64) -> f64 {
+    let v = &spec.values;
+    let df = spec.df();
+    if !(df > 0.0) || v.len() < 3 || !(f > 0.0) {
+        return f64::NAN;
+    }
+    let pos = f / df;
+    if pos >= (v.len() - 1) as f64 {
+        return f64::NAN;
+    }
+    let k0 = pos.round() as usize;
+    let lo = k0.saturating_sub(1).max(1);
+    let hi = (k0 + 1).min(v.len() - 2);
+    let mut k = lo;
+    for j in lo..=hi {
+        if v[j] > v[k] {
+            k = j;
+        }
+    }
+    let top = v[k];
+    if top > 0.0 && top >= v[k - 1] && top >= v[k + 1] {
+        let r = v[k - 1].max(v[k + 1]) / top;
+        let w = spec.window;
+        // Offset delta in [0, 0.5] with W(1 - delta) / W(delta) = r.
+        let g = |d: f64| w.response(1.0 - d) / w.response(d);
+        let (mut a, mut b) = (0.0, 0.5);
+        if r <= g(0.0) {
+            b = 0.0;
+        } else {
+            for _ in 0..60 {
+                let m = 0.5 * (a + b);
+                if g(m) < r {
+                    a = m;
+                } else {
+                    b = m;
+                }
+            }
+        }
+        return top / w.response(0.5 * (a + b));
+    }
+    let i = pos.floor() as usize;
+    let t = pos - i as f64;
+    v[i] * (1.0 - t) + v[i + 1] * t
+}
+
+struct Analysed {
+    report: ChannelReport,
+    meta: ChannelMeta,
+    values: Vec<f64>,
+    fs: f64,
+    orders: BTreeMap<String, f64>,
+    floor: f64,
+}
+
+/// Analyses a recording.
+pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String> {
+    let file = rec.path.display().to_string();
+    let cfg = &opts.config;
+    if rec.waveforms.is_empty() {
+        return Err(format!("{file}: no waveform channels to analyse"));
+    }
+    for c in &opts.channels {
+        if !rec.waveforms.iter().any(|w| &w.name == c) {
+            let names: Vec<&str> = rec.waveforms.iter().map(|w| w.name.as_str()).collect();
+            return Err(format!(
+                "{file}: no channel `{c}` (channels: {})",
+                names.join(", ")
+            ));
+        }
+    }
+    let metas = channel_meta(rec);
+    let mut warnings = rec.warnings.clone();
+
+    // Load analog channels.
+    let mut loaded = Vec::new();
+    for w in &rec.waveforms {
+        if !opts.channels.is_empty() && !opts.channels.contains(&w.name) {
+            continue;
+        }
+        let mut meta = metas.get(&w.name).cloned().unwrap_or_default();
+        if meta.kind.is_empty() {
+            meta.kind = kind_from_unit(&w.unit).into();
+        }
+        if meta.kind != "proximity" && meta.kind != "accelerometer" {
+            continue;
+        }
+        let wf = rec.waveform(&w.name).map_err(|e| e.to_string())?;
+        if wf.values.len() < 64 {
+            warnings.push(format!(
+                "{}: only {} samples, skipped",
+                w.name,
+                wf.values.len()
+            ));
+            continue;
+        }
+        loaded.push((w.clone(), meta, wf));
+    }
+    if loaded.is_empty() {
+        return Err(format!(
+            "{file}: no proximity or accelerometer waveform channels to analyse"
+        ));
+    }
+
+    // Speeds.
+    let (mut speeds, source, note) = {
+        let kp = speeds_from_keyphasors(rec);
+        let md = speeds_from_metadata(rec);
+        if !kp.is_empty() {
+            (
+                kp,
+                "keyphasor",
+                "median of the keyphasor events".to_string(),
+            )
+        } else if !opts.speeds.is_empty() {
+            let m = opts
+                .speeds
+                .iter()
+                .map(|s| (s.shaft.clone(), s.rpm))
+                .collect();
+            (m, "command_line", "--speed".to_string())
+        } else if !md.is_empty() {
+            (
+                md,
+                "metadata",
+                "run metadata speeds_rpm (commanded)".to_string(),
+            )
+        } else {
+            let (_, meta, wf) = loaded
+                .iter()
+                .find(|(_, m, _)| m.kind == "proximity")
+                .unwrap_or(&loaded[0]);
+            let fs = 1.0 / wf.dt;
+            let (s, _, _) = spectrum_of(&wf.values, fs, cfg)?;
+            let p = find_peaks(
+                &s,
+                &PeakOptions {
+                    max_peaks: Some(1),
+                    ..PeakOptions::default()
+                },
+            );
+            let f = p
+                .first()
+                .map(|p| p.frequency_hz)
+                .ok_or_else(|| format!("{file}: no speed source and no spectral peak to estimate one from (give --speed)"))?;
+            let shaft = meta.shaft.clone().unwrap_or_else(|| "shaft".into());
+            let mut m = BTreeMap::new();
+            m.insert(shaft, f * 60.0);
+            (
+                m,
+                "estimated",
+                format!(
+                    "no keyphasor, --speed or metadata: strongest peak of {} taken as 1X of a single shaft",
+                    wf.name
+                ),
+            )
+        }
+    };
+    speeds.retain(|_, v| v.is_finite() && *v > 0.0);
+    let mut names: Vec<String> = speeds.keys().cloned().collect();
+    names.sort_by(|a, b| shaft_order(a, b));
+    let shafts: Vec<ShaftSpeed> = names
+        .iter()
+        .enumerate()
+        .map(|(i, n)| ShaftSpeed {
+            name: n.clone(),
+            label: match i {
+                0 => "X1".into(),
+                1 => "X2".into(),
+                _ => "-".into(),
+            },
+            rpm: speeds[n],
+            hz: speeds[n] / 60.0,
+        })
+        .collect();
+    let x1 = shafts[0].hz;
+    let x2 = shafts.get(1).map(|s| s.hz);
+
+    // Per channel.
+    let mut analysed = Vec::new();
+    for (info, meta, wf) in loaded {
+        let fs = 1.0 / wf.dt;
+        let (spec, seg, segs) = spectrum_of(&wf.values, fs, cfg)?;
+        let df = spec.df();
+        let floor = median(&mut spec.values.clone());
+        let unit = format!("{} {}", wf.unit, spec.unit_suffix);
+        let peaks = find_peaks(
+            &spec,
+            &PeakOptions {
+                min_abs: None,
+                min_rel_to_max: Some(cfg.spectrum.min_rel_to_max),
+                min_over_median: Some(cfg.spectrum.min_over_median),
+                max_peaks: Some(cfg.spectrum.max_peaks + 4),
+                ..PeakOptions::default()
+            },
+        )
+        .into_iter()
+        .filter(|p| p.frequency_hz >= cfg.spectrum.min_frequency_hz)
+        .map(|p| {
+            let labels: Vec<String> = label_peak(
+                p.frequency_hz,
+                x1,
+                x2,
+                cfg.spectrum.label_tolerance_bins * df,
+            )
+            .into_iter()
+            .map(|l| l.name)
+            .collect();
+            PeakReport {
+                frequency_hz: p.frequency_hz,
+                amplitude: p.amplitude,
+                unit: unit.clone(),
+                label: labels.first().cloned(),
+                labels,
+            }
+        })
+        .take(cfg.spectrum.max_peaks)
+        .collect();
+        let mut orders = Vec::new();
+        let mut omap = BTreeMap::new();
+        for (si, s) in shafts.iter().take(2).enumerate() {
+            let a1 = amplitude_at(&spec, s.hz);
+            for (name, k) in [
+                ("1X", 1.0),
+                ("2X", 2.0),
+                ("3X", 3.0),
+                ("1/2X", 0.5),
+                ("1/3X", 1.0 / 3.0),
+            ] {
+                let a = amplitude_at(&spec, k * s.hz);
+                let label = format!("{name}{}", si + 1);
+                omap.insert(label.clone(), a);
+                orders.push(OrderReport {
+                    label,
+                    shaft: Some(s.name.clone()),
+                    frequency_hz: k * s.hz,
+                    amplitude: a,
+                    ratio_to_1x: Some(a / a1),
+                });
+            }
+        }
+        if let Some(x2) = x2 {
+            let a1 = omap["1X1"];
+            for (label, f) in [("X2-X1", (x2 - x1).abs()), ("X1+X2", x1 + x2)] {
+                let a = amplitude_at(&spec, f);
+                omap.insert(label.into(), a);
+                orders.push(OrderReport {
+                    label: label.into(),
+                    shaft: None,
+                    frequency_hz: f,
+                    amplitude: a,
+                    ratio_to_1x: Some(a / a1),
+                });
+            }
+        }
+        let wfx = waveform_features(&wf.values, None).map_err(|e| e.to_string())?;
+        let report = ChannelReport {
+            name: wf.name.clone(),
+            kind: meta.kind.clone(),
+            unit: wf.unit.clone(),
+            location: location_of(&wf.name, &meta),
+            shaft: meta.shaft.clone(),
+            sample_rate_hz: fs,
+            samples: wf.values.len(),
+            spectrum: SpectrumInfo {
+                method: "welch_amplitude".into(),
+                window: "hann".into(),
+                scaling: "peak (0-pk)".into(),
+                segment_len: seg,
+                segments: segs,
+                resolution_hz: df,
+                noise_floor: floor,
+            },
+            peaks,
+            orders,
+            orbit: None,
+            waveform: WaveformReport {
+                mean: wfx.mean,
+                rms: wfx.rms,
+                peak_to_peak: wfx.peak_to_peak,
+                crest_factor: wfx.crest_factor,
+                skewness: wfx.skewness,
+                kurtosis: wfx.kurtosis,
+                positive_peak: wfx.positive_peak,
+                negative_peak: wfx.negative_peak,
+                peak_asymmetry: wfx.peak_asymmetry,
+                plateau_share_low: wfx.plateau_share_low,
+                plateau_share_high: wfx.plateau_share_high,
+            },
+        };
+        let _ = info;
+        analysed.push(Analysed {
+            report,
+            meta,
+            values: wf.values,
+            fs,
+            orders: omap,
+            floor,
+        });
+    }
+
+    // Orbits: proximity pairs at the same node with distinct angles.
+    let mut orbits = Vec::new();
+    let mut by_loc: BTreeMap<String, Vec<usize>> = BTreeMap::new();
+    for (i, a) in analysed.iter().enumerate() {
+        by_loc.entry(a.report.location.clone()).or_default().push(i);
+    }
+    for (loc, idx) in &by_loc {
+        let prox: Vec<usize> = idx
+            .iter()
+            .copied()
+            .filter(|&i| analysed[i].meta.kind == "proximity")
+            .collect();
+        let pair = prox.iter().enumerate().find_map(|(n, &i)| {
+            prox[n + 1..].iter().copied().find_map(|j| {
+                let d = (analysed[i].meta.angle_deg - analysed[j].meta.angle_deg).rem_euclid(180.0);
+                (d > 1.0 && d < 179.0).then_some((i, j))
+            })
+        });
+        let Some((i, j)) = pair else { continue };
+        let (a, b) = (&analysed[i], &analysed[j]);
+        let n = a.values.len().min(b.values.len());
+        let pp = ProbePair {
+            angle_1_deg: a.meta.angle_deg,
+            angle_2_deg: b.meta.angle_deg,
+        };
+        let (x, y) = pp
+            .to_xy(&a.values[..n], &b.values[..n])
+            .map_err(|e| e.to_string())?;
+        let st = orbit_stats(&x, &y).map_err(|e| e.to_string())?;
+        let mut filtered = Vec::new();
+        for s in &shafts {
+            if let Ok(f) = filtered_orbit(&x, &y, a.fs, s.hz) {
+                filtered.push(FilteredOrbitReport {
+                    shaft: s.name.clone(),
+                    frequency_hz: s.hz,
+                    semi_major: f.semi_major,
+                    semi_minor: f.semi_minor,
+                    ratio: f.ratio,
+                    inclination_deg: f.inclination_deg,
+                    whirl: format!("{:?}", f.whirl).to_lowercase(),
+                });
+            }
+        }
+        let o = OrbitReport {
+            location: loc.clone(),
+            x_channel: a.report.name.clone(),
+            y_channel: b.report.name.clone(),
+            angles_deg: [pp.angle_1_deg, pp.angle_2_deg],
+            mean_x: st.mean_x,
+            mean_y: st.mean_y,
+            major: st.major,
+            minor: st.minor,
+            inclination_deg: st.inclination_deg,
+            ratio: st.ratio,
+            filtered,
+        };
+        analysed[i].report.orbit = Some(o.clone());
+        analysed[j].report.orbit = Some(o.clone());
+        orbits.push(o);
+    }
+
+    // Diagnosis per location and shaft.
+    let mut diagnosis = Vec::new();
+    for (loc, idx) in &by_loc {
+        // The shafts examined here: the channels' shaft, the shafts named by
+        // the pedestal, else every known shaft.
+        let mut here: Vec<usize> = Vec::new();
+        for &i in idx {
+            let m = &analysed[i].meta;
+            let named: Vec<usize> = match (&m.shaft, &m.pedestal) {
+                (Some(s), _) => shafts
+                    .iter()
+                    .position(|x| &x.name == s)
+                    .into_iter()
+                    .collect(),
+                (None, Some(p)) => (0..shafts.len().min(2))
+                    .filter(|&k| p.contains(&shafts[k].name))
+                    .collect(),
+                _ => Vec::new(),
+            };
+            let named = if named.is_empty() {
+                (0..shafts.len().min(2)).collect()
+            } else {
+                named
+            };
+            for k in named {
+                if k < 2 && !here.contains(&k) {
+                    here.push(k);
+                }
+            }
+        }
+        here.sort();
+        let orbit_ratio = orbits.iter().find(|o| &o.location == loc).map(|o| o.ratio);
+        for k in here {
+            let n = k + 1;
+            let chans = idx
+                .iter()
+                .map(|&i| {
+                    let a = &analysed[i];
+                    let g = |l: &str| a.orders.get(l).copied().unwrap_or(f64::NAN);
+                    let w = &a.report.waveform;
+                    ChannelOrders {
+                        channel: a.report.name.clone(),
+                        acceleration: a.meta.kind == "accelerometer",
+                        x1: g(&format!("1X{n}")),
+                        x2: g(&format!("2X{n}")),
+                        x3: g(&format!("3X{n}")),
+                        half: g(&format!("1/2X{n}")),
+                        third: g(&format!("1/3X{n}")),
+                        difference: g("X2-X1"),
+                        sum: g("X1+X2"),
+                        floor: a.floor,
+                        rms: w.rms,
+                        shape: (a.meta.kind == "proximity").then(|| {
+                            (
+                                w.peak_asymmetry,
+                                w.plateau_share_low.max(w.plateau_share_high),
+                            )
+                        }),
+                    }
+                })
+                .collect();
+            let input = LocationInput {
+                location: loc.clone(),
+                shaft: shafts[k].name.clone(),
+                speed_rpm: shafts[k].rpm,
+                channels: chans,
+                orbit_ratio,
+            };
+            diagnosis.extend(diagnose(&input, cfg));
+        }
+    }
+
+    Ok(Report {
+        report_version: 1,
+        file,
+        truncated: rec.truncated,
+        warnings,
+        speeds: SpeedsUsed {
+            source: source.into(),
+            note,
+            shafts,
+        },
+        channels: analysed.into_iter().map(|a| a.report).collect(),
+        orbits,
+        diagnosis,
+        baseline: None,
+    })
+}

@@ -1,0 +1,294 @@
+//! The report of `rotordaq analyze` (serialised as JSON per
+//! `schemas/report.schema.json`) and its terminal rendering. [`build`]
+//! computes it from a [`crate::recording::Recording`].
+
+pub mod build;
+
+use crate::diagnosis::Finding;
+use serde::Serialize;
+use std::fmt::Write;
+
+pub use build::{AnalyzeOptions, SpeedOverride, analyze, parse_speeds};
+
+/// The whole analysis of one log.
+#[derive(Debug, Clone, Serialize)]
+pub struct Report {
+    /// Report format version.
+    pub report_version: u32,
+    pub file: String,
+    /// The file had no footer (cut or unfinished): analysed as far as it goes.
+    pub truncated: bool,
+    pub warnings: Vec<String>,
+    pub speeds: SpeedsUsed,
+    pub channels: Vec<ChannelReport>,
+    pub orbits: Vec<OrbitReport>,
+    pub diagnosis: Vec<Finding>,
+    /// Baseline comparison (not implemented yet: always a note).
+    pub baseline: Option<String>,
+}
+
+/// The shaft speeds the analysis used.
+#[derive(Debug, Clone, Serialize)]
+pub struct SpeedsUsed {
+    /// `keyphasor`, `command_line`, `metadata` or `estimated`.
+    pub source: String,
+    /// Explanation (e.g. how an estimate was made).
+    pub note: String,
+    /// In label order: the first is X1, the second X2.
+    pub shafts: Vec<ShaftSpeed>,
+}
+
+/// One shaft's speed.
+#[derive(Debug, Clone, Serialize)]
+pub struct ShaftSpeed {
+    pub name: String,
+    /// `X1`, `X2`, or `-` beyond the second shaft.
+    pub label: String,
+    pub rpm: f64,
+    pub hz: f64,
+}
+
+/// Per-channel results.
+#[derive(Debug, Clone, Serialize)]
+pub struct ChannelReport {
+    pub name: String,
+    pub kind: String,
+    pub unit: String,
+    pub location: String,
+    pub shaft: Option<String>,
+    pub sample_rate_hz: f64,
+    pub samples: usize,
+    pub spectrum: SpectrumInfo,
+    pub peaks: Vec<PeakReport>,
+    pub orders: Vec<OrderReport>,
+    /// Orbit of the X-Y pair this channel belongs to.
+    pub orbit: Option<OrbitReport>,
+    pub waveform: WaveformReport,
+}
+
+/// How the spectrum was made.
+#[derive(Debug, Clone, Serialize)]
+pub struct SpectrumInfo {
+    pub method: String,
+    pub window: String,
+    pub scaling: String,
+    pub segment_len: usize,
+    pub segments: usize,
+    pub resolution_hz: f64,
+    /// Median bin: the noise-floor estimate.
+    pub noise_floor: f64,
+}
+
+/// A spectral peak.
+#[derive(Debug, Clone, Serialize)]
+pub struct PeakReport {
+    pub frequency_hz: f64,
+    pub amplitude: f64,
+    /// E.g. `m 0-pk`.
+    pub unit: String,
+    /// The simplest label within the tolerance, or null.
+    pub label: Option<String>,
+    /// Every label within the tolerance.
+    pub labels: Vec<String>,
+}
+
+/// Amplitude at an order of a shaft (or a combination line).
+#[derive(Debug, Clone, Serialize)]
+pub struct OrderReport {
+    /// `1X1`, `2X1`, `1/2X2`, `X2-X1`, ...
+    pub label: String,
+    /// Shaft, or null for combination lines.
+    pub shaft: Option<String>,
+    pub frequency_hz: f64,
+    pub amplitude: f64,
+    /// Amplitude over the same channel's 1X of that shaft.
+    pub ratio_to_1x: Option<f64>,
+}
+
+/// Waveform features (see docs/analysis.md).
+#[derive(Debug, Clone, Serialize)]
+pub struct WaveformReport {
+    pub mean: f64,
+    pub rms: f64,
+    pub peak_to_peak: f64,
+    pub crest_factor: f64,
+    pub skewness: f64,
+    pub kurtosis: f64,
+    pub positive_peak: f64,
+    pub negative_peak: f64,
+    pub peak_asymmetry: f64,
+    pub plateau_share_low: f64,
+    pub plateau_share_high: f64,
+}
+
+/// An X-Y probe pair's orbit.
+#[derive(Debug, Clone, Serialize)]
+pub struct OrbitReport {
+    pub location: String,
+    pub x_channel: String,
+    pub y_channel: String,
+    pub angles_deg: [f64; 2],
+    pub mean_x: f64,
+    pub mean_y: f64,
+    pub major: f64,
+    pub minor: f64,
+    pub inclination_deg: f64,
+    /// minor / major of the unfiltered orbit.
+    pub ratio: f64,
+    /// 1X-filtered orbit of each shaft.
+    pub filtered: Vec<FilteredOrbitReport>,
+}
+
+/// The orbit filtered at one shaft's 1X.
+#[derive(Debug, Clone, Serialize)]
+pub struct FilteredOrbitReport {
+    pub shaft: String,
+    pub frequency_hz: f64,
+    pub semi_major: f64,
+    pub semi_minor: f64,
+    pub ratio: f64,
+    pub inclination_deg: f64,
+    /// `forward`, `backward`, `linear`.
+    pub whirl: String,
+}
+
+fn fmt_amp(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        format!("{v}")
+    } else {
+        format!("{v:.3e}")
+    }
+}
+
+impl Report {
+    /// The terminal summary.
+    pub fn render_text(&self) -> String {
+        let mut s = String::new();
+        let _ = writeln!(s, "{}", self.file);
+        for w in &self.warnings {
+            let _ = writeln!(s, "  warning: {w}");
+        }
+        if self.truncated {
+            let _ = writeln!(s, "  warning: truncated file: analysed as far as it goes");
+        }
+        let sp: Vec<String> = self
+            .speeds
+            .shafts
+            .iter()
+            .map(|x| format!("{}={:.1} rpm ({} {:.3} Hz)", x.name, x.rpm, x.label, x.hz))
+            .collect();
+        let _ = writeln!(
+            s,
+            "speeds used: {} (source: {}; {})",
+            sp.join(", "),
+            self.speeds.source,
+            self.speeds.note
+        );
+        for c in &self.channels {
+            let _ = writeln!(
+                s,
+                "\n{} [{} at {}, {}], Welch {} x {} samples, df {:.3} Hz",
+                c.name,
+                c.kind,
+                c.location,
+                c.unit,
+                c.spectrum.segments,
+                c.spectrum.segment_len,
+                c.spectrum.resolution_hz
+            );
+            let _ = writeln!(s, "  {:>10}  {:>11}  label", "f (Hz)", "amplitude");
+            for p in &c.peaks {
+                let _ = writeln!(
+                    s,
+                    "  {:>10.3}  {:>11}  {}",
+                    p.frequency_hz,
+                    fmt_amp(p.amplitude),
+                    p.labels.join(" = ")
+                );
+            }
+            let ords: Vec<String> = c
+                .orders
+                .iter()
+                .filter_map(|o| o.ratio_to_1x.map(|r| format!("{} {:.3}", o.label, r)))
+                .collect();
+            let _ = writeln!(s, "  orders / 1X: {}", ords.join(", "));
+            let w = &c.waveform;
+            let _ = writeln!(
+                s,
+                "  waveform: rms {} pk-pk {} asymmetry {:.3} plateau low {:.3} high {:.3}",
+                fmt_amp(w.rms),
+                fmt_amp(w.peak_to_peak),
+                w.peak_asymmetry,
+                w.plateau_share_low,
+                w.plateau_share_high
+            );
+        }
+        for o in &self.orbits {
+            let _ = writeln!(
+                s,
+                "\norbit {} ({}/{}): major {} minor {} ratio {:.3} inclination {:.1} deg",
+                o.location,
+                o.x_channel,
+                o.y_channel,
+                fmt_amp(o.major),
+                fmt_amp(o.minor),
+                o.ratio,
+                o.inclination_deg
+            );
+            for f in &o.filtered {
+                let _ = writeln!(
+                    s,
+                    "  1X {} ({:.3} Hz): semi-major {} ratio {:.3} {}",
+                    f.shaft,
+                    f.frequency_hz,
+                    fmt_amp(f.semi_major),
+                    f.ratio,
+                    f.whirl
+                );
+            }
+        }
+        let _ = writeln!(s, "\ndiagnosis");
+        let _ = writeln!(
+            s,
+            "  {:<34} {:<6} {:<19} {:<9} {:>6} {:>6}",
+            "location", "shaft", "fault", "severity", "score", "conf"
+        );
+        for f in &self.diagnosis {
+            let _ = writeln!(
+                s,
+                "  {:<34} {:<6} {:<19} {:<9} {:>6.2} {:>6.2}",
+                f.location,
+                f.shaft,
+                f.fault,
+                f.severity.as_deref().unwrap_or("-"),
+                f.score,
+                f.confidence
+            );
+            for e in &f.evidence {
+                let _ = writeln!(
+                    s,
+                    "      {:<38} {:>10.4} {} {:<8.4} {}{}",
+                    e.signature,
+                    e.measured,
+                    e.comparison,
+                    e.threshold,
+                    if !e.measured.is_finite() {
+                        "n/a"
+                    } else if e.pass {
+                        "pass"
+                    } else {
+                        "fail"
+                    },
+                    e.channel
+                        .as_deref()
+                        .map(|c| format!(" ({c})"))
+                        .unwrap_or_default()
+                );
+            }
+        }
+        if let Some(b) = &self.baseline {
+            let _ = writeln!(s, "\nbaseline: {b}");
+        }
+        s
+    }
+}

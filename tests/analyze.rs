@@ -1,0 +1,249 @@
+//! `rotordaq analyze` through the binary: the diagnosis of the paper's loose
+//! and normal cases, the JSON report's structure, the speeds used, errors.
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_rotordaq"))
+}
+
+fn sample(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("sample_logs")
+        .join(name)
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("rotordaq_analyze_{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d.join(name)
+}
+
+/// Runs `analyze FILE --json OUT`: (stdout, report).
+fn analyze(file: &Path) -> (String, Value) {
+    let out = tmp(&format!(
+        "{}.json",
+        file.file_stem().unwrap().to_string_lossy()
+    ));
+    let o = bin()
+        .arg("analyze")
+        .arg(file)
+        .arg("--json")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(
+        o.status.success(),
+        "analyze {file:?} failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let report = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    (stdout, report)
+}
+
+fn simulate(config: &str, out: &Path) {
+    let cfg = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("configs")
+        .join(config);
+    let o = bin()
+        .arg("simulate")
+        .arg("--config")
+        .arg(&cfg)
+        .args(["--duration", "2", "--run-in", "0.5", "--out"])
+        .arg(out)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "simulate {config}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+/// Findings at a location.
+fn at<'a>(r: &'a Value, location: &str) -> Vec<&'a Value> {
+    r["diagnosis"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|f| f["location"] == location)
+        .collect()
+}
+
+fn faults(r: &Value, location: &str) -> Vec<String> {
+    at(r, location)
+        .iter()
+        .map(|f| f["fault"].as_str().unwrap().to_string())
+        .collect()
+}
+
+fn assert_loose(r: &Value, what: &str) {
+    let f = at(r, "node 13");
+    let loose = f
+        .iter()
+        .find(|f| f["fault"] == "pedestal_looseness")
+        .unwrap_or_else(|| {
+            panic!(
+                "{what}: no looseness at node 13: {:?}",
+                faults(r, "node 13")
+            )
+        });
+    assert_eq!(loose["shaft"], "inner", "{what}");
+    let c = loose["confidence"].as_f64().unwrap();
+    assert!((0.6..=1.0).contains(&c), "{what}: confidence {c}");
+    assert!(
+        ["slight", "moderate", "severe"].contains(&loose["severity"].as_str().unwrap()),
+        "{what}"
+    );
+    eprintln!(
+        "{what}: node 13 looseness score {} confidence {c} severity {} (index {})",
+        loose["score"], loose["severity"], loose["severity_index"]
+    );
+    // The outer rotor's node hardly changes.
+    assert!(
+        !faults(r, "node 14").contains(&"pedestal_looseness".to_string()),
+        "{what}: node 14 {:?}",
+        faults(r, "node 14")
+    );
+}
+
+fn assert_healthy(r: &Value, what: &str) {
+    for f in r["diagnosis"].as_array().unwrap() {
+        assert_ne!(f["fault"], "pedestal_looseness", "{what}: {f}");
+    }
+    let f = faults(r, "node 13");
+    assert!(
+        !f.is_empty() && f.iter().all(|x| x == "normal" || x == "unbalance"),
+        "{what}: node 13 {f:?}"
+    );
+    eprintln!(
+        "{what}: node 13 {:?} confidence {}",
+        f,
+        at(r, "node 13")[0]["confidence"]
+    );
+}
+
+#[test]
+fn case1_loose_is_diagnosed_at_node_13() {
+    let (_, r) = analyze(&sample("paper_case1_loose.mcap"));
+    assert_loose(&r, "case 1 loose");
+}
+
+#[test]
+fn case1_normal_has_no_looseness() {
+    let (_, r) = analyze(&sample("paper_case1_normal.mcap"));
+    assert_healthy(&r, "case 1 normal");
+}
+
+#[test]
+fn case2_loose_and_normal() {
+    let (l, n) = (tmp("c2_loose.mcap"), tmp("c2_normal.mcap"));
+    simulate("paper_case2_loose.toml", &l);
+    simulate("paper_case2_normal.toml", &n);
+    let (_, rl) = analyze(&l);
+    assert_loose(&rl, "case 2 loose");
+    let (_, rn) = analyze(&n);
+    assert_healthy(&rn, "case 2 normal");
+}
+
+/// Required keys of the report (schemas/report.schema.json), and the loose
+/// log's peaks include 2X1.
+#[test]
+fn json_report_structure() {
+    let (_, r) = analyze(&sample("paper_case1_loose.mcap"));
+    for k in [
+        "report_version",
+        "file",
+        "truncated",
+        "warnings",
+        "speeds",
+        "channels",
+        "orbits",
+        "diagnosis",
+    ] {
+        assert!(r.get(k).is_some(), "missing {k}");
+    }
+    let chans = r["channels"].as_array().unwrap();
+    let names: Vec<&str> = chans.iter().map(|c| c["name"].as_str().unwrap()).collect();
+    assert_eq!(
+        names,
+        ["prox13x", "prox13y", "prox14x", "prox14y", "acc_ped_y"],
+        "keyphasor channels are skipped"
+    );
+    for c in chans {
+        for k in [
+            "peaks", "orders", "orbit", "waveform", "spectrum", "kind", "unit",
+        ] {
+            assert!(c.get(k).is_some(), "{}: missing {k}", c["name"]);
+        }
+        for p in c["peaks"].as_array().unwrap() {
+            assert!(p["frequency_hz"].as_f64().unwrap() > 0.0);
+            assert!(p["amplitude"].as_f64().unwrap() > 0.0);
+            assert!(p["unit"].as_str().unwrap().ends_with("0-pk"));
+            assert!(p.get("label").is_some());
+        }
+        for k in ["peak_asymmetry", "plateau_share_low", "rms"] {
+            assert!(c["waveform"].get(k).is_some());
+        }
+        assert!(!c["orders"].as_array().unwrap().is_empty());
+    }
+    let p13y = &chans[1];
+    let two_x1 = p13y["peaks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["label"] == "2X1")
+        .expect("2X1 among the peaks of prox13y");
+    assert!((two_x1["frequency_hz"].as_f64().unwrap() - 140.0).abs() < 1.0);
+    assert!(p13y["orbit"]["ratio"].as_f64().unwrap() < 0.3);
+    assert_eq!(p13y["orbit"]["filtered"].as_array().unwrap().len(), 2);
+    for f in r["diagnosis"].as_array().unwrap() {
+        for k in ["location", "fault", "severity", "confidence", "evidence"] {
+            assert!(f.get(k).is_some(), "finding without {k}: {f}");
+        }
+        for e in f["evidence"].as_array().unwrap() {
+            for k in ["signature", "measured", "threshold", "pass"] {
+                assert!(e.get(k).is_some(), "evidence without {k}: {e}");
+            }
+        }
+    }
+}
+
+#[test]
+fn speeds_come_from_the_keyphasors_and_are_printed() {
+    let (out, r) = analyze(&sample("paper_case1_loose.mcap"));
+    assert!(out.contains("speeds used:"), "{out}");
+    assert!(out.contains("source: keyphasor"), "{out}");
+    assert_eq!(r["speeds"]["source"], "keyphasor");
+    let s = r["speeds"]["shafts"].as_array().unwrap();
+    assert_eq!(s[0]["name"], "inner");
+    assert_eq!(s[1]["name"], "outer");
+    for (x, want) in [(&s[0], 4200.0), (&s[1], 5400.0)] {
+        let rpm = x["rpm"].as_f64().unwrap();
+        assert!((rpm / want - 1.0).abs() < 1e-3, "{rpm} vs {want}");
+    }
+}
+
+#[test]
+fn non_mcap_input_fails_naming_the_file() {
+    let p = tmp("not_a_log.mcap");
+    std::fs::write(&p, b"hello, this is not MCAP\n").unwrap();
+    let o = bin().arg("analyze").arg(&p).output().unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("not_a_log.mcap"), "{err}");
+}
+
+#[test]
+fn truncated_file_is_analysed_with_a_warning() {
+    let bytes = std::fs::read(sample("paper_case1_loose.mcap")).unwrap();
+    let p = tmp("cut.mcap");
+    std::fs::write(&p, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    let o = bin().arg("analyze").arg(&p).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("warning"), "{err}");
+}
