@@ -14,7 +14,7 @@ pub mod linalg;
 pub mod model;
 pub mod pipeline;
 pub mod record;
-pub mod report;
 pub mod recording;
+pub mod report;
 pub mod solver;
 pub mod spectrum;
