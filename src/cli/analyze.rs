@@ -22,6 +22,9 @@ pub struct Args {
     /// (`-` for stdout, which then carries the JSON only).
     #[arg(long)]
     json: Option<PathBuf>,
+    /// Also write a self-contained HTML report (plots and diagnosis) to this file.
+    #[arg(long)]
+    html: Option<PathBuf>,
     /// Diagnosis thresholds (TOML, replaces the embedded configs/diagnosis.toml).
     #[arg(long)]
     config: Option<PathBuf>,
@@ -60,6 +63,9 @@ pub fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         report.baseline = Some("baseline comparison is not implemented yet".into());
         eprintln!("warning: --baseline is not implemented yet; ignored");
     }
+    if let Some(p) = &args.html {
+        write_html(&report, &rec, p)?;
+    }
     let to_stdout = args.json.as_deref() == Some(std::path::Path::new("-"));
     if to_stdout {
         println!("{}", serde_json::to_string_pretty(&report)?);
@@ -70,5 +76,16 @@ pub fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         std::fs::write(p, serde_json::to_string_pretty(&report)?)
             .map_err(|e| format!("{}: cannot write: {e}", p.display()))?;
     }
+    Ok(())
+}
+
+/// Renders the HTML report of `report` and writes it to `path`.
+pub fn write_html(
+    report: &rotordaq::report::Report,
+    rec: &Recording,
+    path: &std::path::Path,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let html = rotordaq::report::html::render_html(report, rec)?;
+    std::fs::write(path, html).map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
     Ok(())
 }

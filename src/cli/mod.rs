@@ -3,6 +3,7 @@
 
 mod analyze;
 mod common;
+mod demo;
 mod export;
 mod info;
 mod modes;
@@ -36,6 +37,9 @@ enum Command {
     Export(export::Args),
     /// Spectra, orders, orbits and a fault diagnosis of a log.
     Analyze(analyze::Args),
+    /// Simulate the paper's case 1 (loose and normal), record, analyze and
+    /// write HTML reports of both.
+    Demo(demo::Args),
 }
 
 /// Entry point of the binary.
@@ -53,6 +57,7 @@ pub fn main() -> ExitCode {
         },
         Command::Export(a) => export::run(a),
         Command::Analyze(a) => analyze::run(a),
+        Command::Demo(a) => demo::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

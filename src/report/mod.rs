@@ -3,6 +3,7 @@
 //! computes it from a [`crate::recording::Recording`].
 
 pub mod build;
+pub mod html;
 
 use crate::diagnosis::Finding;
 use serde::Serialize;

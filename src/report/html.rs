@@ -1,0 +1,880 @@
+//! A self-contained HTML page of a [`Report`]: inline CSS and inline SVG
+//! only (no scripts, no external resources), so it can be mailed or archived
+//! as one file.
+//!
+//! Per analysed channel: a short waveform window (5 revolutions of the
+//! slower shaft), the amplitude spectrum with the report's labelled peaks on
+//! linear and log amplitude axes; per X-Y probe pair: the orbit (raw and
+//! 1X-filtered per shaft) and the full spectrum (forward whirl up, reverse
+//! whirl down). Then the speeds used and the diagnosis with its evidence.
+//!
+//! The spectra are recomputed from the recording with the settings the
+//! report states (Welch, Hann, segment length) so the page shows what the
+//! analysis saw. Polylines are decimated to a min/max pair per pixel column,
+//! which keeps every peak visible and the file small.
+//!
+//! Not done yet: a waterfall (spectra over time) for runs whose speed
+//! varies; the page shows one averaged spectrum per channel.
+
+use super::Report;
+use crate::analysis::{
+    Average, Detrend, ProbePair, Scaling, Spectrum, WelchOptions, Window, filtered_orbit,
+    full_spectrum, welch_amplitude,
+};
+use crate::diagnosis::DiagnosisConfig;
+use crate::recording::{Recording, Waveform};
+use std::fmt::Write;
+
+/// Plot width and height in SVG user units (pixels).
+const W: f64 = 900.0;
+const H: f64 = 260.0;
+/// Margins: left, right, top, bottom.
+const ML: f64 = 78.0;
+const MR: f64 = 16.0;
+const MT: f64 = 22.0;
+const MB: f64 = 40.0;
+/// Revolutions of the slower shaft in the waveform and orbit windows.
+const REVOLUTIONS: f64 = 5.0;
+
+/// Escapes text for HTML element content and attribute values.
+pub fn escape(s: &str) -> String {
+    let mut o = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => o.push_str("&amp;"),
+            '<' => o.push_str("&lt;"),
+            '>' => o.push_str("&gt;"),
+            '"' => o.push_str("&quot;"),
+            '\'' => o.push_str("&#39;"),
+            _ => o.push(c),
+        }
+    }
+    o
+}
+
+/// A number for tables: 4 significant digits, exponent form when small or large.
+fn num(v: f64) -> String {
+    if !v.is_finite() {
+        return "n/a".into();
+    }
+    let a = v.abs();
+    if v == 0.0 {
+        "0".into()
+    } else if !(1e-3..1e5).contains(&a) {
+        format!("{v:.3e}")
+    } else {
+        let d = (3 - a.log10().floor() as i32).clamp(0, 6) as usize;
+        format!("{v:.d$}")
+    }
+}
+
+/// "Nice" tick positions covering `[lo, hi]`, about `n` of them.
+fn ticks(lo: f64, hi: f64, n: usize) -> (Vec<f64>, f64) {
+    let span = hi - lo;
+    if !(span > 0.0) || !span.is_finite() {
+        return (vec![lo], 1.0);
+    }
+    let raw = span / n.max(1) as f64;
+    let mag = 10f64.powf(raw.log10().floor());
+    let step = [1.0, 2.0, 2.5, 5.0, 10.0]
+        .iter()
+        .map(|m| m * mag)
+        .find(|s| *s >= raw)
+        .unwrap_or(10.0 * mag);
+    let first = (lo / step).ceil() as i64;
+    let last = (hi / step).floor() as i64;
+    let t = (first..=last).map(|k| k as f64 * step).collect();
+    (t, step)
+}
+
+/// A tick label with as many decimals as the step needs; `vmax` is the
+/// largest tick magnitude, so that all labels of an axis share a format.
+fn tick_label(v: f64, step: f64, vmax: f64) -> String {
+    if v.abs() < step * 1e-9 {
+        return "0".into();
+    }
+    if !(1e-3..1e5).contains(&step) {
+        let es = step.log10().floor();
+        let ms = step / 10f64.powf(es);
+        let sd = if (ms - ms.round()).abs() > 1e-6 { 1 } else { 0 };
+        let ev = vmax.abs().max(v.abs()).log10().floor();
+        let d = ((ev - es).max(0.0) as usize + sd).min(4);
+        format!("{v:.d$e}")
+    } else {
+        let d = (-step.log10().floor()).max(0.0) as usize;
+        let scaled = step * 10f64.powi(d as i32);
+        let d = if (scaled - scaled.round()).abs() > 1e-6 {
+            d + 1
+        } else {
+            d
+        };
+        format!("{v:.d$}")
+    }
+}
+
+/// Coordinate mapping of one plot area.
+struct Frame {
+    x0: f64,
+    x1: f64,
+    y0: f64,
+    y1: f64,
+    /// Plot-area size in pixels.
+    w: f64,
+    h: f64,
+    /// Y values are log10 of the data.
+    log_y: bool,
+}
+
+impl Frame {
+    fn px(&self, x: f64) -> f64 {
+        ML + (x - self.x0) / (self.x1 - self.x0) * self.w
+    }
+    fn py(&self, y: f64) -> f64 {
+        let y = if self.log_y {
+            y.max(10f64.powf(self.y0)).log10()
+        } else {
+            y
+        };
+        MT + (self.y1 - y) / (self.y1 - self.y0) * self.h
+    }
+}
+
+/// Opens an SVG of the plot size with a title.
+fn svg_open(s: &mut String, width: f64, height: f64, title: &str) {
+    let _ = write!(
+        s,
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{width:.0}\" height=\"{height:.0}\" \
+         viewBox=\"0 0 {width:.0} {height:.0}\" role=\"img\"><title>{}</title>\
+         <rect x=\"0\" y=\"0\" width=\"{width:.0}\" height=\"{height:.0}\" fill=\"#fff\"/>",
+        escape(title)
+    );
+}
+
+/// Axes, grid, ticks and axis labels of `f`.
+fn axes(s: &mut String, f: &Frame, xlabel: &str, ylabel: &str) {
+    let (xl, xr, yt, yb) = (ML, ML + f.w, MT, MT + f.h);
+    let _ = write!(
+        s,
+        "<rect x=\"{xl:.1}\" y=\"{yt:.1}\" width=\"{:.1}\" height=\"{:.1}\" class=\"frame\"/>",
+        f.w, f.h
+    );
+    let (xt, xs) = ticks(f.x0, f.x1, ((f.w / 80.0) as usize).clamp(3, 10));
+    let xm = xt.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    for v in xt {
+        let x = f.px(v);
+        let _ = write!(
+            s,
+            "<line x1=\"{x:.1}\" y1=\"{yt:.1}\" x2=\"{x:.1}\" y2=\"{yb:.1}\" class=\"grid\"/>\
+             <line x1=\"{x:.1}\" y1=\"{yb:.1}\" x2=\"{x:.1}\" y2=\"{:.1}\" class=\"tick\"/>\
+             <text x=\"{x:.1}\" y=\"{:.1}\" class=\"tl\" text-anchor=\"middle\">{}</text>",
+            yb + 5.0,
+            yb + 17.0,
+            escape(&tick_label(v, xs, xm))
+        );
+    }
+    let yticks: Vec<(f64, String)> = if f.log_y {
+        let lo = f.y0.ceil() as i32;
+        let hi = f.y1.floor() as i32;
+        let every = ((hi - lo) / 6 + 1).max(1);
+        (lo..=hi)
+            .filter(|k| (k - lo) % every == 0)
+            .map(|k| (10f64.powi(k), format!("1e{k}")))
+            .collect()
+    } else {
+        let (t, st) = ticks(f.y0, f.y1, 6);
+        let ym = t.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        t.into_iter().map(|v| (v, tick_label(v, st, ym))).collect()
+    };
+    for (v, label) in yticks {
+        let y = f.py(v);
+        let _ = write!(
+            s,
+            "<line x1=\"{xl:.1}\" y1=\"{y:.1}\" x2=\"{xr:.1}\" y2=\"{y:.1}\" class=\"grid\"/>\
+             <line x1=\"{:.1}\" y1=\"{y:.1}\" x2=\"{xl:.1}\" y2=\"{y:.1}\" class=\"tick\"/>\
+             <text x=\"{:.1}\" y=\"{:.1}\" class=\"tl\" text-anchor=\"end\">{}</text>",
+            xl - 5.0,
+            xl - 8.0,
+            y + 4.0,
+            escape(&label)
+        );
+    }
+    let _ = write!(
+        s,
+        "<text x=\"{:.1}\" y=\"{:.1}\" class=\"al\" text-anchor=\"middle\">{}</text>\
+         <text x=\"14\" y=\"{:.1}\" class=\"al\" text-anchor=\"middle\" \
+         transform=\"rotate(-90 14 {:.1})\">{}</text>",
+        ML + 0.5 * f.w,
+        yb + 34.0,
+        escape(xlabel),
+        MT + 0.5 * f.h,
+        MT + 0.5 * f.h,
+        escape(ylabel)
+    );
+}
+
+/// Min/max decimation of `(x, y)` points ordered by `x` to at most two
+/// points per pixel column (first-occurring extreme first).
+fn decimate(f: &Frame, pts: impl Iterator<Item = (f64, f64)>) -> Vec<(f64, f64)> {
+    let mut out = Vec::new();
+    let mut col: Option<i64> = None;
+    let mut lo = (0.0, f64::INFINITY, 0usize);
+    let mut hi = (0.0, f64::NEG_INFINITY, 0usize);
+    let flush = |out: &mut Vec<(f64, f64)>, lo: (f64, f64, usize), hi: (f64, f64, usize)| {
+        if lo.1.is_finite() {
+            if lo.2 <= hi.2 {
+                out.push((lo.0, lo.1));
+                if hi.2 != lo.2 {
+                    out.push((hi.0, hi.1));
+                }
+            } else {
+                out.push((hi.0, hi.1));
+                out.push((lo.0, lo.1));
+            }
+        }
+    };
+    for (i, (x, y)) in pts.enumerate() {
+        if !(x.is_finite() && y.is_finite()) {
+            continue;
+        }
+        let c = f.px(x).floor() as i64;
+        if col != Some(c) {
+            flush(&mut out, lo, hi);
+            col = Some(c);
+            lo = (x, f64::INFINITY, i);
+            hi = (x, f64::NEG_INFINITY, i);
+        }
+        if y < lo.1 {
+            lo = (x, y, i);
+        }
+        if y > hi.1 {
+            hi = (x, y, i);
+        }
+    }
+    flush(&mut out, lo, hi);
+    out
+}
+
+/// A polyline of data points (already decimated or short).
+fn polyline(s: &mut String, f: &Frame, pts: &[(f64, f64)], class: &str) {
+    let _ = write!(s, "<polyline class=\"{class}\" points=\"");
+    for (x, y) in pts {
+        let _ = write!(s, "{:.1},{:.1} ", f.px(*x), f.py(*y));
+    }
+    s.push_str("\"/>");
+}
+
+/// Symmetric range around the data (or `[lo, hi]` padded by 5 %).
+fn range(v: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for x in v.filter(|x| x.is_finite()) {
+        lo = lo.min(x);
+        hi = hi.max(x);
+    }
+    if !(lo <= hi) {
+        return (-1.0, 1.0);
+    }
+    let pad = if hi > lo {
+        0.05 * (hi - lo)
+    } else {
+        lo.abs().max(1e-12)
+    };
+    (lo - pad, hi + pad)
+}
+
+/// The waveform over the first [`REVOLUTIONS`] revolutions of the slower shaft.
+fn waveform_svg(s: &mut String, wf: &Waveform, slow_hz: f64) {
+    let n_all = wf.values.len();
+    let fs = 1.0 / wf.dt;
+    let n = if slow_hz > 0.0 {
+        ((REVOLUTIONS * fs / slow_hz).ceil() as usize).clamp(2, n_all.max(2))
+    } else {
+        n_all
+    }
+    .min(n_all);
+    let v = &wf.values[..n];
+    let (y0, y1) = range(v.iter().copied());
+    let t_end = (n.max(2) - 1) as f64 * wf.dt * 1e3;
+    let f = Frame {
+        x0: 0.0,
+        x1: t_end,
+        y0,
+        y1,
+        w: W - ML - MR,
+        h: H - MT - MB,
+        log_y: false,
+    };
+    let title = format!("{} waveform", wf.name);
+    svg_open(s, W, H, &title);
+    axes(
+        s,
+        &f,
+        &format!("time from t0 = {:.3} s (ms)", wf.t0),
+        &format!("{} ({})", wf.name, wf.unit),
+    );
+    let pts = decimate(
+        &f,
+        v.iter()
+            .enumerate()
+            .map(|(k, y)| (k as f64 * wf.dt * 1e3, *y)),
+    );
+    polyline(s, &f, &pts, "trace");
+    s.push_str("</svg>");
+}
+
+/// Spectrum of a channel with the report's settings.
+fn spectrum_of(v: &[f64], fs: f64, segment_len: usize) -> Result<Spectrum, String> {
+    let n = segment_len.min(v.len()).max(8);
+    let ov = DiagnosisConfig::default().spectrum.overlap;
+    let overlap = ((n as f64 * ov).round() as usize).min(n - 1);
+    let o = WelchOptions {
+        window: Window::Hann,
+        segment_len: n,
+        overlap,
+        detrend: Detrend::Constant,
+        average: Average::Linear,
+    };
+    welch_amplitude(v, fs, &o, Scaling::Peak).map_err(|e| e.to_string())
+}
+
+/// Amplitude spectrum up to `fmax` with the labelled peaks.
+fn spectrum_svg(
+    s: &mut String,
+    spec: &Spectrum,
+    fmax: f64,
+    peaks: &[super::PeakReport],
+    ylabel: &str,
+    log_y: bool,
+) {
+    let kmax = spec
+        .freqs
+        .iter()
+        .position(|f| *f > fmax)
+        .unwrap_or(spec.freqs.len());
+    let vals = &spec.values[..kmax];
+    let top = vals.iter().copied().fold(0.0f64, f64::max);
+    let (y0, y1) = if log_y {
+        let mut pos: Vec<f64> = vals.iter().copied().filter(|v| *v > 0.0).collect();
+        pos.sort_by(f64::total_cmp);
+        let lo = pos.get(pos.len() / 100).copied().unwrap_or(1e-12);
+        let hi = top.max(lo * 10.0);
+        (lo.log10().floor(), hi.log10() + 0.6)
+    } else {
+        (0.0, if top > 0.0 { top * 1.15 } else { 1.0 })
+    };
+    let f = Frame {
+        x0: 0.0,
+        x1: fmax,
+        y0,
+        y1,
+        w: W - ML - MR,
+        h: H - MT - MB,
+        log_y,
+    };
+    svg_open(
+        s,
+        W,
+        H,
+        &format!("spectrum ({})", if log_y { "log" } else { "linear" }),
+    );
+    axes(s, &f, "frequency (Hz)", ylabel);
+    let pts = decimate(
+        &f,
+        spec.freqs[..kmax].iter().copied().zip(vals.iter().copied()),
+    );
+    polyline(s, &f, &pts, "trace");
+    // Markers for every peak; labels placed strongest first, moved up
+    // (then dropped) where they would overlap one already placed.
+    let mut order: Vec<&super::PeakReport> =
+        peaks.iter().filter(|p| p.frequency_hz <= fmax).collect();
+    order.sort_by(|a, b| b.amplitude.total_cmp(&a.amplitude));
+    let mut placed: Vec<(f64, f64, f64)> = Vec::new();
+    for p in order {
+        let (x, y) = (f.px(p.frequency_hz), f.py(p.amplitude));
+        let _ = write!(
+            s,
+            "<circle cx=\"{x:.1}\" cy=\"{y:.1}\" r=\"3\" class=\"peak\"/>"
+        );
+        let Some(l) = &p.label else { continue };
+        let half = 3.3 * l.chars().count() as f64 + 2.0;
+        let mut ty = (y - 6.0).max(MT + 10.0);
+        let clash = |ty: f64, placed: &[(f64, f64, f64)]| {
+            placed
+                .iter()
+                .any(|(px, pw, py)| (px - x).abs() < pw + half && (py - ty).abs() < 12.0)
+        };
+        let mut tries = 0;
+        while clash(ty, &placed) && tries < 4 {
+            ty -= 12.0;
+            tries += 1;
+        }
+        if ty < MT - 2.0 || clash(ty, &placed) {
+            continue;
+        }
+        placed.push((x, half, ty));
+        let _ = write!(
+            s,
+            "<text x=\"{x:.1}\" y=\"{ty:.1}\" class=\"pl\" text-anchor=\"middle\">{}</text>",
+            escape(l)
+        );
+    }
+    s.push_str("</svg>");
+}
+
+/// Frequency range of the spectra: up to 12 times the fastest shaft or a
+/// bit past the highest peak, within Nyquist.
+fn fmax_of(report: &Report, fs: f64) -> f64 {
+    let fast = report
+        .speeds
+        .shafts
+        .iter()
+        .map(|s| s.hz)
+        .fold(0.0f64, f64::max);
+    let pk = report
+        .channels
+        .iter()
+        .flat_map(|c| c.peaks.iter().map(|p| p.frequency_hz))
+        .fold(0.0f64, f64::max);
+    let want = (12.0 * fast).max(1.1 * pk);
+    if want > 0.0 {
+        want.min(0.5 * fs)
+    } else {
+        0.5 * fs
+    }
+}
+
+const CSS: &str = "body{font-family:system-ui,Segoe UI,Helvetica,Arial,sans-serif;margin:24px;color:#222;max-width:1000px}\
+h1{font-size:1.5em}h2{font-size:1.25em;border-bottom:1px solid #ccc;margin-top:2em}h3{font-size:1.05em}\
+table{border-collapse:collapse;margin:8px 0}td,th{border:1px solid #ccc;padding:3px 8px;text-align:left;font-size:.9em}\
+th{background:#f2f2f2}td.n{text-align:right;font-variant-numeric:tabular-nums}\
+.pass{color:#1a7f37}.fail{color:#b42318}.na{color:#888}.warn{color:#9a6700}\
+.fault{font-weight:bold}.fault-normal{color:#1a7f37}.fault-other{color:#b42318}\
+svg{display:block;margin:6px 0;max-width:100%;height:auto}\
+.frame{fill:none;stroke:#444;stroke-width:1}.grid{stroke:#e4e4e4;stroke-width:1}.tick{stroke:#444}\
+.tl{font-size:11px;fill:#333}.al{font-size:12px;fill:#111}.pl{font-size:11px;fill:#b42318;font-weight:bold}\
+.trace{fill:none;stroke:#1f5fbf;stroke-width:1}.trace2{fill:none;stroke:#d9480f;stroke-width:1.6}\
+.trace3{fill:none;stroke:#2b8a3e;stroke-width:1.6}.rev{fill:none;stroke:#d9480f;stroke-width:1}\
+.peak{fill:#b42318}.zero{stroke:#444;stroke-width:1}.legend{font-size:11px}\
+.pair{display:flex;flex-wrap:wrap;gap:12px}";
+
+/// Renders the report and plots of `rec` as one self-contained HTML page.
+pub fn render_html(report: &Report, rec: &Recording) -> Result<String, String> {
+    let mut s = String::with_capacity(1 << 20);
+    let title = format!("rotordaq analyze: {}", report.file);
+    let _ = write!(
+        s,
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\
+         <title>{}</title><style>{CSS}</style></head><body>",
+        escape(&title)
+    );
+    let _ = write!(s, "<h1>{}</h1>", escape(&title));
+    if report.truncated {
+        s.push_str("<p class=\"warn\">warning: truncated file: analysed as far as it goes</p>");
+    }
+    for w in &report.warnings {
+        let _ = write!(s, "<p class=\"warn\">warning: {}</p>", escape(w));
+    }
+
+    // Summary of the diagnosis first: it is what a reader looks for.
+    s.push_str("<h2>Diagnosis</h2>");
+    diagnosis_table(&mut s, report);
+
+    s.push_str(
+        "<h2>Speeds used</h2><table><tr><th>shaft</th><th>label</th><th>rpm</th><th>Hz</th></tr>",
+    );
+    for sh in &report.speeds.shafts {
+        let _ = write!(
+            s,
+            "<tr><td>{}</td><td>{}</td><td class=\"n\">{:.1}</td><td class=\"n\">{:.3}</td></tr>",
+            escape(&sh.name),
+            escape(&sh.label),
+            sh.rpm,
+            sh.hz
+        );
+    }
+    let _ = write!(
+        s,
+        "</table><p>source: {} ({})</p>",
+        escape(&report.speeds.source),
+        escape(&report.speeds.note)
+    );
+    let slow_hz = report
+        .speeds
+        .shafts
+        .iter()
+        .map(|s| s.hz)
+        .filter(|h| *h > 0.0)
+        .fold(f64::INFINITY, f64::min);
+    let slow_hz = if slow_hz.is_finite() { slow_hz } else { 0.0 };
+
+    s.push_str("<h2>Channels</h2>");
+    for c in &report.channels {
+        let wf = rec.waveform(&c.name).map_err(|e| e.to_string())?;
+        let fs = 1.0 / wf.dt;
+        let _ = write!(
+            s,
+            "<h3>{} <small>({} at {}, {}, {:.0} samples/s, {} samples)</small></h3>",
+            escape(&c.name),
+            escape(&c.kind),
+            escape(&c.location),
+            escape(&c.unit),
+            fs,
+            c.samples
+        );
+        let w = &c.waveform;
+        let _ = write!(
+            s,
+            "<p>waveform: rms {} pk-pk {} crest {} asymmetry {} plateau low {} high {} \
+             (first {REVOLUTIONS} revolutions of the slower shaft shown)</p>",
+            num(w.rms),
+            num(w.peak_to_peak),
+            num(w.crest_factor),
+            num(w.peak_asymmetry),
+            num(w.plateau_share_low),
+            num(w.plateau_share_high)
+        );
+        waveform_svg(&mut s, &wf, slow_hz);
+        let spec = spectrum_of(&wf.values, fs, c.spectrum.segment_len)?;
+        let fmax = fmax_of(report, fs);
+        let _ = write!(
+            s,
+            "<p>amplitude spectrum: Welch {} x {} samples, {} window, {}, df {:.3} Hz</p>",
+            c.spectrum.segments,
+            c.spectrum.segment_len,
+            escape(&c.spectrum.window),
+            escape(&c.spectrum.scaling),
+            c.spectrum.resolution_hz
+        );
+        let ylabel = format!("amplitude ({} 0-pk)", c.unit);
+        spectrum_svg(&mut s, &spec, fmax, &c.peaks, &ylabel, false);
+        spectrum_svg(&mut s, &spec, fmax, &c.peaks, &ylabel, true);
+        s.push_str("<table><tr><th>f (Hz)</th><th>amplitude</th><th>labels</th></tr>");
+        for p in &c.peaks {
+            let _ = write!(
+                s,
+                "<tr><td class=\"n\">{:.3}</td><td class=\"n\">{}</td><td>{}</td></tr>",
+                p.frequency_hz,
+                num(p.amplitude),
+                escape(&p.labels.join(" = "))
+            );
+        }
+        s.push_str("</table>");
+        let ords: Vec<String> = c
+            .orders
+            .iter()
+            .filter_map(|o| o.ratio_to_1x.map(|r| format!("{} {}", o.label, num(r))))
+            .collect();
+        let _ = write!(s, "<p>orders / 1X: {}</p>", escape(&ords.join(", ")));
+    }
+
+    if !report.orbits.is_empty() {
+        s.push_str("<h2>Orbits</h2>");
+    }
+    for o in &report.orbits {
+        orbit_section(&mut s, report, rec, o, slow_hz)?;
+    }
+
+    if let Some(b) = &report.baseline {
+        let _ = write!(s, "<h2>Baseline</h2><p>{}</p>", escape(b));
+    }
+    s.push_str("</body></html>\n");
+    Ok(s)
+}
+
+fn diagnosis_table(s: &mut String, report: &Report) {
+    if report.diagnosis.is_empty() {
+        s.push_str("<p>no findings</p>");
+        return;
+    }
+    s.push_str(
+        "<table><tr><th>location</th><th>shaft</th><th>fault</th><th>severity</th>\
+         <th>score</th><th>confidence</th></tr>",
+    );
+    for f in &report.diagnosis {
+        let cls = if f.fault == "normal" {
+            "fault fault-normal"
+        } else {
+            "fault fault-other"
+        };
+        let _ = write!(
+            s,
+            "<tr><td>{}</td><td>{}</td><td class=\"{cls}\">{}</td><td>{}</td>\
+             <td class=\"n\">{:.2}</td><td class=\"n\">{:.2}</td></tr>",
+            escape(&f.location),
+            escape(&f.shaft),
+            escape(&f.fault),
+            escape(f.severity.as_deref().unwrap_or("-")),
+            f.score,
+            f.confidence
+        );
+        if f.evidence.is_empty() {
+            continue;
+        }
+        s.push_str(
+            "<tr><td></td><td colspan=\"5\"><table><tr><th>signature</th><th>measured</th>\
+             <th>test</th><th>result</th><th>channel</th><th>weight</th></tr>",
+        );
+        for e in &f.evidence {
+            let (cls, res) = if !e.measured.is_finite() {
+                ("na", "n/a")
+            } else if e.pass {
+                ("pass", "pass")
+            } else {
+                ("fail", "fail")
+            };
+            let _ = write!(
+                s,
+                "<tr><td>{}{}</td><td class=\"n\">{}</td><td>{} {}</td><td class=\"{cls}\">{res}</td>\
+                 <td>{}</td><td class=\"n\">{}</td></tr>",
+                escape(&e.signature),
+                if e.required { " (required)" } else { "" },
+                num(e.measured),
+                escape(&e.comparison),
+                num(e.threshold),
+                escape(e.channel.as_deref().unwrap_or("-")),
+                num(e.weight)
+            );
+        }
+        s.push_str("</table></td></tr>");
+    }
+    s.push_str("</table>");
+}
+
+/// Orbit (raw and 1X-filtered) and full spectrum of one probe pair.
+fn orbit_section(
+    s: &mut String,
+    report: &Report,
+    rec: &Recording,
+    o: &super::OrbitReport,
+    slow_hz: f64,
+) -> Result<(), String> {
+    let a = rec.waveform(&o.x_channel).map_err(|e| e.to_string())?;
+    let b = rec.waveform(&o.y_channel).map_err(|e| e.to_string())?;
+    let n = a.values.len().min(b.values.len());
+    let fs = 1.0 / a.dt;
+    let pp = ProbePair {
+        angle_1_deg: o.angles_deg[0],
+        angle_2_deg: o.angles_deg[1],
+    };
+    let (x, y) = pp
+        .to_xy(&a.values[..n], &b.values[..n])
+        .map_err(|e| e.to_string())?;
+    let _ = write!(
+        s,
+        "<h3>{} ({} at {:.0} deg / {} at {:.0} deg)</h3>\
+         <p>unfiltered: major {} minor {} ratio {} inclination {:.1} deg</p>",
+        escape(&o.location),
+        escape(&o.x_channel),
+        o.angles_deg[0],
+        escape(&o.y_channel),
+        o.angles_deg[1],
+        num(o.major),
+        num(o.minor),
+        num(o.ratio),
+        o.inclination_deg
+    );
+    for f in &o.filtered {
+        let _ = write!(
+            s,
+            "<p>1X {} ({:.3} Hz): semi-major {} ratio {} inclination {:.1} deg, {} whirl</p>",
+            escape(&f.shaft),
+            f.frequency_hz,
+            num(f.semi_major),
+            num(f.ratio),
+            f.inclination_deg,
+            escape(&f.whirl)
+        );
+    }
+    let unit = a.unit.clone();
+
+    // Orbit plot: equal scales, centred on the mean.
+    let m = if slow_hz > 0.0 {
+        ((REVOLUTIONS * fs / slow_hz).ceil() as usize).clamp(2, n.max(2))
+    } else {
+        n
+    }
+    .min(n);
+    let (mx, my) = (o.mean_x, o.mean_y);
+    let raw: Vec<(f64, f64)> = (0..m).map(|k| (x[k] - mx, y[k] - my)).collect();
+    let mut ellipses = Vec::new();
+    for sh in &report.speeds.shafts {
+        if let Ok(f) = filtered_orbit(&x, &y, fs, sh.hz) {
+            let pts: Vec<(f64, f64)> = (0..=180)
+                .map(|k| {
+                    let t = k as f64 / 180.0 * std::f64::consts::TAU;
+                    (
+                        f.x_amplitude * (t + f.x_phase_deg.to_radians()).cos(),
+                        f.y_amplitude * (t + f.y_phase_deg.to_radians()).cos(),
+                    )
+                })
+                .collect();
+            ellipses.push((sh.name.clone(), pts));
+        }
+    }
+    let r = raw
+        .iter()
+        .chain(ellipses.iter().flat_map(|e| e.1.iter()))
+        .map(|(a, b)| a.abs().max(b.abs()))
+        .filter(|v| v.is_finite())
+        .fold(0.0f64, f64::max);
+    let r = if r > 0.0 { 1.08 * r } else { 1.0 };
+    let side = 420.0;
+    let f = Frame {
+        x0: -r,
+        x1: r,
+        y0: -r,
+        y1: r,
+        w: side - ML - MR,
+        h: side - ML - MR,
+        log_y: false,
+    };
+    s.push_str("<div class=\"pair\">");
+    svg_open(
+        s,
+        side,
+        side - ML - MR + MT + MB,
+        &format!("orbit {}", o.location),
+    );
+    axes(s, &f, &format!("x ({unit})"), &format!("y ({unit})"));
+    // Raw orbit: up to a few thousand points, thinned evenly.
+    let step = raw.len().div_ceil(2000).max(1);
+    let thin: Vec<(f64, f64)> = raw.iter().step_by(step).copied().collect();
+    polyline(s, &f, &thin, "trace");
+    for (i, (name, pts)) in ellipses.iter().enumerate() {
+        let cls = if i == 0 { "trace2" } else { "trace3" };
+        polyline(s, &f, pts, cls);
+        let color = if i == 0 { "#d9480f" } else { "#2b8a3e" };
+        let _ = write!(
+            s,
+            "<text x=\"{:.1}\" y=\"{:.1}\" class=\"legend\" fill=\"{color}\">1X {} filtered</text>",
+            ML + 6.0,
+            MT + 14.0 * (i as f64 + 2.0),
+            escape(name)
+        );
+    }
+    let _ = write!(
+        s,
+        "<text x=\"{:.1}\" y=\"{:.1}\" class=\"legend\">raw, first {REVOLUTIONS} rev. of the slower shaft (blue); \
+         1X filtered</text>",
+        ML + 6.0,
+        MT + 14.0
+    );
+    s.push_str("</svg>");
+
+    // Full spectrum: forward whirl up, reverse whirl down.
+    let full = full_spectrum(&x, &y, fs, Window::Hann).map_err(|e| e.to_string())?;
+    let fmax = fmax_of(report, fs);
+    let kmax = full
+        .freqs
+        .iter()
+        .position(|f| *f > fmax)
+        .unwrap_or(full.freqs.len());
+    let top = full.forward[1..kmax]
+        .iter()
+        .chain(&full.reverse[1..kmax])
+        .copied()
+        .fold(0.0f64, f64::max);
+    let top = if top > 0.0 { 1.1 * top } else { 1.0 };
+    let fw = W - side - 12.0;
+    let f2 = Frame {
+        x0: 0.0,
+        x1: fmax,
+        y0: -top,
+        y1: top,
+        w: fw.max(300.0) - ML - MR,
+        h: side - ML - MR,
+        log_y: false,
+    };
+    svg_open(
+        s,
+        fw.max(300.0),
+        side - ML - MR + MT + MB,
+        &format!("full spectrum {}", o.location),
+    );
+    axes(
+        s,
+        &f2,
+        "frequency (Hz)",
+        &format!("reverse (down) / forward (up), {unit}"),
+    );
+    let _ = write!(
+        s,
+        "<line x1=\"{:.1}\" y1=\"{:.1}\" x2=\"{:.1}\" y2=\"{:.1}\" class=\"zero\"/>",
+        ML,
+        f2.py(0.0),
+        ML + f2.w,
+        f2.py(0.0)
+    );
+    let fwd = decimate(
+        &f2,
+        full.freqs[1..kmax]
+            .iter()
+            .copied()
+            .zip(full.forward[1..kmax].iter().copied()),
+    );
+    polyline(s, &f2, &fwd, "trace");
+    let rev = decimate(
+        &f2,
+        full.freqs[1..kmax]
+            .iter()
+            .copied()
+            .zip(full.reverse[1..kmax].iter().map(|v| -v)),
+    );
+    polyline(s, &f2, &rev, "rev");
+    let _ = write!(
+        s,
+        "<text x=\"{:.1}\" y=\"{:.1}\" class=\"legend\">forward whirl (blue, up); reverse whirl (orange, down)</text>",
+        ML + 6.0,
+        MT + 14.0
+    );
+    s.push_str("</svg></div>");
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn escapes_markup() {
+        assert_eq!(
+            escape("<a href=\"x\">&'"),
+            "&lt;a href=&quot;x&quot;&gt;&amp;&#39;"
+        );
+    }
+
+    #[test]
+    fn nice_ticks() {
+        let (t, s) = ticks(0.0, 1000.0, 10);
+        assert_eq!(s, 100.0);
+        assert_eq!(t.len(), 11);
+        assert_eq!(tick_label(2.5e-6, 5e-7, 2.5e-6), "2.5e-6");
+        assert_eq!(tick_label(5e-7, 5e-7, 5e-7), "5e-7");
+        assert_eq!(tick_label(5e-6, 5e-6, 1.5e-5), "5.0e-6");
+        assert_eq!(tick_label(7.5e-7, 2.5e-7, 7.5e-7), "7.5e-7");
+        assert_eq!(tick_label(200.0, 100.0, 1000.0), "200");
+        assert_eq!(tick_label(0.25, 0.25, 1.0), "0.25");
+    }
+
+    #[test]
+    fn decimation_bounds_points() {
+        let f = Frame {
+            x0: 0.0,
+            x1: 1.0,
+            y0: -1.0,
+            y1: 1.0,
+            w: 100.0,
+            h: 100.0,
+            log_y: false,
+        };
+        let pts = decimate(
+            &f,
+            (0..100_000).map(|k| {
+                let x = k as f64 / 100_000.0;
+                (x, (x * 5000.0).sin())
+            }),
+        );
+        assert!(pts.len() <= 202, "{}", pts.len());
+        let hi = pts.iter().map(|p| p.1).fold(f64::MIN, f64::max);
+        assert!(hi > 0.99);
+    }
+}
