@@ -248,12 +248,31 @@ impl<'a> Integrator<'a> {
     /// `a = M^-1 (f - C v - K u)` in the current state.
     fn update_acceleration(&mut self) {
         self.load(self.t);
-        let st = &self.states[self.cur];
-        BandMatrix::mul_vec2(&st.k, &self.u, &self.c, &self.v, &mut self.pv);
-        for i in 0..self.a.len() {
-            self.a[i] = self.f[i] - self.pv[i];
+        self.accelerations_from_equilibrium(false);
+    }
+
+    /// `a = M^-1 (f - C v - K u)` for the committed (`trial` false) or the
+    /// trial state, with the load already in `self.f`.
+    fn accelerations_from_equilibrium(&mut self, trial: bool) {
+        let b = self.m.half_bandwidth();
+        let n = self.u.len();
+        for i in 0..n {
+            let (u, v) = if trial {
+                (self.u1[i], self.v1[i])
+            } else {
+                (self.u[i], self.v[i])
+            };
+            self.pp[b + i] = u;
+            self.qp[b + i] = v;
         }
-        self.m_lu.solve_in_place(&mut self.a);
+        let st = &self.states[self.cur];
+        BandMatrix::mul_vec2_padded(&st.k, &self.pp, &self.c, &self.qp, &mut self.pv);
+        for i in 0..n {
+            self.rp[b + i] = self.f[i] - self.pv[i];
+        }
+        self.m_lu.solve_padded(&mut self.rp);
+        let dst = if trial { &mut self.a1 } else { &mut self.a };
+        dst.copy_from_slice(&self.rp[b..b + n]);
     }
 
     /// Trial Newmark step of length h from (u, v, a) into (u1, v1, a1).
@@ -268,7 +287,7 @@ impl<'a> Integrator<'a> {
                 self.u1[i] = self.u[i] + h * self.v[i] + 0.5 * h * h * self.a[i];
                 self.v1[i] = self.v[i] + h * self.a[i];
             }
-            self.equilibrium_acceleration();
+            self.accelerations_from_equilibrium(true);
             return Ok(());
         }
         let lu_tmp;
@@ -323,19 +342,9 @@ impl<'a> Integrator<'a> {
             // with a0 = 1/(beta h^2): for h far below dt the difference loses
             // all its digits. Equilibrium at the end of the sub-step gives the
             // same a1 in exact arithmetic, without the cancellation.
-            self.equilibrium_acceleration();
+            self.accelerations_from_equilibrium(true);
         }
         Ok(())
-    }
-
-    /// `a1 = M^-1 (f - C v1 - K u1)` with the load already in `self.f`.
-    fn equilibrium_acceleration(&mut self) {
-        let st = &self.states[self.cur];
-        BandMatrix::mul_vec2(&st.k, &self.u1, &self.c, &self.v1, &mut self.pv);
-        for i in 0..self.a1.len() {
-            self.a1[i] = self.f[i] - self.pv[i];
-        }
-        self.m_lu.solve_in_place(&mut self.a1);
     }
 
     fn commit(&mut self, h: f64) {
