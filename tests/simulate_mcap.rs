@@ -303,3 +303,23 @@ fn bad_daq_input_fails_before_simulating() {
         );
     }
 }
+
+/// The AVX2 kernels and the baseline ones give the same bytes, so files do
+/// not depend on the machine's vector unit.
+#[test]
+fn simd_and_baseline_kernels_give_identical_files() {
+    let dir = tmpdir("simd");
+    let run = write_run(&dir, 0.3, "");
+    let (a, b) = (dir.join("simd.mcap"), dir.join("baseline.mcap"));
+    simulate(&run, &a, &[]);
+    let o = bin()
+        .env("ROTORDAQ_NO_SIMD", "1")
+        .args(["simulate", "--config"])
+        .arg(&run)
+        .arg("--out")
+        .arg(&b)
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    assert_eq!(std::fs::read(a).unwrap(), std::fs::read(b).unwrap());
+}
