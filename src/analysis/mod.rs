@@ -10,6 +10,7 @@
 pub mod orbit;
 pub mod peaks;
 pub mod spectrum;
+pub mod speed;
 pub mod waveform;
 pub mod window;
 

@@ -96,17 +96,22 @@ pub struct SeverityBands {
     pub severe: f64,
 }
 
-/// Unbalance thresholds.
+/// Unbalance thresholds: "dominant 1X".
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct UnbalanceConfig {
-    /// (1X rms)^2 / AC variance at least (default 0.5).
-    pub min_1x_energy_share: f64,
-    /// 2X/1X below (default 0.15).
-    pub max_ratio_2x: f64,
-    /// Zone A/B boundary `S_pp = c / sqrt(rpm)` um pk-pk, `c` default 4800.
+    /// 1X over the largest of 1/2X, 2X and 3X (raw amplitudes) at least
+    /// (default 1: 1X is the largest shaft-order line).
+    pub min_1x_over_other_orders: f64,
+    /// 1X/2X (raw amplitudes) at least (default 2).
+    pub unbalance_1x_over_2x: f64,
+    /// 1X line over the noise floor (median bin) at least (default 30).
+    pub min_1x_over_floor: f64,
+    /// Optional absolute level (displacement channels only; not applicable
+    /// otherwise): zone A/B boundary `S_pp = c / sqrt(rpm)` um pk-pk, `c`
+    /// default 4800.
     pub zone_ab_coefficient_um: f64,
-    /// Weighted share needed (default 1: all signatures).
+    /// Weighted share needed (default 1: all applicable signatures).
     pub min_score: f64,
 }
 
@@ -399,17 +404,53 @@ pub fn diagnose(loc: &LocationInput, cfg: &DiagnosisConfig) -> Vec<Finding> {
         out.push(f);
     }
 
-    // Unbalance: dominant 1X above the zone A/B boundary.
+    // Unbalance: dominant 1X (the largest of the shaft's orders 1/2X..3X,
+    // well above 2X and the noise floor) without the looseness pattern; the
+    // ISO zone A/B level is an extra signature where displacement is
+    // measured (not applicable for accelerometers or unknown units).
     let u = &cfg.unbalance;
-    let share = best(ch, |c| (c.x1 * c.x1 / 2.0) / (c.rms * c.rms));
+    let x1_present = |c: &ChannelOrders| c.x1 >= u.min_1x_over_floor * c.floor;
+    let dom = best(ch, |c| {
+        let other = c.half.max(c.x2).max(c.x3);
+        if x1_present(c) && other > 0.0 {
+            c.x1 / other
+        } else {
+            f64::NAN
+        }
+    });
+    // The 1X/2X and floor rows come from the channel where 1X dominates most.
+    let dch: Vec<ChannelOrders> = ch
+        .iter()
+        .filter(|c| dom.1.as_deref() == Some(c.channel.as_str()))
+        .cloned()
+        .collect();
+    let dch = if dch.is_empty() { ch.to_vec() } else { dch };
+    let over2 = best(&dch, |c| if c.x2 > 0.0 { c.x1 / c.x2 } else { f64::NAN });
+    let x1_floor = best(&dch, |c| c.x1 / c.floor);
     let disp: Vec<ChannelOrders> = ch.iter().filter(|c| !c.acceleration).cloned().collect();
     let pp_um = best(&disp, |c| 2.0 * c.x1 * 1e6);
     let unb_rows = vec![
         ev(
-            "1X energy share",
-            share.clone(),
+            "1X / max(1/2X, 2X, 3X)",
+            dom.clone(),
             true,
-            u.min_1x_energy_share,
+            u.min_1x_over_other_orders,
+            1.0,
+            true,
+        ),
+        ev(
+            "1X/2X",
+            over2.clone(),
+            true,
+            u.unbalance_1x_over_2x,
+            1.0,
+            true,
+        ),
+        ev(
+            "1X line / noise floor",
+            x1_floor,
+            true,
+            u.min_1x_over_floor,
             1.0,
             true,
         ),
@@ -419,14 +460,13 @@ pub fn diagnose(loc: &LocationInput, cfg: &DiagnosisConfig) -> Vec<Finding> {
             true,
             u.zone_ab_coefficient_um / loc.speed_rpm.max(1.0).sqrt(),
             1.0,
-            true,
+            false,
         ),
-        ev("2X/1X", r2.clone(), false, u.max_ratio_2x, 1.0, true),
     ];
     let (us, ureq) = score(&unb_rows);
     if ureq && us >= u.min_score && !loose {
         let mut f = finding(loc, "unbalance", us, unb_rows);
-        f.confidence = share.0.clamp(0.0, 1.0);
+        f.confidence = (0.5 + 0.5 * (1.0 - u.unbalance_1x_over_2x / over2.0)).clamp(0.0, 1.0);
         out.push(f);
     }
 

@@ -2,6 +2,7 @@
 //! waveform features, orbits, then the rules of [`crate::diagnosis`].
 
 use super::*;
+use crate::analysis::speed::estimate_shaft_speed_multi;
 use crate::analysis::{
     Average, Detrend, PeakOptions, ProbePair, Scaling, Spectrum, WelchOptions, Window,
     filtered_orbit, find_peaks, label_peak, orbit_stats, waveform_features, welch_amplitude,
@@ -242,6 +243,9 @@ struct Analysed {
     floor: f64,
 }
 
+/// Search range of the shaft 1X when the speed is estimated from the data.
+const SPEED_SEARCH_RANGE_HZ: (f64, f64) = (5.0, 200.0);
+
 /// Analyses a recording.
 pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String> {
     let file = rec.path.display().to_string();
@@ -315,32 +319,37 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
                 "run metadata speeds_rpm (commanded)".to_string(),
             )
         } else {
-            let (_, meta, wf) = loaded
+            // Harmonic-family search over all channels (proximity probes
+            // preferred when there are any).
+            let prox: Vec<_> = loaded
                 .iter()
-                .find(|(_, m, _)| m.kind == "proximity")
-                .unwrap_or(&loaded[0]);
-            let fs = 1.0 / wf.dt;
-            let (s, _, _) = spectrum_of(&wf.values, fs, cfg)?;
-            let p = find_peaks(
-                &s,
-                &PeakOptions {
-                    max_peaks: Some(1),
-                    ..PeakOptions::default()
-                },
-            );
-            let f = p
-                .first()
-                .map(|p| p.frequency_hz)
-                .ok_or_else(|| format!("{file}: no speed source and no spectral peak to estimate one from (give --speed)"))?;
-            let shaft = meta.shaft.clone().unwrap_or_else(|| "shaft".into());
+                .filter(|(_, m, _)| m.kind == "proximity")
+                .collect();
+            let used: Vec<_> = if prox.is_empty() {
+                loaded.iter().collect()
+            } else {
+                prox
+            };
+            let chans: Vec<(&[f64], f64)> = used
+                .iter()
+                .map(|(_, _, wf)| (wf.values.as_slice(), 1.0 / wf.dt))
+                .collect();
+            let est = estimate_shaft_speed_multi(&chans, SPEED_SEARCH_RANGE_HZ).ok_or_else(|| {
+                format!("{file}: no speed source and no harmonic family to estimate one from (give --speed)")
+            })?;
+            let shaft = used[0].1.shaft.clone().unwrap_or_else(|| "shaft".into());
             let mut m = BTreeMap::new();
-            m.insert(shaft, f * 60.0);
+            m.insert(shaft, est.rpm);
+            let names: Vec<&str> = used.iter().map(|(_, _, wf)| wf.name.as_str()).collect();
             (
                 m,
                 "estimated",
                 format!(
-                    "no keyphasor, --speed or metadata: strongest peak of {} taken as 1X of a single shaft",
-                    wf.name
+                    "no keyphasor, --speed or metadata: 1X of a single shaft estimated by a harmonic-family search ({}-{} Hz, {} harmonics found) over {}",
+                    SPEED_SEARCH_RANGE_HZ.0,
+                    SPEED_SEARCH_RANGE_HZ.1,
+                    est.harmonics_found,
+                    names.join(", ")
                 ),
             )
         }
