@@ -399,7 +399,10 @@ fn bytes_per_sample_16_bit() {
 /// channels at 25.6 kS/s, acquisition time 0.2 s per 10 ms of wall time;
 /// writes `<file>.flushed` (acquisition time of the last flush) and
 /// `<file>.reached` (acquisition time written) atomically as it goes.
+/// Ignored by default so that a normal run does not count it as a passed
+/// test that did nothing; the parent runs it with `--ignored`.
 #[test]
+#[ignore = "writer half of sigkill_loses_at_most_one_flush_interval, run by it in a child process"]
 fn crash_writer_child() {
     let Some(path) = std::env::var_os("ROTORDAQ_CRASH_WRITER") else {
         return;
@@ -460,6 +463,7 @@ fn sigkill_loses_at_most_one_flush_interval() {
         .args([
             "crash_writer_child",
             "--exact",
+            "--ignored",
             "--nocapture",
             "--test-threads=1",
         ])
