@@ -10,6 +10,7 @@ pub mod analysis;
 pub mod config;
 pub mod daq;
 pub mod diagnosis;
+pub mod import;
 pub mod linalg;
 pub mod model;
 pub mod pipeline;
