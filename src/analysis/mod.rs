@@ -20,10 +20,10 @@ pub use orbit::{
 };
 pub use peaks::{Interpolation, Label, Peak, PeakOptions, find_peaks, label_peak};
 pub use spectrum::{
-    Average, Detrend, Scaling, Spectrum, WelchOptions, amplitude_spectrum, welch_amplitude,
-    welch_psd,
+    Average, Detrend, Scaling, Spectrum, WelchOptions, WelchOutput, WelchStream,
+    amplitude_spectrum, welch_amplitude, welch_psd,
 };
-pub use waveform::{WaveformFeatures, waveform_features};
+pub use waveform::{WaveformFeatures, WaveformStream, waveform_features};
 pub use window::{Symmetry, Window};
 
 /// Why an analysis could not be carried out.

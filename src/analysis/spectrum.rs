@@ -211,6 +211,17 @@ pub fn amplitude_spectrum(
 
 fn check_welch(x: &[f64], fs: f64, o: &WelchOptions) -> Result<(), AnalysisError> {
     check_fs(fs)?;
+    check_options(o)?;
+    if x.len() < o.segment_len {
+        return Err(AnalysisError::TooShort {
+            needed: o.segment_len,
+            got: x.len(),
+        });
+    }
+    Ok(())
+}
+
+fn check_options(o: &WelchOptions) -> Result<(), AnalysisError> {
     if o.segment_len < 2 {
         return invalid("segment_len must be at least 2");
     }
@@ -219,12 +230,6 @@ fn check_welch(x: &[f64], fs: f64, o: &WelchOptions) -> Result<(), AnalysisError
             "overlap {} must be less than segment_len {}",
             o.overlap, o.segment_len
         ));
-    }
-    if x.len() < o.segment_len {
-        return Err(AnalysisError::TooShort {
-            needed: o.segment_len,
-            got: x.len(),
-        });
     }
     Ok(())
 }
@@ -271,6 +276,208 @@ impl Accumulator {
     }
 }
 
+/// What a [`WelchStream`] accumulates per segment.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum WelchOutput {
+    /// Power spectral density, unit^2/Hz (see [`welch_psd`]).
+    Psd,
+    /// Amplitude per [`Scaling`] (see [`welch_amplitude`]).
+    Amplitude(Scaling),
+}
+
+/// Welch averaging fed in pieces of any size, so that an hour-long channel
+/// is analysed without holding it: memory is two segments plus the
+/// accumulator, whatever the record length. The segments are exactly those
+/// of the batch functions (start at `0, step, 2 step, ...`, whole segments
+/// only). Two consecutive real segments share one complex FFT
+/// (`z = a + i b`, `A_k = (Z_k + conj Z_{N-k}) / 2`,
+/// `B_k = (Z_k - conj Z_{N-k}) / 2i`), which halves the FFT work; the
+/// results differ from one FFT per segment only by rounding.
+pub struct WelchStream {
+    n: usize,
+    step: usize,
+    win: Vec<f64>,
+    detrend: Detrend,
+    output: WelchOutput,
+    fs: f64,
+    window: Window,
+    /// Bin scale: `1/(fs sum w^2)` (PSD) or `factor/sum w` (amplitude).
+    scale: f64,
+    fft: Arc<dyn Fft<f64>>,
+    /// Samples not yet consumed; `pending[0]` is the next segment's start
+    /// when `skip == 0`.
+    pending: Vec<f64>,
+    /// Samples still to drop before the next segment starts (step > n
+    /// is not allowed, so this only happens transiently).
+    skip: usize,
+    /// Windowed, detrended segment waiting for its FFT partner.
+    first: Option<Vec<f64>>,
+    buf: Vec<Complex<f64>>,
+    scratch: Vec<Complex<f64>>,
+    acc: Accumulator,
+    samples: usize,
+}
+
+impl WelchStream {
+    /// A stream with the segmentation of `o` for a signal sampled at `fs`.
+    pub fn new(fs: f64, o: &WelchOptions, output: WelchOutput) -> Result<Self, AnalysisError> {
+        check_fs(fs)?;
+        check_options(o)?;
+        let n = o.segment_len;
+        let win = o.window.periodic(n);
+        let scale = match output {
+            WelchOutput::Psd => 1.0 / (fs * win.iter().map(|w| w * w).sum::<f64>()),
+            WelchOutput::Amplitude(s) => s.factor() / win.iter().sum::<f64>(),
+        };
+        let fft = plan(n);
+        let scratch = vec![Complex::new(0.0, 0.0); fft.get_inplace_scratch_len()];
+        Ok(WelchStream {
+            n,
+            step: n - o.overlap,
+            win,
+            detrend: o.detrend,
+            output,
+            fs,
+            window: o.window,
+            scale,
+            fft,
+            pending: Vec::with_capacity(2 * n),
+            skip: 0,
+            first: None,
+            buf: vec![Complex::new(0.0, 0.0); n],
+            scratch,
+            acc: Accumulator::new(n / 2 + 1, o.average),
+            samples: 0,
+        })
+    }
+
+    /// Feeds the next samples.
+    pub fn push(&mut self, mut x: &[f64]) {
+        self.samples += x.len();
+        while !x.is_empty() {
+            if self.skip > 0 {
+                let k = self.skip.min(x.len());
+                self.skip -= k;
+                x = &x[k..];
+                continue;
+            }
+            let want = self.n - self.pending.len();
+            let k = want.min(x.len());
+            self.pending.extend_from_slice(&x[..k]);
+            x = &x[k..];
+            if self.pending.len() == self.n {
+                self.segment();
+                // Keep the overlap for the next segment.
+                if self.step >= self.n {
+                    self.skip = self.step - self.n;
+                    self.pending.clear();
+                } else {
+                    self.pending.drain(..self.step);
+                }
+            }
+        }
+    }
+
+    /// Samples fed so far.
+    pub fn samples(&self) -> usize {
+        self.samples
+    }
+
+    /// Samples per segment.
+    pub fn segment_len(&self) -> usize {
+        self.n
+    }
+
+    /// Segments completed so far.
+    pub fn segments(&self) -> usize {
+        self.acc.count + usize::from(self.first.is_some())
+    }
+
+    fn prepared(&self) -> Vec<f64> {
+        let seg = &self.pending;
+        let mean = match self.detrend {
+            Detrend::None => 0.0,
+            Detrend::Constant => seg.iter().sum::<f64>() / self.n as f64,
+        };
+        seg.iter()
+            .zip(&self.win)
+            .map(|(&v, &w)| (v - mean) * w)
+            .collect()
+    }
+
+    fn segment(&mut self) {
+        let seg = self.prepared();
+        match self.first.take() {
+            None => self.first = Some(seg),
+            Some(a) => self.transform(&a, Some(&seg)),
+        }
+    }
+
+    /// FFT of `a + i b` and the one-sided bins of each.
+    fn transform(&mut self, a: &[f64], b: Option<&[f64]>) {
+        let n = self.n;
+        match b {
+            Some(b) => {
+                for ((z, &x), &y) in self.buf.iter_mut().zip(a).zip(b) {
+                    *z = Complex::new(x, y);
+                }
+            }
+            None => {
+                for (z, &x) in self.buf.iter_mut().zip(a) {
+                    *z = Complex::new(x, 0.0);
+                }
+            }
+        }
+        self.fft
+            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        let (scale, output) = (self.scale, self.output);
+        let value = |k: usize, c: Complex<f64>| {
+            let d = if doubled(k, n) { 2.0 } else { 1.0 };
+            match output {
+                WelchOutput::Psd => d * c.norm_sqr() * scale,
+                WelchOutput::Amplitude(_) => d * c.norm() * scale,
+            }
+        };
+        let sq = matches!(output, WelchOutput::Amplitude(_));
+        let z = &self.buf;
+        let half = n / 2 + 1;
+        if b.is_none() {
+            self.acc.add((0..half).map(|k| value(k, z[k])), sq);
+            return;
+        }
+        let part = |k: usize| {
+            let zk = z[k];
+            let zc = z[(n - k) % n].conj();
+            ((zk + zc) * 0.5, (zk - zc) * Complex::new(0.0, -0.5))
+        };
+        self.acc.add((0..half).map(|k| value(k, part(k).0)), sq);
+        self.acc.add((0..half).map(|k| value(k, part(k).1)), sq);
+    }
+
+    /// The averaged spectrum. Errors if not one whole segment was fed.
+    pub fn finish(mut self) -> Result<Spectrum, AnalysisError> {
+        if let Some(a) = self.first.take() {
+            self.transform(&a, None);
+        }
+        if self.acc.count == 0 {
+            return Err(AnalysisError::TooShort {
+                needed: self.n,
+                got: self.samples,
+            });
+        }
+        let sq = matches!(self.output, WelchOutput::Amplitude(_));
+        Ok(Spectrum {
+            freqs: one_sided_freqs(self.n, self.fs),
+            values: self.acc.finish(sq),
+            unit_suffix: match self.output {
+                WelchOutput::Psd => "^2/Hz",
+                WelchOutput::Amplitude(s) => s.suffix(),
+            },
+            window: self.window,
+        })
+    }
+}
+
 /// Welch power spectral density in unit^2/Hz, exactly
 /// `scipy.signal.welch(x, fs, window, nperseg=segment_len,
 /// noverlap=overlap, detrend, scaling='density', average='mean')`:
@@ -280,23 +487,9 @@ impl Accumulator {
 /// but DC and Nyquist. Summing the PSD times `df` gives the variance.
 pub fn welch_psd(x: &[f64], fs: f64, o: &WelchOptions) -> Result<Spectrum, AnalysisError> {
     check_welch(x, fs, o)?;
-    let n = o.segment_len;
-    let win = o.window.periodic(n);
-    let scale = 1.0 / (fs * win.iter().map(|w| w * w).sum::<f64>());
-    let mut acc = Accumulator::new(n / 2 + 1, o.average);
-    for_each_segment(x, &win, n - o.overlap, o.detrend, |bins| {
-        let p = bins.iter().enumerate().map(|(k, c)| {
-            let d = if doubled(k, n) { 2.0 } else { 1.0 };
-            d * c.norm_sqr() * scale
-        });
-        acc.add(p, false);
-    });
-    Ok(Spectrum {
-        freqs: one_sided_freqs(n, fs),
-        values: acc.finish(false),
-        unit_suffix: "^2/Hz",
-        window: o.window,
-    })
+    let mut w = WelchStream::new(fs, o, WelchOutput::Psd)?;
+    w.push(x);
+    w.finish()
 }
 
 /// Averaged one-sided amplitude spectrum with Welch segmentation: each
@@ -310,29 +503,68 @@ pub fn welch_amplitude(
     scaling: Scaling,
 ) -> Result<Spectrum, AnalysisError> {
     check_welch(x, fs, o)?;
-    let n = o.segment_len;
-    let win = o.window.periodic(n);
-    let s: f64 = win.iter().sum();
-    let mut acc = Accumulator::new(n / 2 + 1, o.average);
-    for_each_segment(x, &win, n - o.overlap, o.detrend, |bins| {
-        let a = bins.iter().enumerate().map(|(k, c)| {
-            let d = if doubled(k, n) { 2.0 } else { 1.0 };
-            d * c.norm() / s * scaling.factor()
-        });
-        acc.add(a, true);
-    });
-    Ok(Spectrum {
-        freqs: one_sided_freqs(n, fs),
-        values: acc.finish(true),
-        unit_suffix: scaling.suffix(),
-        window: o.window,
-    })
+    let mut w = WelchStream::new(fs, o, WelchOutput::Amplitude(scaling))?;
+    w.push(x);
+    w.finish()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use std::f64::consts::PI;
+
+    /// One FFT per segment, the textbook way, against the paired stream
+    /// fed in uneven pieces: equal to rounding, for odd and even segment
+    /// counts and with gaps between segments (step > overlap).
+    #[test]
+    fn stream_in_pieces_equals_one_fft_per_segment() {
+        let fs = 1000.0;
+        let x: Vec<f64> = (0..5000)
+            .map(|i| {
+                let t = i as f64 / fs;
+                3.0 * (2.0 * PI * 50.3 * t).sin() + 0.2 * ((i * 7919 % 1013) as f64 / 1013.0 - 0.5)
+            })
+            .collect();
+        for (n, overlap, len) in [
+            (256, 128, 5000),
+            (256, 128, 4000),
+            (300, 0, 5000),
+            (512, 500, 3000),
+        ] {
+            let o = WelchOptions {
+                segment_len: n,
+                overlap,
+                ..WelchOptions::default()
+            };
+            let win = o.window.periodic(n);
+            let s: f64 = win.iter().sum();
+            let mut acc = Accumulator::new(n / 2 + 1, o.average);
+            for_each_segment(&x[..len], &win, n - overlap, o.detrend, |bins| {
+                acc.add(
+                    bins.iter()
+                        .enumerate()
+                        .map(|(k, c)| (if doubled(k, n) { 2.0 } else { 1.0 }) * c.norm() / s),
+                    true,
+                )
+            });
+            let want = acc.finish(true);
+            let mut w = WelchStream::new(fs, &o, WelchOutput::Amplitude(Scaling::Peak)).unwrap();
+            let mut at = 0;
+            let mut piece = 1;
+            while at < len {
+                let e = (at + piece).min(len);
+                w.push(&x[at..e]);
+                at = e;
+                piece = piece * 3 % 997 + 1;
+            }
+            let got = w.finish().unwrap();
+            let top = want.iter().cloned().fold(0.0, f64::max);
+            for (a, b) in got.values.iter().zip(&want) {
+                assert!((a - b).abs() <= 1e-12 * top, "n {n}: {a} vs {b}");
+            }
+            assert!((top - 3.0).abs() < 0.5, "{top}");
+        }
+    }
 
     #[test]
     fn on_bin_tone_and_dc() {

@@ -76,3 +76,233 @@ pub fn waveform_features(
         clipped_share: adc_limits.map_or(0.0, |(lo, hi)| share(&|v| v <= lo || v >= hi)),
     })
 }
+
+/// Bins of the [`WaveformStream`] histogram.
+const HIST_BINS: usize = 1 << 16;
+
+/// [`WaveformFeatures`] of a record fed in pieces, with memory independent
+/// of its length. Moments are exact (sums about the first sample, which
+/// keeps the cancellation small for signals with a DC offset); the plateau
+/// shares come from a 65 536-bin histogram whose range grows by doubling
+/// its bin width as new extremes arrive, the bin straddling the threshold
+/// counted pro rata: the shares are within one bin's count of the exact
+/// ones, and the threshold sits within `2 (max - min) / 65536` of
+/// `min + 0.05 (max - min)`.
+#[derive(Debug, Clone)]
+pub struct WaveformStream {
+    n: u64,
+    shift: f64,
+    s: [f64; 4],
+    max: f64,
+    min: f64,
+    adc: Option<(f64, f64)>,
+    clipped: u64,
+    /// Histogram origin and bin width (0 until the first two distinct
+    /// values are seen).
+    origin: f64,
+    width: f64,
+    hist: Vec<u64>,
+    /// Samples equal to the first value while `width == 0`.
+    held: u64,
+}
+
+impl WaveformStream {
+    /// An empty stream; `adc_limits` as in [`waveform_features`].
+    pub fn new(adc_limits: Option<(f64, f64)>) -> Self {
+        WaveformStream {
+            n: 0,
+            shift: 0.0,
+            s: [0.0; 4],
+            max: f64::NEG_INFINITY,
+            min: f64::INFINITY,
+            adc: adc_limits,
+            clipped: 0,
+            origin: 0.0,
+            width: 0.0,
+            hist: Vec::new(),
+            held: 0,
+        }
+    }
+
+    /// Feeds the next samples.
+    pub fn push(&mut self, x: &[f64]) {
+        if x.is_empty() {
+            return;
+        }
+        if self.n == 0 {
+            self.shift = x[0];
+        }
+        let c = self.shift;
+        let mut part = [0.0; 4];
+        for &v in x {
+            let d = v - c;
+            let d2 = d * d;
+            part[0] += d;
+            part[1] += d2;
+            part[2] += d2 * d;
+            part[3] += d2 * d2;
+            self.max = self.max.max(v);
+            self.min = self.min.min(v);
+        }
+        for k in 0..4 {
+            self.s[k] += part[k];
+        }
+        if let Some((lo, hi)) = self.adc {
+            self.clipped += x.iter().filter(|&&v| v <= lo || v >= hi).count() as u64;
+        }
+        self.n += x.len() as u64;
+        for &v in x {
+            self.bin(v);
+        }
+    }
+
+    fn bin(&mut self, v: f64) {
+        if !v.is_finite() {
+            return;
+        }
+        if self.width == 0.0 {
+            if self.held == 0 || v == self.origin {
+                self.origin = v;
+                self.held += 1;
+                return;
+            }
+            // Second distinct value: a range twice the spread, centred.
+            let (a, b) = (self.origin.min(v), self.origin.max(v));
+            self.width = 4.0 * (b - a) / HIST_BINS as f64;
+            let first = self.origin;
+            self.origin = a - (b - a);
+            self.hist = vec![0; HIST_BINS];
+            let k = self.index(first);
+            self.hist[k] += self.held;
+            self.held = 0;
+        }
+        loop {
+            let pos = (v - self.origin) / self.width;
+            if pos >= 0.0 && pos < HIST_BINS as f64 {
+                let k = (pos as usize).min(HIST_BINS - 1);
+                self.hist[k] += 1;
+                return;
+            }
+            self.grow(pos < 0.0);
+        }
+    }
+
+    fn index(&self, v: f64) -> usize {
+        (((v - self.origin) / self.width).max(0.0) as usize).min(HIST_BINS - 1)
+    }
+
+    /// Doubles the bin width, keeping the old range in the upper half
+    /// (`down`) or the lower half.
+    fn grow(&mut self, down: bool) {
+        let half = HIST_BINS / 2;
+        let mut merged = vec![0u64; HIST_BINS];
+        let base = if down { half } else { 0 };
+        for j in 0..half {
+            merged[base + j] = self.hist[2 * j] + self.hist[2 * j + 1];
+        }
+        if down {
+            self.origin -= HIST_BINS as f64 * self.width;
+        }
+        self.width *= 2.0;
+        self.hist = merged;
+    }
+
+    /// Samples `<= t` (histogram estimate).
+    fn count_below(&self, t: f64) -> f64 {
+        if self.width == 0.0 {
+            return if t >= self.origin {
+                self.held as f64
+            } else {
+                0.0
+            };
+        }
+        let pos = (t - self.origin) / self.width;
+        let full = (pos.floor().max(0.0) as usize).min(HIST_BINS);
+        let mut c: f64 = self.hist[..full].iter().sum::<u64>() as f64;
+        if full < HIST_BINS {
+            c += self.hist[full] as f64 * (pos - full as f64).clamp(0.0, 1.0);
+        }
+        c
+    }
+
+    /// Samples fed so far.
+    pub fn samples(&self) -> u64 {
+        self.n
+    }
+
+    /// The features; errors if nothing was fed.
+    pub fn finish(&self) -> Result<WaveformFeatures, AnalysisError> {
+        if self.n == 0 {
+            return Err(AnalysisError::TooShort { needed: 1, got: 0 });
+        }
+        let n = self.n as f64;
+        let d = self.s[0] / n;
+        let (r2, r3, r4) = (self.s[1] / n, self.s[2] / n, self.s[3] / n);
+        let m2 = (r2 - d * d).max(0.0);
+        let m3 = r3 - 3.0 * d * r2 + 2.0 * d * d * d;
+        let m4 = r4 - 4.0 * d * r3 + 6.0 * d * d * r2 - 3.0 * d * d * d * d;
+        let mean = self.shift + d;
+        let (max, min) = (self.max, self.min);
+        let rms = m2.sqrt();
+        let nan_if_flat = |v: f64| if rms > 0.0 { v } else { f64::NAN };
+        let band = 0.05 * (max - min);
+        let low = self.count_below(min + band) / n;
+        let high = (n - self.count_below(max - band)) / n;
+        let (low, high) = if max > min { (low, high) } else { (1.0, 1.0) };
+        Ok(WaveformFeatures {
+            mean,
+            rms,
+            peak_to_peak: max - min,
+            crest_factor: nan_if_flat((max - mean).abs().max((mean - min).abs()) / rms),
+            skewness: nan_if_flat(m3 / (m2 * rms)),
+            kurtosis: nan_if_flat(m4 / (m2 * m2)),
+            positive_peak: max,
+            negative_peak: min,
+            peak_asymmetry: nan_if_flat((max - mean) / (mean - min)),
+            plateau_share_low: low,
+            plateau_share_high: high,
+            clipped_share: self.clipped as f64 / n,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The stream against the exact batch features on a clipped, offset
+    /// sine plus a slow drift that keeps pushing the histogram range out.
+    #[test]
+    fn stream_matches_batch() {
+        let x: Vec<f64> = (0..200_000)
+            .map(|i| {
+                let t = i as f64 * 1e-4;
+                let s = (2.0 * std::f64::consts::PI * 70.0 * t).sin().max(-0.6);
+                5.0 + s + 0.3 * t
+            })
+            .collect();
+        let exact = waveform_features(&x, Some((4.6, 100.0))).unwrap();
+        let mut w = WaveformStream::new(Some((4.6, 100.0)));
+        for c in x.chunks(777) {
+            w.push(c);
+        }
+        let got = w.finish().unwrap();
+        let rel = |a: f64, b: f64| (a - b).abs() / b.abs().max(1e-300);
+        assert!(rel(got.mean, exact.mean) < 1e-12);
+        assert!(rel(got.rms, exact.rms) < 1e-9);
+        assert!(
+            rel(got.skewness, exact.skewness) < 1e-7,
+            "{} {}",
+            got.skewness,
+            exact.skewness
+        );
+        assert!(rel(got.kurtosis, exact.kurtosis) < 1e-8);
+        assert_eq!(got.positive_peak, exact.positive_peak);
+        assert_eq!(got.negative_peak, exact.negative_peak);
+        assert_eq!(got.clipped_share, exact.clipped_share);
+        // Within a bin's count (the bins here hold up to ~200 samples).
+        assert!((got.plateau_share_low - exact.plateau_share_low).abs() < 2e-3);
+        assert!((got.plateau_share_high - exact.plateau_share_high).abs() < 2e-3);
+        assert!(exact.plateau_share_low > 0.01);
+    }
+}

@@ -77,6 +77,21 @@ impl WaveformBlock {
                 .collect(),
         )
     }
+
+    /// Appends the engineering values to `out` (nothing for an undecodable
+    /// block), without intermediate vectors for the common s16le case.
+    pub fn values_into(&self, out: &mut Vec<f64>) {
+        if self.format == "s16le" && self.codes.len().is_multiple_of(2) {
+            let (scale, offset) = (self.scale, self.offset);
+            out.extend(
+                self.codes
+                    .chunks_exact(2)
+                    .map(|c| offset + scale * f64::from(i16::from_le_bytes([c[0], c[1]]))),
+            );
+        } else if let Some(v) = self.values() {
+            out.extend(v);
+        }
+    }
 }
 
 #[cfg(test)]

@@ -585,8 +585,11 @@ impl Recording {
     /// A waveform channel by name or topic, decoded to engineering units.
     /// The blocks are read back from the file (or buffer) chunk by chunk.
     pub fn waveform(&self, name: &str) -> Result<Waveform, RecordingError> {
-        let info = self
-            .waveforms
+        self.waveform_head(name, usize::MAX)
+    }
+
+    fn info(&self, name: &str) -> Result<&WaveformInfo, RecordingError> {
+        self.waveforms
             .iter()
             .find(|w| w.name == name || w.topic == name)
             .ok_or_else(|| RecordingError::NoChannel {
@@ -598,31 +601,19 @@ impl Recording {
                     .map(|w| w.name.as_str())
                     .collect::<Vec<_>>()
                     .join(", "),
-            })?;
-        let mut values = Vec::with_capacity(info.samples as usize);
-        let refs = self
-            .blocks
-            .get(&info.topic)
-            .map(|b| &b.refs[..])
-            .unwrap_or_default();
-        if !refs.is_empty() {
-            let mut input = self.source.input().map_err(|source| RecordingError::Io {
-                path: self.path.clone(),
-                source,
-            })?;
-            let mut cache: Option<(u64, Vec<u8>)> = None;
-            for r in refs {
-                let block = load_block(&mut input, &mut cache, *r).map_err(|message| {
-                    RecordingError::BadMessage {
-                        path: self.path.clone(),
-                        topic: info.topic.clone(),
-                        log_time: 0,
-                        message: format!("reading it back: {message}"),
-                    }
-                })?;
-                values.extend(block.values().unwrap_or_default());
-            }
-        }
+            })
+    }
+
+    /// The first `max` samples (at most) of a waveform channel; only the
+    /// blocks needed are decoded.
+    pub fn waveform_head(&self, name: &str, max: usize) -> Result<Waveform, RecordingError> {
+        let info = self.info(name)?;
+        let mut values = Vec::with_capacity((info.samples as usize).min(max));
+        self.stream_waveforms(&[name], |_, v| {
+            let k = v.len().min(max - values.len());
+            values.extend_from_slice(&v[..k]);
+            values.len() < max
+        })?;
         Ok(Waveform {
             name: info.name.clone(),
             unit: info.unit.clone(),
@@ -630,6 +621,56 @@ impl Recording {
             dt: info.dt,
             values,
         })
+    }
+
+    /// Decodes the blocks of the channels `names` (names or topics) in
+    /// file order, each compressed chunk once, and hands each block's
+    /// values (engineering units) to `each(index into names, values)`;
+    /// `each` returns false to stop early. One chunk is in memory at a
+    /// time, so a log of any length streams with bounded memory. Blocks of
+    /// one channel arrive in the order they were written.
+    pub fn stream_waveforms(
+        &self,
+        names: &[&str],
+        mut each: impl FnMut(usize, &[f64]) -> bool,
+    ) -> Result<(), RecordingError> {
+        let mut refs: Vec<(BlockRef, usize)> = Vec::new();
+        let mut topics = Vec::with_capacity(names.len());
+        for (i, name) in names.iter().enumerate() {
+            let info = self.info(name)?;
+            topics.push(info.topic.clone());
+            if let Some(b) = self.blocks.get(&info.topic) {
+                refs.extend(b.refs.iter().map(|r| (*r, i)));
+            }
+        }
+        if refs.is_empty() {
+            return Ok(());
+        }
+        // File order: by chunk, then by position inside it (a stable sort
+        // keeps each channel's own order for unchunked messages too).
+        refs.sort_by_key(|(r, _)| (r.chunk, r.at));
+        let mut input = self.source.input().map_err(|source| RecordingError::Io {
+            path: self.path.clone(),
+            source,
+        })?;
+        let mut cache: Option<(u64, Vec<u8>)> = None;
+        let mut values = Vec::new();
+        for (r, i) in refs {
+            let block = load_block(&mut input, &mut cache, r).map_err(|message| {
+                RecordingError::BadMessage {
+                    path: self.path.clone(),
+                    topic: topics[i].clone(),
+                    log_time: 0,
+                    message: format!("reading it back: {message}"),
+                }
+            })?;
+            values.clear();
+            block.values_into(&mut values);
+            if !each(i, &values) {
+                break;
+            }
+        }
+        Ok(())
     }
 
     /// (scale, offset) of a waveform channel's codes, from its first block.

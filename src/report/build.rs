@@ -4,8 +4,9 @@
 use super::*;
 use crate::analysis::speed::estimate_shaft_speed_multi;
 use crate::analysis::{
-    Average, Detrend, PeakOptions, ProbePair, Scaling, Spectrum, WelchOptions, Window,
-    filtered_orbit, find_peaks, label_peak, orbit_stats, waveform_features, welch_amplitude,
+    Average, Detrend, PeakOptions, ProbePair, Scaling, Spectrum, WaveformStream, WelchOptions,
+    WelchOutput, WelchStream, Window, filtered_orbit, find_peaks, label_peak, orbit_stats,
+    waveform_features,
 };
 use crate::diagnosis::{ChannelOrders, DiagnosisConfig, LocationInput, diagnose};
 use crate::recording::Recording;
@@ -162,17 +163,11 @@ fn speeds_from_metadata(rec: &Recording) -> BTreeMap<String, f64> {
         .unwrap_or_default()
 }
 
-/// Welch amplitude spectrum per the config.
-fn spectrum_of(
-    x: &[f64],
-    fs: f64,
-    cfg: &DiagnosisConfig,
-) -> Result<(Spectrum, usize, usize), String> {
+/// The Welch amplitude stream per the config for a record of `len`
+/// samples: segment `fs / target_resolution_hz`, capped by the length.
+fn welch_stream(fs: f64, len: usize, cfg: &DiagnosisConfig) -> Result<WelchStream, String> {
     let want = (fs / cfg.spectrum.target_resolution_hz).round() as usize;
-    let n = want.min(x.len()).max(8);
-    if x.len() < n {
-        return Err(format!("only {} samples", x.len()));
-    }
+    let n = want.min(len).max(8);
     let overlap = ((n as f64 * cfg.spectrum.overlap).round() as usize).min(n - 1);
     let o = WelchOptions {
         window: Window::Hann,
@@ -181,9 +176,18 @@ fn spectrum_of(
         detrend: Detrend::Constant,
         average: Average::Linear,
     };
-    let s = welch_amplitude(x, fs, &o, Scaling::Peak).map_err(|e| e.to_string())?;
-    let segs = (x.len() - n) / (n - overlap) + 1;
-    Ok((s, n, segs))
+    WelchStream::new(fs, &o, WelchOutput::Amplitude(Scaling::Peak)).map_err(|e| e.to_string())
+}
+
+/// Samples per channel kept in memory for the time-domain analyses
+/// (orbits, speed search, plots): the first 2^20 (41 s at 25.6 kS/s).
+pub const TIME_DOMAIN_SAMPLES: usize = 1 << 20;
+
+/// Per-channel state of the streaming pass.
+struct ChannelStream {
+    welch: WelchStream,
+    shape: WaveformStream,
+    head: Vec<f64>,
 }
 
 /// Amplitude of a tone near `f`: the largest bin within one bin of `f`,
@@ -265,8 +269,8 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
     let metas = channel_meta(rec);
     let mut warnings = rec.warnings.clone();
 
-    // Load analog channels.
-    let mut loaded = Vec::new();
+    // Select analog channels.
+    let mut selected = Vec::new();
     for w in &rec.waveforms {
         if !opts.channels.is_empty() && !opts.channels.contains(&w.name) {
             continue;
@@ -278,21 +282,54 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
         if meta.kind != "proximity" && meta.kind != "accelerometer" {
             continue;
         }
-        let wf = rec.waveform(&w.name).map_err(|e| e.to_string())?;
-        if wf.values.len() < 64 {
-            warnings.push(format!(
-                "{}: only {} samples, skipped",
-                w.name,
-                wf.values.len()
-            ));
+        if w.samples < 64 {
+            warnings.push(format!("{}: only {} samples, skipped", w.name, w.samples));
             continue;
         }
-        loaded.push((w.clone(), meta, wf));
+        selected.push((w.clone(), meta));
     }
-    if loaded.is_empty() {
+    if selected.is_empty() {
         return Err(format!(
             "{file}: no proximity or accelerometer waveform channels to analyse"
         ));
+    }
+
+    // One streaming pass over the log: Welch spectra and waveform moments
+    // of the whole record, and the first TIME_DOMAIN_SAMPLES samples kept
+    // for orbits, the speed search and plots.
+    let mut streams = Vec::with_capacity(selected.len());
+    for (w, _) in &selected {
+        let fs = w.sample_rate();
+        streams.push(ChannelStream {
+            welch: welch_stream(fs, w.samples as usize, cfg)?,
+            shape: WaveformStream::new(None),
+            head: Vec::with_capacity((w.samples as usize).min(TIME_DOMAIN_SAMPLES)),
+        });
+    }
+    let names: Vec<&str> = selected.iter().map(|(w, _)| w.name.as_str()).collect();
+    rec.stream_waveforms(&names, |i, v| {
+        let s = &mut streams[i];
+        s.welch.push(v);
+        s.shape.push(v);
+        let k = v.len().min(TIME_DOMAIN_SAMPLES - s.head.len());
+        s.head.extend_from_slice(&v[..k]);
+        true
+    })
+    .map_err(|e| e.to_string())?;
+    let mut loaded = Vec::new();
+    for ((w, meta), s) in selected.into_iter().zip(streams) {
+        if s.welch.samples() < 64 {
+            warnings.push(format!(
+                "{}: only {} samples decoded, skipped",
+                w.name,
+                s.welch.samples()
+            ));
+            continue;
+        }
+        loaded.push((w, meta, s));
+    }
+    if loaded.is_empty() {
+        return Err(format!("{file}: no waveform samples could be decoded"));
     }
 
     // Speeds.
@@ -332,7 +369,7 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
             };
             let chans: Vec<(&[f64], f64)> = used
                 .iter()
-                .map(|(_, _, wf)| (wf.values.as_slice(), 1.0 / wf.dt))
+                .map(|(w, _, s)| (s.head.as_slice(), w.sample_rate()))
                 .collect();
             let est = estimate_shaft_speed_multi(&chans, SPEED_SEARCH_RANGE_HZ).ok_or_else(|| {
                 format!("{file}: no speed source and no harmonic family to estimate one from (give --speed)")
@@ -340,7 +377,7 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
             let shaft = used[0].1.shaft.clone().unwrap_or_else(|| "shaft".into());
             let mut m = BTreeMap::new();
             m.insert(shaft, est.rpm);
-            let names: Vec<&str> = used.iter().map(|(_, _, wf)| wf.name.as_str()).collect();
+            let names: Vec<&str> = used.iter().map(|(w, _, _)| w.name.as_str()).collect();
             (
                 m,
                 "estimated",
@@ -376,12 +413,19 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
 
     // Per channel.
     let mut analysed = Vec::new();
-    for (info, meta, wf) in loaded {
-        let fs = 1.0 / wf.dt;
-        let (spec, seg, segs) = spectrum_of(&wf.values, fs, cfg)?;
+    for (info, meta, stream) in loaded {
+        let fs = info.sample_rate();
+        let total = stream.welch.samples();
+        let segs = stream.welch.segments();
+        let seg = stream.welch.segment_len();
+        let spec = stream
+            .welch
+            .finish()
+            .map_err(|e| format!("{}: {e}", info.name))?;
+        let head = stream.head;
         let df = spec.df();
         let floor = median(&mut spec.values.clone());
-        let unit = format!("{} {}", wf.unit, spec.unit_suffix);
+        let unit = format!("{} {}", info.unit, spec.unit_suffix);
         let peaks = find_peaks(
             &spec,
             &PeakOptions {
@@ -451,15 +495,23 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
                 });
             }
         }
-        let wfx = waveform_features(&wf.values, None).map_err(|e| e.to_string())?;
+        // Exact features when the whole record is in memory, else the
+        // streamed ones (exact moments, histogram plateau shares).
+        let wfx = if head.len() == total {
+            waveform_features(&head, None)
+        } else {
+            stream.shape.finish()
+        }
+        .map_err(|e| e.to_string())?;
         let report = ChannelReport {
-            name: wf.name.clone(),
+            name: info.name.clone(),
             kind: meta.kind.clone(),
-            unit: wf.unit.clone(),
-            location: location_of(&wf.name, &meta),
+            unit: info.unit.clone(),
+            location: location_of(&info.name, &meta),
             shaft: meta.shaft.clone(),
             sample_rate_hz: fs,
-            samples: wf.values.len(),
+            samples: total,
+            time_domain_samples: head.len(),
             spectrum: SpectrumInfo {
                 method: "welch_amplitude".into(),
                 window: "hann".into(),
@@ -486,11 +538,10 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
                 plateau_share_high: wfx.plateau_share_high,
             },
         };
-        let _ = info;
         analysed.push(Analysed {
             report,
             meta,
-            values: wf.values,
+            values: head,
             fs,
             orders: omap,
             floor,

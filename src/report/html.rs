@@ -16,7 +16,7 @@
 //! Not done yet: a waterfall (spectra over time) for runs whose speed
 //! varies; the page shows one averaged spectrum per channel.
 
-use super::Report;
+use super::{Report, build};
 use crate::analysis::{
     Average, Detrend, ProbePair, Scaling, Spectrum, WelchOptions, Window, filtered_orbit,
     full_spectrum, welch_amplitude,
@@ -508,7 +508,9 @@ pub fn render_html(report: &Report, rec: &Recording) -> Result<String, String> {
 
     s.push_str("<h2>Channels</h2>");
     for c in &report.channels {
-        let wf = rec.waveform(&c.name).map_err(|e| e.to_string())?;
+        let wf = rec
+            .waveform_head(&c.name, build::TIME_DOMAIN_SAMPLES)
+            .map_err(|e| e.to_string())?;
         let fs = 1.0 / wf.dt;
         let _ = write!(
             s,
@@ -647,8 +649,12 @@ fn orbit_section(
     o: &super::OrbitReport,
     slow_hz: f64,
 ) -> Result<(), String> {
-    let a = rec.waveform(&o.x_channel).map_err(|e| e.to_string())?;
-    let b = rec.waveform(&o.y_channel).map_err(|e| e.to_string())?;
+    let a = rec
+        .waveform_head(&o.x_channel, build::TIME_DOMAIN_SAMPLES)
+        .map_err(|e| e.to_string())?;
+    let b = rec
+        .waveform_head(&o.y_channel, build::TIME_DOMAIN_SAMPLES)
+        .map_err(|e| e.to_string())?;
     let n = a.values.len().min(b.values.len());
     let fs = 1.0 / a.dt;
     let pp = ProbePair {

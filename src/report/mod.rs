@@ -58,7 +58,12 @@ pub struct ChannelReport {
     pub location: String,
     pub shaft: Option<String>,
     pub sample_rate_hz: f64,
+    /// Samples in the record (all of them feed the spectrum and moments).
     pub samples: usize,
+    /// The first samples, kept for orbits, the speed search and plots
+    /// (all of them unless the record is longer than
+    /// [`build::TIME_DOMAIN_SAMPLES`]).
+    pub time_domain_samples: usize,
     pub spectrum: SpectrumInfo,
     pub peaks: Vec<PeakReport>,
     pub orders: Vec<OrderReport>,
