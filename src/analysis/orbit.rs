@@ -163,8 +163,17 @@ pub struct FilteredOrbit {
 fn fit_tone(v: &[f64], w: f64) -> Option<Complex<f64>> {
     let mut m = [[0.0f64; 3]; 3];
     let mut r = [0.0f64; 3];
+    // The phasor e^{i w k} by recurrence, re-anchored exactly every 256
+    // samples (drift stays at rounding level, with a sin_cos per 256).
+    let step = Complex::new(w.cos(), w.sin());
+    let mut ph = Complex::new(1.0, 0.0);
     for (k, &s) in v.iter().enumerate() {
-        let (sn, cs) = (w * k as f64).sin_cos();
+        if k % 256 == 0 {
+            let (sn, cs) = (w * k as f64).sin_cos();
+            ph = Complex::new(cs, sn);
+        }
+        let (cs, sn) = (ph.re, ph.im);
+        ph *= step;
         let b = [1.0, cs, sn];
         for i in 0..3 {
             r[i] += b[i] * s;

@@ -253,6 +253,13 @@ impl Accumulator {
     /// Add one segment; `v` is the per-bin quantity, `sq` whether `Rms`
     /// should square it (amplitudes) or not (powers).
     fn add(&mut self, v: impl Iterator<Item = f64>, sq: bool) {
+        if self.average == Average::Linear || (self.average == Average::Rms && !sq) {
+            for (a, v) in self.acc.iter_mut().zip(v) {
+                *a += v;
+            }
+            self.count += 1;
+            return;
+        }
         for (a, v) in self.acc.iter_mut().zip(v) {
             match self.average {
                 Average::PeakHold => *a = a.max(v),
@@ -314,8 +321,25 @@ pub struct WelchStream {
     first: Option<Vec<f64>>,
     buf: Vec<Complex<f64>>,
     scratch: Vec<Complex<f64>>,
+    /// Per-bin values of the two segments of one FFT.
+    va: Vec<f64>,
+    vb: Vec<f64>,
     acc: Accumulator,
     samples: usize,
+}
+
+/// Sum in eight independent lanes (vectorizes; the order of a plain fold
+/// would serialize on the add latency).
+fn lane_sum(x: &[f64]) -> f64 {
+    let mut l = [0.0f64; 8];
+    let mut it = x.chunks_exact(8);
+    for c in &mut it {
+        for i in 0..8 {
+            l[i] += c[i];
+        }
+    }
+    let tail: f64 = it.remainder().iter().sum();
+    l.iter().sum::<f64>() + tail
 }
 
 impl WelchStream {
@@ -346,6 +370,8 @@ impl WelchStream {
             first: None,
             buf: vec![Complex::new(0.0, 0.0); n],
             scratch,
+            va: Vec::new(),
+            vb: Vec::new(),
             acc: Accumulator::new(n / 2 + 1, o.average),
             samples: 0,
         })
@@ -397,7 +423,7 @@ impl WelchStream {
         let seg = &self.pending;
         let mean = match self.detrend {
             Detrend::None => 0.0,
-            Detrend::Constant => seg.iter().sum::<f64>() / self.n as f64,
+            Detrend::Constant => lane_sum(seg) / self.n as f64,
         };
         seg.iter()
             .zip(&self.win)
@@ -430,28 +456,51 @@ impl WelchStream {
         }
         self.fft
             .process_with_scratch(&mut self.buf, &mut self.scratch);
-        let (scale, output) = (self.scale, self.output);
-        let value = |k: usize, c: Complex<f64>| {
-            let d = if doubled(k, n) { 2.0 } else { 1.0 };
-            match output {
-                WelchOutput::Psd => d * c.norm_sqr() * scale,
-                WelchOutput::Amplitude(_) => d * c.norm() * scale,
-            }
-        };
-        let sq = matches!(output, WelchOutput::Amplitude(_));
-        let z = &self.buf;
         let half = n / 2 + 1;
+        let psd = matches!(self.output, WelchOutput::Psd);
+        // Per-bin value of the segment(s) into va / vb: |X|^2 scale (PSD)
+        // or |X| scale (amplitude), doubled but for DC and Nyquist.
+        let (va, vb) = (&mut self.va, &mut self.vb);
+        va.resize(half, 0.0);
+        vb.resize(half, 0.0);
+        let z = &self.buf;
+        let scale = self.scale;
         if b.is_none() {
-            self.acc.add((0..half).map(|k| value(k, z[k])), sq);
-            return;
+            for k in 0..half {
+                va[k] = z[k].norm_sqr();
+            }
+        } else {
+            // A_k = (Z_k + conj Z_{N-k}) / 2, B_k = (Z_k - conj Z_{N-k}) / 2i:
+            // |A_k|^2 = ((re_k + re_m)^2 + (im_k - im_m)^2) / 4 and
+            // |B_k|^2 = ((im_k + im_m)^2 + (re_k - re_m)^2) / 4, m = N - k.
+            for k in 0..half {
+                let m = if k == 0 { 0 } else { n - k };
+                let (p, q) = (z[k], z[m]);
+                let (sr, dr) = (p.re + q.re, p.re - q.re);
+                let (si, di) = (p.im + q.im, p.im - q.im);
+                va[k] = 0.25 * (sr * sr + di * di);
+                vb[k] = 0.25 * (si * si + dr * dr);
+            }
         }
-        let part = |k: usize| {
-            let zk = z[k];
-            let zc = z[(n - k) % n].conj();
-            ((zk + zc) * 0.5, (zk - zc) * Complex::new(0.0, -0.5))
+        let parts: &mut [&mut Vec<f64>] = if b.is_none() {
+            &mut [va]
+        } else {
+            &mut [va, vb]
         };
-        self.acc.add((0..half).map(|k| value(k, part(k).0)), sq);
-        self.acc.add((0..half).map(|k| value(k, part(k).1)), sq);
+        for v in parts.iter_mut() {
+            if psd {
+                v.iter_mut().for_each(|x| *x *= 2.0 * scale);
+            } else {
+                // sqrt of the square sum: hypot's overflow guard is not
+                // needed for any real signal and costs 3x.
+                v.iter_mut().for_each(|x| *x = 2.0 * scale * x.sqrt());
+            }
+            v[0] *= 0.5;
+            if n.is_multiple_of(2) {
+                v[half - 1] *= 0.5;
+            }
+            self.acc.add(v.iter().copied(), !psd);
+        }
     }
 
     /// The averaged spectrum. Errors if not one whole segment was fed.

@@ -78,16 +78,16 @@ pub fn waveform_features(
 }
 
 /// Bins of the [`WaveformStream`] histogram.
-const HIST_BINS: usize = 1 << 16;
+const HIST_BINS: usize = 1 << 12;
 
 /// [`WaveformFeatures`] of a record fed in pieces, with memory independent
 /// of its length. Moments are exact (sums about the first sample, which
 /// keeps the cancellation small for signals with a DC offset); the plateau
-/// shares come from a 65 536-bin histogram whose range grows by doubling
+/// shares come from a 4096-bin histogram (32 kB, so that it stays in the L1 cache) whose range grows by doubling
 /// its bin width as new extremes arrive, the bin straddling the threshold
 /// counted pro rata: the shares are within one bin's count of the exact
-/// ones, and the threshold sits within `2 (max - min) / 65536` of
-/// `min + 0.05 (max - min)`.
+/// ones, and the threshold sits within `2 (max - min) / 4096` of
+/// `min + 0.05 (max - min)`: 1 % of the 5 % band.
 #[derive(Debug, Clone)]
 pub struct WaveformStream {
     n: u64,
@@ -133,26 +133,64 @@ impl WaveformStream {
             self.shift = x[0];
         }
         let c = self.shift;
-        let mut part = [0.0; 4];
-        for &v in x {
+        // Four independent lanes per sum so that the loop vectorizes.
+        let mut p = [[0.0f64; 4]; 4];
+        let (mut hi, mut lo) = ([f64::NEG_INFINITY; 4], [f64::INFINITY; 4]);
+        let mut it = x.chunks_exact(4);
+        for q in &mut it {
+            for l in 0..4 {
+                let v = q[l];
+                let d = v - c;
+                let d2 = d * d;
+                p[0][l] += d;
+                p[1][l] += d2;
+                p[2][l] += d2 * d;
+                p[3][l] += d2 * d2;
+                hi[l] = hi[l].max(v);
+                lo[l] = lo[l].min(v);
+            }
+        }
+        for &v in it.remainder() {
             let d = v - c;
             let d2 = d * d;
-            part[0] += d;
-            part[1] += d2;
-            part[2] += d2 * d;
-            part[3] += d2 * d2;
-            self.max = self.max.max(v);
-            self.min = self.min.min(v);
+            p[0][0] += d;
+            p[1][0] += d2;
+            p[2][0] += d2 * d;
+            p[3][0] += d2 * d2;
+            hi[0] = hi[0].max(v);
+            lo[0] = lo[0].min(v);
         }
         for k in 0..4 {
-            self.s[k] += part[k];
+            self.s[k] += p[k].iter().sum::<f64>();
+        }
+        for l in 0..4 {
+            self.max = self.max.max(hi[l]);
+            self.min = self.min.min(lo[l]);
         }
         if let Some((lo, hi)) = self.adc {
             self.clipped += x.iter().filter(|&&v| v <= lo || v >= hi).count() as u64;
         }
         self.n += x.len() as u64;
-        for &v in x {
-            self.bin(v);
+        let mut i = 0;
+        while i < x.len() {
+            if self.width > 0.0 {
+                // Fast path: every value inside the current range.
+                let inv = 1.0 / self.width;
+                let top = HIST_BINS as f64;
+                while i < x.len() {
+                    let pos = (x[i] - self.origin) * inv;
+                    if !(pos >= 0.0 && pos < top) {
+                        break;
+                    }
+                    self.hist[(pos as usize).min(HIST_BINS - 1)] += 1;
+                    i += 1;
+                }
+                if i == x.len() {
+                    break;
+                }
+            }
+            self.bin(x[i]);
+            i += 1;
         }
     }
 
@@ -171,7 +209,7 @@ impl WaveformStream {
             self.width = 4.0 * (b - a) / HIST_BINS as f64;
             let first = self.origin;
             self.origin = a - (b - a);
-            self.hist = vec![0; HIST_BINS];
+            self.hist = vec![0u64; HIST_BINS];
             let k = self.index(first);
             self.hist[k] += self.held;
             self.held = 0;

@@ -1,0 +1,214 @@
+//! Streaming analysis of a long log: a 1-hour, 8-channel, 25.6 kS/s, 16-bit
+//! recording (generated here, about 1.3 GB) analysed by the `rotordaq
+//! analyze` binary, timed, with its peak resident memory (from `wait4`),
+//! and, in the same run, Python's `mcap` reader plus `scipy.signal.welch`
+//! on the same file (`benches/python/welch_mcap.py`) for the ratio.
+//!
+//!     cargo build --release && cargo bench --bench analyze_stream
+//!     ROTORDAQ_BENCH_SECONDS=600 ROTORDAQ_BENCH_RUNS=3 cargo bench --bench analyze_stream
+//!
+//! The Python part runs when `ROTORDAQ_PYTHON` (or `.venv/bin/python`)
+//! has mcap, mcap-protobuf-support, numpy and scipy.
+
+use rotordaq::record::{Recorder, RecorderOptions, SampleFormat, WaveformChannel, waveform_topic};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+const FS: f64 = 25_600.0;
+const CHANNELS: usize = 8;
+const BLOCK: usize = 2560;
+const PERIOD: usize = 1152;
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Writes the log: 4 X-Y probe pairs at 66.67 Hz (1X) with 2X, 3X and
+/// 1/3 X lines, plus noise, as s16 codes of 0.1 um.
+fn generate(path: &Path, seconds: f64) -> u64 {
+    let mut rec = Recorder::create(path, RecorderOptions::new().overall(false)).expect("create");
+    let mut chans = Vec::new();
+    let mut table = Vec::new();
+    for c in 0..CHANNELS {
+        let name = format!("prox{}{}", 10 + c / 2, if c % 2 == 0 { "x" } else { "y" });
+        chans.push(
+            rec.add_waveform_channel(&WaveformChannel {
+                topic: waveform_topic("dev1", &name),
+                name: name.clone(),
+                unit: "m".into(),
+                scale: 1e-7,
+                offset: 0.0,
+                format: SampleFormat::S16Le,
+                sample_rate: FS,
+            })
+            .expect("channel"),
+        );
+        table.push(serde_json::json!({
+            "name": name, "kind": "proximity", "node": 10 + c / 2,
+            "angle_deg": if c % 2 == 0 { 45.0 } else { 135.0 }, "shaft": "inner",
+        }));
+    }
+    rec.add_metadata(
+        "daq",
+        [(
+            "channels".to_string(),
+            serde_json::Value::Array(table).to_string(),
+        )]
+        .into(),
+    )
+    .expect("metadata");
+    rec.add_metadata(
+        "run",
+        [
+            ("simulated".to_string(), "false".to_string()),
+            ("speeds_rpm".to_string(), r#"{"inner": 4000.0}"#.to_string()),
+        ]
+        .into(),
+    )
+    .expect("metadata");
+    let total = (seconds * FS) as u64;
+    // 1X = fs/384 = 66.67 Hz (4000 rpm): one period of 1/3 X is 1152
+    // samples, so each channel's deterministic part is a table.
+    let w = 2.0 * std::f64::consts::PI / 384.0;
+    let tables: Vec<Vec<f64>> = (0..CHANNELS)
+        .map(|c| {
+            let ph = c as f64 * 0.7;
+            (0..PERIOD)
+                .map(|k| {
+                    let k = k as f64;
+                    500.0 * (w * k + ph).sin()
+                        + 120.0 * (2.0 * w * k).sin()
+                        + 40.0 * (3.0 * w * k + ph).sin()
+                        + 30.0 * (w / 3.0 * k).sin()
+                })
+                .collect()
+        })
+        .collect();
+    let mut state = 0x2545_f491_4f6c_dd1du64;
+    let mut codes = vec![0i32; BLOCK];
+    let mut first = 0u64;
+    while first < total {
+        let n = BLOCK.min((total - first) as usize);
+        for (c, &id) in chans.iter().enumerate() {
+            let table = &tables[c];
+            let mut k = (first % PERIOD as u64) as usize;
+            for code in codes[..n].iter_mut() {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                // Sum of two uniform bytes: triangular noise of +-20 codes.
+                let noise =
+                    ((state >> 56) as i32 + ((state >> 48) & 0xff) as i32 - 255) as f64 / 12.75;
+                *code = (table[k] + noise).round() as i32;
+                k += 1;
+                if k == PERIOD {
+                    k = 0;
+                }
+            }
+            rec.write_block(id, first as f64 / FS, 1.0 / FS, first, &codes[..n])
+                .expect("block");
+        }
+        first += n as u64;
+    }
+    rec.finish().expect("finish").bytes
+}
+
+/// Runs a command, returning (wall s, peak RSS MB, success).
+fn timed(cmd: &mut Command) -> (f64, f64, bool) {
+    let t = Instant::now();
+    let Ok(mut child) = cmd.spawn() else {
+        return (0.0, 0.0, false);
+    };
+    let pid = child.id() as libc::pid_t;
+    let mut status = 0;
+    // SAFETY: an all-zero rusage is valid; wait4 fills it for our own child.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: pid is our child, status and usage point to live locals.
+    let r = unsafe { libc::wait4(pid, &mut status, 0, &mut usage) };
+    let wall = t.elapsed().as_secs_f64();
+    let ok = r == pid && libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 0;
+    // Reaped by wait4; keep the handle from trying again.
+    std::mem::forget(child.stdin.take());
+    std::mem::forget(child);
+    (wall, usage.ru_maxrss as f64 / 1024.0, ok)
+}
+
+fn python() -> Option<PathBuf> {
+    if let Ok(p) = std::env::var("ROTORDAQ_PYTHON") {
+        return Some(p.into());
+    }
+    let venv = Path::new(".venv/bin/python");
+    venv.exists().then(|| venv.to_path_buf())
+}
+
+fn main() {
+    let seconds: f64 = std::env::var("ROTORDAQ_BENCH_SECONDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(3600.0);
+    let runs: usize = std::env::var("ROTORDAQ_BENCH_RUNS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(3);
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"));
+    let file = dir.join("analyze_stream.mcap");
+    let t = Instant::now();
+    let bytes = generate(&file, seconds);
+    let sample_bytes = seconds * FS * CHANNELS as f64 * 2.0;
+    println!(
+        "log: {seconds} s, {CHANNELS} channels at {FS} S/s, 16-bit: {:.0} MB of samples, file {:.0} MB, written in {:.1} s",
+        sample_bytes / 1e6,
+        bytes as f64 / 1e6,
+        t.elapsed().as_secs_f64()
+    );
+    let exe = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/release/rotordaq");
+    if !exe.exists() {
+        eprintln!(
+            "{} missing: run `cargo build --release` first",
+            exe.display()
+        );
+        std::process::exit(1);
+    }
+    let json = dir.join("analyze_stream.json");
+    let (mut walls, mut rss) = (Vec::new(), Vec::new());
+    for _ in 0..runs {
+        let (w, m, ok) = timed(
+            Command::new(&exe)
+                .arg("analyze")
+                .arg(&file)
+                .arg("--json")
+                .arg(&json)
+                .stdout(std::process::Stdio::null()),
+        );
+        assert!(ok, "rotordaq analyze failed");
+        walls.push(w);
+        rss.push(m);
+    }
+    let rust = median(walls.clone());
+    println!(
+        "rotordaq analyze: median {rust:.2} s ({:.0} MB/s of samples), peak RSS {:.0} MB, runs {:?}",
+        sample_bytes / rust / 1e6,
+        rss.iter().cloned().fold(0.0, f64::max),
+        walls.iter().map(|w| format!("{w:.2}")).collect::<Vec<_>>()
+    );
+    let Some(py) = python() else {
+        println!("python: skipped (set ROTORDAQ_PYTHON or make .venv)");
+        return;
+    };
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("benches/python/welch_mcap.py");
+    let (w, m, ok) = timed(Command::new(&py).arg(&script).arg(&file));
+    if !ok {
+        println!(
+            "python: {} failed (needs mcap, mcap-protobuf-support, numpy, scipy)",
+            py.display()
+        );
+        return;
+    }
+    println!(
+        "python mcap + scipy.signal.welch: {w:.2} s ({:.0} MB/s), peak RSS {m:.0} MB; ratio {:.1}x",
+        sample_bytes / w / 1e6,
+        w / rust
+    );
+}
