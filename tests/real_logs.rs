@@ -225,14 +225,26 @@ fn cwru(file: &str, keys: &[&str], fs: f64) -> rotordaq::report::Report {
     r
 }
 
-/// Speed only. The looseness rule (not changed here) still flags this
-/// healthy stiff-motor recording as `pedestal_looseness`: its accelerometer
-/// spectra carry strong 2X/3X lines (2X/1X and 3X/1X pass even after the
-/// /n^2 acceleration weighting). Not asserted until that rule is revisited.
+/// The healthy baseline: speed, and not loose. Its accelerometer spectra
+/// carry strong 2X/3X lines (2X/1X 0.23-0.28, 3X/1X 0.09-0.14 after the
+/// /n^2 acceleration weighting), which alone must not make the call:
+/// the looseness rule wants a second signature family.
 #[test]
-fn cwru_normal_speed() {
+fn cwru_normal_speed_and_not_loose() {
     let r = cwru("1797_Normal.npz", &["DE", "FE"], 48_000.0);
     assert_eq!(r.channels[0].samples, 243_938);
+    let f = faults(&r.diagnosis);
+    assert!(
+        !f.iter().any(|x| x.ends_with("pedestal_looseness")),
+        "healthy CWRU baseline flagged loose: {f:?}"
+    );
+    let fam = r
+        .diagnosis
+        .iter()
+        .flat_map(|d| &d.evidence)
+        .find(|e| e.signature.starts_with("signature families"))
+        .expect("families row");
+    assert_eq!(fam.measured, 1.0, "only the harmonic family passes here");
 }
 
 #[test]

@@ -69,6 +69,11 @@ pub struct LoosenessConfig {
     pub plateau_share: f64,
     /// Orbit minor/major at most (default 0.3).
     pub orbit_ratio: f64,
+    /// Signature families (harmonics, combination lines, waveform shape,
+    /// orbit shape) that must each have a passing signature (default 2):
+    /// 2X and 3X alone are also the pattern of misalignment and of many
+    /// healthy machines, so they never make the call on their own.
+    pub min_signature_families: usize,
     pub weights: LoosenessWeights,
     pub severity: SeverityBands,
 }
@@ -385,6 +390,21 @@ pub fn diagnose(loc: &LocationInput, cfg: &DiagnosisConfig) -> Vec<Finding> {
             false,
         ),
     ];
+    // Families: rows 0-1 harmonics, 2-3 combination lines, 4-5 waveform
+    // shape, 6 orbit shape.
+    let families = [0..2, 2..4, 4..6, 6..7]
+        .into_iter()
+        .filter(|r| loose_rows[r.clone()].iter().any(|e| e.pass))
+        .count();
+    let mut loose_rows = loose_rows;
+    loose_rows.push(ev(
+        "signature families passed (harmonics, combination lines, waveform, orbit)",
+        (families as f64, None),
+        true,
+        lc.min_signature_families as f64,
+        0.0,
+        true,
+    ));
     let (ls, lreq) = score(&loose_rows);
     let loose = lreq && ls >= lc.min_score;
 
