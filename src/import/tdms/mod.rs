@@ -83,14 +83,22 @@ struct Window {
 }
 
 impl Window {
-    fn get(&mut self, file: &File, path: &Path, lo: u64, len: usize) -> Result<&[u8], ImportError> {
+    /// Bytes `lo..lo + len`; on a miss reads `span_lo..span_lo + span_len`
+    /// (which contains them: the whole rows).
+    fn get(
+        &mut self,
+        file: &File,
+        path: &Path,
+        (lo, len): (u64, usize),
+        (span_lo, span_len): (u64, usize),
+    ) -> Result<&[u8], ImportError> {
         let inside = lo >= self.offset
             && lo + len as u64 <= self.offset + self.bytes.len() as u64
             && !self.bytes.is_empty();
         if !inside {
-            self.bytes.resize(len, 0);
-            self.offset = lo;
-            if let Err(source) = file.read_exact_at(&mut self.bytes, lo) {
+            self.bytes.resize(span_len, 0);
+            self.offset = span_lo;
+            if let Err(source) = file.read_exact_at(&mut self.bytes, span_lo) {
                 self.bytes.clear();
                 return Err(ImportError::Io {
                     path: path.to_path_buf(),
@@ -313,16 +321,7 @@ impl TdmsFile {
             };
             match scaling {
                 None => fetch(unscaled, dst).map_err(fail)?,
-                Some(sc) => {
-                    let v = sc
-                        .eval(&mut |sid| {
-                            let mut buf = vec![0.0; take];
-                            fetch(sid, &mut buf)?;
-                            Ok(buf)
-                        })
-                        .map_err(fail)?;
-                    dst.copy_from_slice(&v);
-                }
+                Some(sc) => sc.eval(&mut fetch, dst).map_err(fail)?,
             }
             done += take;
         }
@@ -348,7 +347,13 @@ fn decode_stream(
     };
     let lo = run.data_start + chunk * run.chunk_bytes + s.offset + within * s.stride;
     let len = (dst.len() - 1) * s.stride as usize + width;
-    let bytes = window.get(file, path, lo, len).map_err(|e| e.to_string())?;
+    let rows = (
+        lo - s.in_row,
+        dst.len() * s.stride.max(width as u64) as usize,
+    );
+    let bytes = window
+        .get(file, path, (lo, len), rows)
+        .map_err(|e| e.to_string())?;
     decode(s.data_type, run.big_endian, bytes, s.stride as usize, dst);
     if let Some(b) = s.bit {
         for x in dst.iter_mut() {
@@ -360,25 +365,33 @@ fn decode_stream(
 
 /// Converts values `stride` bytes apart to `f64`.
 fn decode(t: DataType, big_endian: bool, bytes: &[u8], stride: usize, dst: &mut [f64]) {
+    // Direct (inlined) conversions in both byte orders; `bytes` holds
+    // `dst.len()` rows, the last one only `$w` bytes long.
     macro_rules! run {
         ($ty:ty, $w:expr) => {{
-            let conv = if big_endian {
-                <$ty>::from_be_bytes
+            if big_endian {
+                run!(@ $ty, $w, from_be_bytes)
             } else {
-                <$ty>::from_le_bytes
-            };
+                run!(@ $ty, $w, from_le_bytes)
+            }
+        }};
+        (@ $ty:ty, $w:expr, $conv:ident) => {{
             if stride == $w {
                 for (o, c) in dst.iter_mut().zip(bytes.chunks_exact($w)) {
-                    let mut a = [0u8; $w];
-                    a.copy_from_slice(c);
-                    *o = conv(a) as f64;
+                    if let Some(a) = c.first_chunk::<$w>() {
+                        *o = <$ty>::$conv(*a) as f64;
+                    }
                 }
-            } else {
-                for (i, o) in dst.iter_mut().enumerate() {
-                    let p = i * stride;
-                    let mut a = [0u8; $w];
-                    a.copy_from_slice(&bytes[p..p + $w]);
-                    *o = conv(a) as f64;
+            } else if let Some((last, body)) = dst.split_last_mut() {
+                // Full rows through `chunks_exact` (no per-row length
+                // logic), then the final, shorter one.
+                for (o, c) in body.iter_mut().zip(bytes.chunks_exact(stride)) {
+                    if let Some(a) = c.first_chunk::<$w>() {
+                        *o = <$ty>::$conv(*a) as f64;
+                    }
+                }
+                if let Some(a) = bytes[body.len() * stride..].first_chunk::<$w>() {
+                    *last = <$ty>::$conv(*a) as f64;
                 }
             }
         }};

@@ -232,48 +232,49 @@ fn from_properties(p: &Properties) -> Result<Option<Scaling>, String> {
 /// DAQmx scaler `id`.
 pub(crate) type Stream = Option<u32>;
 
+/// Reads one stream's values for the current block into the slice.
+pub(crate) type Fetch<'a> = dyn FnMut(Stream, &mut [f64]) -> Result<(), String> + 'a;
+
 impl Scaling {
-    /// Evaluates the final scale; `fetch` reads a block of one stream.
-    pub(crate) fn eval(
-        &self,
-        fetch: &mut dyn FnMut(Stream) -> Result<Vec<f64>, String>,
-    ) -> Result<Vec<f64>, String> {
-        self.eval_input(Input::Scale(self.scales.len() - 1), fetch, 0)
+    /// Evaluates the final scale into `dst`; `fetch` reads the current block
+    /// of one stream. Allocates only for Add/Subtract.
+    pub(crate) fn eval(&self, fetch: &mut Fetch, dst: &mut [f64]) -> Result<(), String> {
+        self.eval_input(Input::Scale(self.scales.len() - 1), fetch, dst, 0)
     }
 
     fn eval_input(
         &self,
         input: Input,
-        fetch: &mut dyn FnMut(Stream) -> Result<Vec<f64>, String>,
+        fetch: &mut Fetch,
+        dst: &mut [f64],
         depth: usize,
-    ) -> Result<Vec<f64>, String> {
+    ) -> Result<(), String> {
         if depth > self.scales.len() {
             return Err("NI scaling input sources form a cycle".into());
         }
         let i = match input {
-            Input::Raw => return fetch(None),
+            Input::Raw => return fetch(None, dst),
             Input::Scale(i) => i,
         };
         let d = depth + 1;
-        Ok(match &self.scales[i] {
-            Scale::Daqmx(id) => fetch(Some(*id))?,
+        match &self.scales[i] {
+            Scale::Daqmx(id) => fetch(Some(*id), dst)?,
             Scale::Linear {
                 slope,
                 intercept,
                 input,
             } => {
-                let mut v = self.eval_input(*input, fetch, d)?;
-                for x in &mut v {
+                self.eval_input(*input, fetch, dst, d)?;
+                for x in dst.iter_mut() {
                     *x = *x * slope + intercept;
                 }
-                v
             }
             Scale::Polynomial {
                 coefficients,
                 input,
             } => {
-                let mut v = self.eval_input(*input, fetch, d)?;
-                for x in &mut v {
+                self.eval_input(*input, fetch, dst, d)?;
+                for x in dst.iter_mut() {
                     // numpy.polynomial.polynomial.polyval's Horner order.
                     let mut acc = coefficients.last().copied().unwrap_or(0.0);
                     for c in coefficients.iter().rev().skip(1) {
@@ -281,37 +282,33 @@ impl Scaling {
                     }
                     *x = acc;
                 }
-                v
             }
             Scale::Table {
                 x: xs,
                 y: ys,
                 input,
             } => {
-                let mut v = self.eval_input(*input, fetch, d)?;
-                for x in &mut v {
+                self.eval_input(*input, fetch, dst, d)?;
+                for x in dst.iter_mut() {
                     *x = interp(*x, xs, ys);
                 }
-                v
             }
-            Scale::Add { left, right } => {
-                let l = self.eval_input(*left, fetch, d)?;
-                let mut r = self.eval_input(*right, fetch, d)?;
-                for (a, b) in r.iter_mut().zip(&l) {
-                    *a += b;
+            Scale::Add { left, right } | Scale::Subtract { left, right } => {
+                let mut l = vec![0.0; dst.len()];
+                self.eval_input(*left, fetch, &mut l, d)?;
+                self.eval_input(*right, fetch, dst, d)?;
+                let add = matches!(self.scales[i], Scale::Add { .. });
+                for (a, b) in dst.iter_mut().zip(&l) {
+                    if add {
+                        *a += b;
+                    } else {
+                        *a -= b;
+                    }
                 }
-                r
             }
-            Scale::Subtract { left, right } => {
-                let l = self.eval_input(*left, fetch, d)?;
-                let mut r = self.eval_input(*right, fetch, d)?;
-                for (a, b) in r.iter_mut().zip(&l) {
-                    *a -= b;
-                }
-                r
-            }
-            Scale::Identity { input } => self.eval_input(*input, fetch, d)?,
-        })
+            Scale::Identity { input } => self.eval_input(*input, fetch, dst, d)?,
+        }
+        Ok(())
     }
 }
 

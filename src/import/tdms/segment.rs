@@ -53,6 +53,10 @@ pub(crate) struct Stream {
     pub offset: u64,
     /// Bytes from one value to the next.
     pub stride: u64,
+    /// Byte offset of the value within its row (interleaved and DAQmx
+    /// data; 0 for contiguous data), so that whole rows can be read once
+    /// for all channels.
+    pub in_row: u64,
     /// Digital-line scaler: the bit to extract.
     pub bit: Option<u8>,
 }
@@ -772,6 +776,7 @@ fn layout(
                         data_type: s.data_type,
                         offset: starts[b] + s.byte_offset as u64,
                         stride: widths[b] as u64,
+                        in_row: s.byte_offset as u64,
                         bit: s.bit,
                     });
                 }
@@ -806,6 +811,7 @@ fn layout(
                     data_type: t,
                     offset: stride,
                     stride: 0,
+                    in_row: stride,
                     bit: None,
                 }],
             ));
@@ -832,6 +838,7 @@ fn layout(
                         data_type: *data_type,
                         offset: acc,
                         stride: data_type.size().unwrap_or(0) as u64,
+                        in_row: 0,
                         bit: None,
                     }],
                 ));
