@@ -267,7 +267,10 @@ fn bad_input_gives_clear_errors() {
 /// of one, open (or fail) and read without panicking.
 #[test]
 fn truncated_and_corrupted_files_never_panic() {
-    let dir = std::env::temp_dir().join(format!("rotordaq_tdms_{}", std::process::id()));
+    // tmpfs where there is one: thousands of small rewrites.
+    let shm = std::path::Path::new("/dev/shm");
+    let tmp = if shm.is_dir() { shm.to_path_buf() } else { std::env::temp_dir() };
+    let dir = tmp.join(format!("rotordaq_tdms_{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("x.tdms");
     let read_all = |f: &mut TdmsFile| {
