@@ -269,7 +269,11 @@ fn bad_input_gives_clear_errors() {
 fn truncated_and_corrupted_files_never_panic() {
     // tmpfs where there is one: thousands of small rewrites.
     let shm = std::path::Path::new("/dev/shm");
-    let tmp = if shm.is_dir() { shm.to_path_buf() } else { std::env::temp_dir() };
+    let tmp = if shm.is_dir() {
+        shm.to_path_buf()
+    } else {
+        std::env::temp_dir()
+    };
     let dir = tmp.join(format!("rotordaq_tdms_{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("x.tdms");
