@@ -7,6 +7,7 @@
 //! amplitudes used by the checks and summaries).
 
 pub mod analysis;
+pub mod compare;
 pub mod config;
 pub mod daq;
 pub mod diagnosis;

@@ -3,6 +3,7 @@
 
 mod analyze;
 mod common;
+mod compare;
 mod demo;
 mod export;
 mod info;
@@ -37,6 +38,9 @@ enum Command {
     Export(export::Args),
     /// Spectra, orders, orbits and a fault diagnosis of a log.
     Analyze(analyze::Args),
+    /// Two logs side by side (e.g. simulated against experimental) with
+    /// agreement scores per feature family.
+    Compare(compare::Args),
     /// Simulate the paper's case 1 (loose and normal), record, analyze and
     /// write HTML reports of both.
     Demo(demo::Args),
@@ -57,6 +61,7 @@ pub fn main() -> ExitCode {
         },
         Command::Export(a) => export::run(a),
         Command::Analyze(a) => analyze::run(a),
+        Command::Compare(a) => compare::run(a),
         Command::Demo(a) => demo::run(a),
     };
     match result {

@@ -26,13 +26,13 @@ use crate::recording::{Recording, Waveform};
 use std::fmt::Write;
 
 /// Plot width and height in SVG user units (pixels).
-const W: f64 = 900.0;
-const H: f64 = 260.0;
+pub(crate) const W: f64 = 900.0;
+pub(crate) const H: f64 = 260.0;
 /// Margins: left, right, top, bottom.
-const ML: f64 = 78.0;
-const MR: f64 = 16.0;
-const MT: f64 = 22.0;
-const MB: f64 = 40.0;
+pub(crate) const ML: f64 = 78.0;
+pub(crate) const MR: f64 = 16.0;
+pub(crate) const MT: f64 = 22.0;
+pub(crate) const MB: f64 = 40.0;
 /// Revolutions of the slower shaft in the waveform and orbit windows.
 const REVOLUTIONS: f64 = 5.0;
 
@@ -53,7 +53,7 @@ pub fn escape(s: &str) -> String {
 }
 
 /// A number for tables: 4 significant digits, exponent form when small or large.
-fn num(v: f64) -> String {
+pub(crate) fn num(v: f64) -> String {
     if !v.is_finite() {
         return "n/a".into();
     }
@@ -113,23 +113,23 @@ fn tick_label(v: f64, step: f64, vmax: f64) -> String {
 }
 
 /// Coordinate mapping of one plot area.
-struct Frame {
-    x0: f64,
-    x1: f64,
-    y0: f64,
-    y1: f64,
+pub(crate) struct Frame {
+    pub(crate) x0: f64,
+    pub(crate) x1: f64,
+    pub(crate) y0: f64,
+    pub(crate) y1: f64,
     /// Plot-area size in pixels.
-    w: f64,
-    h: f64,
+    pub(crate) w: f64,
+    pub(crate) h: f64,
     /// Y values are log10 of the data.
-    log_y: bool,
+    pub(crate) log_y: bool,
 }
 
 impl Frame {
-    fn px(&self, x: f64) -> f64 {
+    pub(crate) fn px(&self, x: f64) -> f64 {
         ML + (x - self.x0) / (self.x1 - self.x0) * self.w
     }
-    fn py(&self, y: f64) -> f64 {
+    pub(crate) fn py(&self, y: f64) -> f64 {
         let y = if self.log_y {
             y.max(10f64.powf(self.y0)).log10()
         } else {
@@ -140,7 +140,7 @@ impl Frame {
 }
 
 /// Opens an SVG of the plot size with a title.
-fn svg_open(s: &mut String, width: f64, height: f64, title: &str) {
+pub(crate) fn svg_open(s: &mut String, width: f64, height: f64, title: &str) {
     let _ = write!(
         s,
         "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{width:.0}\" height=\"{height:.0}\" \
@@ -151,7 +151,7 @@ fn svg_open(s: &mut String, width: f64, height: f64, title: &str) {
 }
 
 /// Axes, grid, ticks and axis labels of `f`.
-fn axes(s: &mut String, f: &Frame, xlabel: &str, ylabel: &str) {
+pub(crate) fn axes(s: &mut String, f: &Frame, xlabel: &str, ylabel: &str) {
     let (xl, xr, yt, yb) = (ML, ML + f.w, MT, MT + f.h);
     let _ = write!(
         s,
@@ -214,7 +214,7 @@ fn axes(s: &mut String, f: &Frame, xlabel: &str, ylabel: &str) {
 
 /// Min/max decimation of `(x, y)` points ordered by `x` to at most two
 /// points per pixel column (first-occurring extreme first).
-fn decimate(f: &Frame, pts: impl Iterator<Item = (f64, f64)>) -> Vec<(f64, f64)> {
+pub(crate) fn decimate(f: &Frame, pts: impl Iterator<Item = (f64, f64)>) -> Vec<(f64, f64)> {
     let mut out = Vec::new();
     let mut col: Option<i64> = None;
     let mut lo = (0.0, f64::INFINITY, 0usize);
@@ -255,7 +255,7 @@ fn decimate(f: &Frame, pts: impl Iterator<Item = (f64, f64)>) -> Vec<(f64, f64)>
 }
 
 /// A polyline of data points (already decimated or short).
-fn polyline(s: &mut String, f: &Frame, pts: &[(f64, f64)], class: &str) {
+pub(crate) fn polyline(s: &mut String, f: &Frame, pts: &[(f64, f64)], class: &str) {
     let _ = write!(s, "<polyline class=\"{class}\" points=\"");
     for (x, y) in pts {
         let _ = write!(s, "{:.1},{:.1} ", f.px(*x), f.py(*y));
@@ -442,7 +442,7 @@ fn fmax_of(report: &Report, fs: f64) -> f64 {
     }
 }
 
-const CSS: &str = "body{font-family:system-ui,Segoe UI,Helvetica,Arial,sans-serif;margin:24px;color:#222;max-width:1000px}\
+pub(crate) const CSS: &str = "body{font-family:system-ui,Segoe UI,Helvetica,Arial,sans-serif;margin:24px;color:#222;max-width:1000px}\
 h1{font-size:1.5em}h2{font-size:1.25em;border-bottom:1px solid #ccc;margin-top:2em}h3{font-size:1.05em}\
 table{border-collapse:collapse;margin:8px 0}td,th{border:1px solid #ccc;padding:3px 8px;text-align:left;font-size:.9em}\
 th{background:#f2f2f2}td.n{text-align:right;font-variant-numeric:tabular-nums}\
@@ -580,7 +580,7 @@ pub fn render_html(report: &Report, rec: &Recording) -> Result<String, String> {
     Ok(s)
 }
 
-fn diagnosis_table(s: &mut String, report: &Report) {
+pub(crate) fn diagnosis_table(s: &mut String, report: &Report) {
     if report.diagnosis.is_empty() {
         s.push_str("<p>no findings</p>");
         return;

@@ -1,0 +1,93 @@
+//! `rotordaq compare A.mcap B.mcap`: two logs side by side with agreement
+//! scores per feature family (see docs/validation.md).
+
+use rotordaq::compare::{CompareOptions, compare, html::render_html, parse_pair};
+use rotordaq::diagnosis::DiagnosisConfig;
+use rotordaq::recording::Recording;
+use rotordaq::report::parse_speeds;
+use std::path::{Path, PathBuf};
+
+/// Arguments of `compare`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Log A (typically the simulation).
+    a: PathBuf,
+    /// Log B (typically the experiment).
+    b: PathBuf,
+    /// Pair these channels (A_CHANNEL=B_CHANNEL; repeatable) before the
+    /// automatic pairing by location, then by name.
+    #[arg(long = "pair")]
+    pairs: Vec<String>,
+    /// Shaft speeds of log A when it has no keyphasor events, as
+    /// `analyze --speed` (e.g. inner=4200rpm,outer=5400rpm).
+    #[arg(long = "speed-a")]
+    speeds_a: Vec<String>,
+    /// The same for log B.
+    #[arg(long = "speed-b")]
+    speeds_b: Vec<String>,
+    /// Write the comparison as JSON (schemas/compare.schema.json) to this
+    /// file (`-` for stdout, which then carries the JSON only).
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Also write a self-contained HTML page with the overlays.
+    #[arg(long)]
+    html: Option<PathBuf>,
+    /// Analysis settings and thresholds (TOML, replaces the embedded
+    /// configs/diagnosis.toml), used for both logs.
+    #[arg(long)]
+    config: Option<PathBuf>,
+}
+
+fn open(p: &Path) -> Result<Recording, Box<dyn std::error::Error>> {
+    let rec = Recording::open(p)?;
+    for w in &rec.warnings {
+        eprintln!("warning: {}: {w}", p.display());
+    }
+    if rec.truncated {
+        eprintln!(
+            "warning: {}: truncated or unfinished file, comparing the data present",
+            p.display()
+        );
+    }
+    Ok(rec)
+}
+
+/// Runs `compare`.
+pub fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
+    let config = match &args.config {
+        Some(p) => DiagnosisConfig::load(p)?,
+        None => DiagnosisConfig::default(),
+    };
+    let mut opts = CompareOptions {
+        config,
+        ..CompareOptions::default()
+    };
+    for p in &args.pairs {
+        opts.pairs.push(parse_pair(p)?);
+    }
+    for s in &args.speeds_a {
+        opts.speeds_a
+            .extend(parse_speeds(s).map_err(|e| e.replace("--speed", "--speed-a"))?);
+    }
+    for s in &args.speeds_b {
+        opts.speeds_b
+            .extend(parse_speeds(s).map_err(|e| e.replace("--speed", "--speed-b"))?);
+    }
+    let ra = open(&args.a)?;
+    let rb = open(&args.b)?;
+    let (cmp, an) = compare(&ra, &rb, &opts)?;
+    if let Some(p) = &args.html {
+        let html = render_html(&cmp, &an, &ra, &rb, &opts.config)?;
+        std::fs::write(p, html).map_err(|e| format!("{}: cannot write: {e}", p.display()))?;
+    }
+    let json = serde_json::to_string_pretty(&cmp)?;
+    if args.json.as_deref() == Some(Path::new("-")) {
+        println!("{json}");
+        return Ok(());
+    }
+    print!("{}", cmp.render_text());
+    if let Some(p) = &args.json {
+        std::fs::write(p, json).map_err(|e| format!("{}: cannot write: {e}", p.display()))?;
+    }
+    Ok(())
+}
