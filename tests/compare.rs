@@ -684,6 +684,15 @@ fn cli_writes_json_html_and_summary() {
     assert!(o.status.success());
     let v: Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["scores"]["basically_same"], true);
+    // Deterministic: the same inputs give the same bytes.
+    let again = bin()
+        .arg("compare")
+        .arg(normal())
+        .arg(normal())
+        .args(["--json", "-"])
+        .output()
+        .unwrap();
+    assert_eq!(o.stdout, again.stdout);
 }
 
 fn fails(args: &[&std::ffi::OsStr]) -> String {
