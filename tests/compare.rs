@@ -244,11 +244,11 @@ fn a_slightly_faster_run_still_matches_orders() {
 /// (1X of a 3000 rpm shaft), 2 um at 100 Hz and 0.5 um at 150 Hz, all on
 /// bins of the 0.5 Hz Welch spectrum; accelerometers record its second
 /// derivative. `(name, kind, node/pedestal, unit)`; units m, um, m/s^2, g
-/// or V (then the displacement in m, labelled V).
-fn synthetic(name: &str, chans: &[(&str, &str, &str, &str)]) -> PathBuf {
+/// or V (then the displacement in m, labelled V). 4 s at `fs` (a multiple
+/// of 2 Hz keeps the tones on bins).
+fn synthetic(name: &str, fs: f64, chans: &[(&str, &str, &str, &str)]) -> PathBuf {
     let path = tmp(name);
-    let fs = 5000.0;
-    let n = 20_000;
+    let n = (4.0 * fs) as usize;
     let tones = [(50.0, 10e-6), (100.0, 2e-6), (150.0, 0.5e-6)];
     let mut rec = Recorder::create(&path, RecorderOptions::new()).unwrap();
     let list: Vec<Value> = chans
@@ -300,8 +300,8 @@ fn synthetic(name: &str, chans: &[(&str, &str, &str, &str)]) -> PathBuf {
             })
             .unwrap();
         let codes: Vec<i32> = x.iter().map(|v| (v / scale).round() as i32).collect();
-        for (b, c) in codes.chunks(2000).enumerate() {
-            let first = (b * 2000) as u64;
+        for (b, c) in codes.chunks(2048).enumerate() {
+            let first = (b * 2048) as u64;
             rec.write_block(id, first as f64 / fs, 1.0 / fs, first, c)
                 .unwrap();
         }
@@ -319,29 +319,59 @@ fn shaft_opts() -> CompareOptions {
 }
 
 /// m against um and m/s^2 against g pair by location and read the same
-/// lines after the scale conversion; an accelerometer paired by `--pair`
-/// with a displacement probe is integrated twice at each line; a `V`
-/// channel at a paired location is refused with the reason.
+/// lines after the scale conversion; an accelerometer and a proximity probe
+/// at the same node pair by location across kinds (B differentiated); a
+/// displacement probe paired by `--pair` with an accelerometer integrates
+/// B twice at each line; a `V` channel at a paired location is refused with
+/// the reason; B's lower sample rate sets the band.
 #[test]
 fn units_are_converted_or_refused() {
     let a = synthetic(
         "syn_a.mcap",
+        5000.0,
         &[
             ("disp", "proximity", "node 5", "m"),
             ("acc", "accelerometer", "ped", "m/s^2"),
             ("disp6", "proximity", "node 6", "m"),
+            ("acc7", "accelerometer", "node 7", "m/s^2"),
         ],
     );
+    // B at another sample rate: the band ends at B's Nyquist.
     let b = synthetic(
         "syn_b.mcap",
+        4096.0,
         &[
             ("d_um", "proximity", "node 5", "um"),
             ("acc_g", "accelerometer", "ped", "g"),
             ("volts", "proximity", "node 6", "V"),
+            ("prox7", "proximity", "node 7", "um"),
         ],
     );
     let c = run(&a, &b, &shaft_opts());
-    assert_eq!(c.pairs.len(), 2);
+    assert_eq!(c.pairs.len(), 3);
+    for p in &c.pairs {
+        assert_eq!(p.band.fmax_hz, 2048.0);
+        assert_eq!(p.band.limited_by, "Nyquist of B");
+    }
+    // Same location, different kinds: B's displacement differentiated twice.
+    let p = pair(&c, "acc7");
+    assert_eq!(p.channel_b, "prox7");
+    assert_eq!(p.paired_by, "location (different sensor kind)");
+    assert!(
+        p.conversion.starts_with("differentiate twice"),
+        "{}",
+        p.conversion
+    );
+    assert_eq!(p.lines.len(), 3);
+    for r in &p.lines {
+        assert_eq!(r.status, "matched");
+        assert!(
+            (r.ratio - 1.0).abs() < 1e-4,
+            "acc7 {:?} {}",
+            r.label,
+            r.ratio
+        );
+    }
     assert_eq!(c.refused.len(), 1);
     assert_eq!(c.refused[0].channel_b, "volts");
     assert!(

@@ -610,9 +610,19 @@ impl Comparison {
             let ords: Vec<String> = p
                 .orders
                 .iter()
-                .map(|o| format!("{} {:.2}", o.label, o.ratio))
+                .map(|o| {
+                    if o.present_a || o.present_b {
+                        format!("{} {:.2}", o.label, o.ratio)
+                    } else {
+                        format!("{} floor", o.label)
+                    }
+                })
                 .collect();
-            let _ = writeln!(s, "  orders B/A: {}", ords.join(", "));
+            let _ = writeln!(
+                s,
+                "  orders B/A ('floor': at the noise floor in both): {}",
+                ords.join(", ")
+            );
             let _ = writeln!(
                 s,
                 "  scores: lines {} orders {} waveform {}",
