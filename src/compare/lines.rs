@@ -174,7 +174,8 @@ pub fn shaft_hz(s: &SpeedsUsed) -> (f64, Option<f64>) {
 
 /// Where a line at `f` (of a log with speeds `from`) falls in a log with
 /// speeds `to`: through its order label `m X1 + n X2` (or `p/q` of a shaft)
-/// when it has one, else at the same multiple of X1.
+/// when it has one (and the target log has the shafts it names), else at
+/// the same multiple of X1.
 fn map_frequency(
     f: f64,
     from: (f64, Option<f64>),
@@ -182,7 +183,12 @@ fn map_frequency(
     tol_hz: f64,
 ) -> (f64, Option<Label>) {
     let labels = label_peak(f, from.0, from.1, tol_hz);
-    if let Some(l) = labels.into_iter().next() {
+    // A label with an X2 term maps only into a log that has an X2.
+    if let Some(l) = labels
+        .into_iter()
+        .next()
+        .filter(|l| l.n == 0 || to.1.is_some())
+    {
         let (x1, x2) = (to.0, to.1.unwrap_or(0.0));
         let base = l.m as f64 * x1 + l.n as f64 * x2;
         let exact = match l.fraction {
@@ -408,5 +414,9 @@ mod tests {
         let (g, l) = map_frequency(1000.3, (70.0, None), (70.7, None), 0.5);
         assert!(l.is_none());
         assert!((g - 1010.303).abs() < 1e-9, "{g}");
+        // X1+X2 of a two-shaft log into a one-shaft log: scaled with X1.
+        let (g, l) = map_frequency(160.0, (70.0, Some(90.0)), (71.0, None), 0.5);
+        assert!(l.is_none());
+        assert!((g - 160.0 * 71.0 / 70.0).abs() < 1e-9, "{g}");
     }
 }
