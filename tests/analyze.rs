@@ -247,3 +247,122 @@ fn truncated_file_is_analysed_with_a_warning() {
     assert!(o.status.success(), "{err}");
     assert!(err.contains("warning"), "{err}");
 }
+
+/// Runs `analyze FILE --baseline BASE --json OUT`: the report.
+fn analyze_against(file: &Path, base: &Path) -> Value {
+    let out = tmp(&format!(
+        "{}_vs_{}.json",
+        file.file_stem().unwrap().to_string_lossy(),
+        base.file_stem().unwrap().to_string_lossy()
+    ));
+    let o = bin()
+        .arg("analyze")
+        .arg(file)
+        .arg("--baseline")
+        .arg(base)
+        .arg("--json")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap()
+}
+
+fn line_ratio(r: &Value, channel: &str, label: &str) -> f64 {
+    r["baseline"]["channels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["channel"] == channel)
+        .unwrap()["lines"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|l| l["label"] == label)
+        .unwrap()["ratio"]
+        .as_f64()
+        .unwrap()
+}
+
+/// Loose against the healthy (bolted) recording of the same rig: the
+/// looseness lines at node 13 have grown many times, node 14's outer 1X
+/// has not, and the growth rows join the evidence. The healthy log
+/// against itself: every ratio 1 (below 1 for lines under the noise floor,
+/// which count from the floor), no growth, still normal.
+#[test]
+fn baseline_shows_the_growth_of_the_looseness_lines() {
+    let (loose, normal) = (
+        sample("paper_case1_loose.mcap"),
+        sample("paper_case1_normal.mcap"),
+    );
+    let r = analyze_against(&loose, &normal);
+    for label in ["2X1", "3X1", "X2-X1", "X1+X2"] {
+        let g = line_ratio(&r, "prox13y", label);
+        assert!(g > 10.0, "{label} grew only x{g}");
+    }
+    let outer = line_ratio(&r, "prox14x", "1X2");
+    assert!((outer - 1.0).abs() < 0.05, "outer 1X changed x{outer}");
+    assert_loose(&r, "loose vs normal baseline");
+    let rows: Vec<&Value> = at(&r, "node 13")
+        .iter()
+        .flat_map(|f| f["evidence"].as_array().unwrap())
+        .filter(|e| e["signature"].as_str().unwrap().ends_with("vs baseline"))
+        .collect();
+    assert!(
+        rows.len() >= 4 && rows.iter().any(|e| e["pass"] == true),
+        "{rows:?}"
+    );
+    assert_eq!(r["baseline"]["diagnosis"][0]["fault"], "normal");
+
+    let same = analyze_against(&normal, &normal);
+    for c in same["baseline"]["channels"].as_array().unwrap() {
+        for l in c["lines"].as_array().unwrap() {
+            // 1 exactly, or below 1 for a line under the noise floor
+            // (counted from the floor).
+            assert_eq!(l["current"], l["baseline"]);
+            if let Some(x) = l["ratio"].as_f64() {
+                assert!(x == 1.0 || x < 1.0, "{c} {l}");
+            }
+        }
+    }
+    assert_healthy(&same, "normal vs itself");
+}
+
+#[test]
+fn baseline_without_shared_channels_is_an_error() {
+    let dir = tmp("nochan");
+    let other = dir.with_extension("mcap");
+    // A log whose channels have other names.
+    let mut rec =
+        rotordaq::record::Recorder::create(&other, rotordaq::record::RecorderOptions::new())
+            .unwrap();
+    let id = rec
+        .add_waveform_channel(&rotordaq::record::WaveformChannel {
+            topic: "/daq/dev9/other".into(),
+            name: "other".into(),
+            unit: "m".into(),
+            scale: 1e-7,
+            offset: 0.0,
+            format: rotordaq::record::SampleFormat::S16Le,
+            sample_rate: 1000.0,
+        })
+        .unwrap();
+    let codes: Vec<i32> = (0..4000)
+        .map(|i| ((i as f64 * 0.3).sin() * 1000.0) as i32)
+        .collect();
+    rec.write_block(id, 0.0, 1e-3, 0, &codes).unwrap();
+    rec.finish().unwrap();
+    let o = bin()
+        .arg("analyze")
+        .arg(sample("paper_case1_loose.mcap"))
+        .arg("--baseline")
+        .arg(&other)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("no channel of the baseline") && err.contains("nochan.mcap"),
+        "{err}"
+    );
+}

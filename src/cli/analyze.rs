@@ -28,7 +28,8 @@ pub struct Args {
     /// Diagnosis thresholds (TOML, replaces the embedded configs/diagnosis.toml).
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Healthy recording of the same machine to compare with (not implemented yet).
+    /// Healthy recording of the same machine: every channel's order lines
+    /// are compared with the same channel there (growth adds evidence).
     #[arg(long)]
     baseline: Option<PathBuf>,
 }
@@ -53,16 +54,41 @@ pub fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
             args.file.display()
         );
     }
-    let opts = AnalyzeOptions {
+    let mut opts = AnalyzeOptions {
         channels: args.channels.clone(),
         speeds,
         config,
+        baseline: None,
     };
-    let mut report = analyze(&rec, &opts)?;
-    if args.baseline.is_some() {
-        report.baseline = Some("baseline comparison is not implemented yet".into());
-        eprintln!("warning: --baseline is not implemented yet; ignored");
+    if let Some(b) = &args.baseline {
+        let brec = Recording::open(b)?;
+        for w in &brec.warnings {
+            eprintln!("warning: {}: {w}", b.display());
+        }
+        // The baseline at its own speeds (keyphasors, metadata or estimate;
+        // --speed applies to the log analysed, not to the baseline).
+        let bopts = AnalyzeOptions {
+            speeds: Vec::new(),
+            channels: Vec::new(),
+            ..opts.clone()
+        };
+        let base = analyze(&brec, &bopts).map_err(|e| format!("baseline: {e}"))?;
+        let shared = base
+            .channels
+            .iter()
+            .filter(|c| rec.waveforms.iter().any(|w| w.name == c.name))
+            .count();
+        if shared == 0 {
+            return Err(format!(
+                "{}: no channel of the baseline has the name of a channel of {}",
+                b.display(),
+                args.file.display()
+            )
+            .into());
+        }
+        opts.baseline = Some(Box::new(base));
     }
+    let report = analyze(&rec, &opts)?;
     if let Some(p) = &args.html {
         write_html(&report, &rec, p)?;
     }

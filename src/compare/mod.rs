@@ -280,6 +280,7 @@ pub fn compare(
             channels: Vec::new(),
             speeds: opts.speeds_a.clone(),
             config: opts.config.clone(),
+            baseline: None,
         },
     )
     .map_err(|e| format!("log A: {e}"))?;
@@ -289,6 +290,7 @@ pub fn compare(
             channels: Vec::new(),
             speeds: opts.speeds_b.clone(),
             config: opts.config.clone(),
+            baseline: None,
         },
     )
     .map_err(|e| format!("log B: {e}"))?;

@@ -22,6 +22,18 @@ pub struct DiagnosisConfig {
     pub unbalance: UnbalanceConfig,
     pub misalignment: MisalignmentConfig,
     pub rub: RubConfig,
+    pub baseline: BaselineConfig,
+}
+
+/// Comparison with a healthy recording of the same machine (`--baseline`).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct BaselineConfig {
+    /// A line counts as grown when its amplitude is at least this multiple
+    /// of the baseline's at the same order (default 3, about +10 dB).
+    pub growth: f64,
+    /// Weight of each growth signature in the looseness score.
+    pub weight: f64,
 }
 
 /// Spectrum and peak settings.
@@ -219,6 +231,9 @@ pub struct LocationInput {
     pub channels: Vec<ChannelOrders>,
     /// Orbit minor/major of an X-Y pair here.
     pub orbit_ratio: Option<f64>,
+    /// The same channels in a healthy baseline recording (`--baseline`),
+    /// matched by channel name; empty without one.
+    pub baseline: Vec<ChannelOrders>,
 }
 
 /// One row of an evidence table.
@@ -390,15 +405,42 @@ pub fn diagnose(loc: &LocationInput, cfg: &DiagnosisConfig) -> Vec<Finding> {
             false,
         ),
     ];
+    // Growth against the baseline: current / baseline of the same channel
+    // at the same order (both at their own shaft speeds).
+    let bc = &cfg.baseline;
+    let growth = |f: fn(&ChannelOrders) -> f64| {
+        best(ch, |c| {
+            loc.baseline
+                .iter()
+                .find(|b| b.channel == c.channel)
+                .map_or(f64::NAN, |b| {
+                    // A line absent from the baseline counts from its floor.
+                    f(c) / f(b).max(b.floor)
+                })
+        })
+    };
+    let mut loose_rows = loose_rows;
+    if !loc.baseline.is_empty() {
+        for (name, f) in [
+            (
+                "2X vs baseline",
+                (|c: &ChannelOrders| c.x2) as fn(&ChannelOrders) -> f64,
+            ),
+            ("3X vs baseline", |c| c.x3),
+            ("X2-X1 vs baseline", |c| c.difference),
+            ("X1+X2 vs baseline", |c| c.sum),
+        ] {
+            loose_rows.push(ev(name, growth(f), true, bc.growth, bc.weight, false));
+        }
+    }
     // Families: rows 0-1 harmonics, 2-3 combination lines, 4-5 waveform
-    // shape, 6 orbit shape.
-    let families = [0..2, 2..4, 4..6, 6..7]
+    // shape, 6 orbit shape, 7-10 growth against a baseline.
+    let families = [0..2, 2..4, 4..6, 6..7, 7..loose_rows.len().max(7)]
         .into_iter()
         .filter(|r| loose_rows[r.clone()].iter().any(|e| e.pass))
         .count();
-    let mut loose_rows = loose_rows;
     loose_rows.push(ev(
-        "signature families passed (harmonics, combination lines, waveform, orbit)",
+        "signature families passed (harmonics, combination lines, waveform, orbit, baseline growth)",
         (families as f64, None),
         true,
         lc.min_signature_families as f64,
@@ -483,6 +525,17 @@ pub fn diagnose(loc: &LocationInput, cfg: &DiagnosisConfig) -> Vec<Finding> {
             false,
         ),
     ];
+    let mut unb_rows = unb_rows;
+    if !loc.baseline.is_empty() {
+        unb_rows.push(ev(
+            "1X vs baseline",
+            growth(|c| c.x1),
+            true,
+            bc.growth,
+            1.0,
+            false,
+        ));
+    }
     let (us, ureq) = score(&unb_rows);
     if ureq && us >= u.min_score && !loose {
         let mut f = finding(loc, "unbalance", us, unb_rows);

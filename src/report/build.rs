@@ -57,6 +57,9 @@ pub struct AnalyzeOptions {
     /// Speeds used when the log has no keyphasor events.
     pub speeds: Vec<SpeedOverride>,
     pub config: DiagnosisConfig,
+    /// The report of a healthy recording of the same machine: each channel
+    /// is compared with the baseline's channel of the same name.
+    pub baseline: Option<Box<Report>>,
 }
 
 /// A channel description from the `daq` metadata.
@@ -243,8 +246,6 @@ struct Analysed {
     meta: ChannelMeta,
     values: Vec<f64>,
     fs: f64,
-    orders: BTreeMap<String, f64>,
-    floor: f64,
 }
 
 /// Search range of the shaft 1X when the speed is estimated from the data.
@@ -543,8 +544,6 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
             meta,
             values: head,
             fs,
-            orders: omap,
-            floor,
         });
     }
 
@@ -643,44 +642,38 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
         let orbit_ratio = orbits.iter().find(|o| &o.location == loc).map(|o| o.ratio);
         for k in here {
             let n = k + 1;
-            let chans = idx
+            let chans: Vec<ChannelOrders> = idx
                 .iter()
-                .map(|&i| {
-                    let a = &analysed[i];
-                    let g = |l: &str| a.orders.get(l).copied().unwrap_or(f64::NAN);
-                    let w = &a.report.waveform;
-                    ChannelOrders {
-                        channel: a.report.name.clone(),
-                        acceleration: a.meta.kind == "accelerometer",
-                        x1: g(&format!("1X{n}")),
-                        x2: g(&format!("2X{n}")),
-                        x3: g(&format!("3X{n}")),
-                        half: g(&format!("1/2X{n}")),
-                        third: g(&format!("1/3X{n}")),
-                        difference: g("X2-X1"),
-                        sum: g("X1+X2"),
-                        floor: a.floor,
-                        rms: w.rms,
-                        shape: (a.meta.kind == "proximity").then(|| {
-                            (
-                                w.peak_asymmetry,
-                                w.plateau_share_low.max(w.plateau_share_high),
-                            )
-                        }),
-                    }
-                })
+                .map(|&i| channel_orders(&analysed[i].report, n))
                 .collect();
+            let base: Vec<ChannelOrders> = opts
+                .baseline
+                .as_ref()
+                .map(|b| {
+                    b.channels
+                        .iter()
+                        .filter(|c| chans.iter().any(|x| x.channel == c.name))
+                        .map(|c| channel_orders(c, n))
+                        .collect()
+                })
+                .unwrap_or_default();
             let input = LocationInput {
                 location: loc.clone(),
                 shaft: shafts[k].name.clone(),
                 speed_rpm: shafts[k].rpm,
                 channels: chans,
                 orbit_ratio,
+                baseline: base,
             };
             diagnosis.extend(diagnose(&input, cfg));
         }
     }
 
+    let channels: Vec<ChannelReport> = analysed.into_iter().map(|a| a.report).collect();
+    let baseline = opts
+        .baseline
+        .as_ref()
+        .map(|b| baseline_report(b, &channels));
     Ok(Report {
         report_version: 1,
         file,
@@ -691,9 +684,79 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
             note,
             shafts,
         },
-        channels: analysed.into_iter().map(|a| a.report).collect(),
+        channels,
         orbits,
         diagnosis,
-        baseline: None,
+        baseline,
     })
+}
+
+/// The rule inputs of one channel for shaft `n` (1 or 2), from its report.
+fn channel_orders(c: &ChannelReport, n: usize) -> ChannelOrders {
+    let g = |l: &str| {
+        c.orders
+            .iter()
+            .find(|o| o.label == l)
+            .map_or(f64::NAN, |o| o.amplitude)
+    };
+    let w = &c.waveform;
+    ChannelOrders {
+        channel: c.name.clone(),
+        acceleration: c.kind == "accelerometer",
+        x1: g(&format!("1X{n}")),
+        x2: g(&format!("2X{n}")),
+        x3: g(&format!("3X{n}")),
+        half: g(&format!("1/2X{n}")),
+        third: g(&format!("1/3X{n}")),
+        difference: g("X2-X1"),
+        sum: g("X1+X2"),
+        floor: c.spectrum.noise_floor,
+        rms: w.rms,
+        shape: (c.kind == "proximity").then(|| {
+            (
+                w.peak_asymmetry,
+                w.plateau_share_low.max(w.plateau_share_high),
+            )
+        }),
+    }
+}
+
+/// Order lines of each channel against the same channel of the baseline.
+fn baseline_report(b: &Report, channels: &[ChannelReport]) -> BaselineReport {
+    let mut out = Vec::new();
+    for c in channels {
+        let Some(bc) = b.channels.iter().find(|x| x.name == c.name) else {
+            continue;
+        };
+        let lines = c
+            .orders
+            .iter()
+            .filter_map(|o| {
+                let base = bc.orders.iter().find(|x| x.label == o.label)?;
+                Some(BaselineLine {
+                    label: o.label.clone(),
+                    current: o.amplitude,
+                    baseline: base.amplitude,
+                    ratio: o.amplitude / base.amplitude.max(bc.spectrum.noise_floor),
+                })
+            })
+            .collect();
+        out.push(BaselineChannel {
+            channel: c.name.clone(),
+            unit: c.unit.clone(),
+            lines,
+        });
+    }
+    let missing = channels
+        .iter()
+        .filter(|c| !b.channels.iter().any(|x| x.name == c.name))
+        .map(|c| c.name.clone())
+        .collect();
+    BaselineReport {
+        file: b.file.clone(),
+        speeds: b.speeds.clone(),
+        diagnosis: b.diagnosis.clone(),
+        channels: out,
+        missing,
+    }
 }

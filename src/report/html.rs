@@ -576,7 +576,30 @@ pub fn render_html(report: &Report, rec: &Recording) -> Result<String, String> {
     }
 
     if let Some(b) = &report.baseline {
-        let _ = write!(s, "<h2>Baseline</h2><p>{}</p>", escape(b));
+        let _ = write!(
+            s,
+            "<h2>Against the baseline</h2><p>{} (each log at its own speeds; ratio = current / baseline)</p>",
+            escape(&b.file)
+        );
+        for c in &b.channels {
+            let _ = write!(
+                s,
+                "<h3>{}</h3><table><tr><th>line</th><th>current ({u})</th><th>baseline ({u})</th><th>ratio</th></tr>",
+                escape(&c.channel),
+                u = escape(&c.unit)
+            );
+            for l in &c.lines {
+                let _ = write!(
+                    s,
+                    "<tr><td>{}</td><td>{:.3e}</td><td>{:.3e}</td><td>{:.2}</td></tr>",
+                    escape(&l.label),
+                    l.current,
+                    l.baseline,
+                    l.ratio
+                );
+            }
+            s.push_str("</table>");
+        }
     }
     s.push_str("</body></html>\n");
     Ok(s)

@@ -24,8 +24,40 @@ pub struct Report {
     pub channels: Vec<ChannelReport>,
     pub orbits: Vec<OrbitReport>,
     pub diagnosis: Vec<Finding>,
-    /// Baseline comparison (not implemented yet: always a note).
-    pub baseline: Option<String>,
+    /// Comparison with a healthy recording (`--baseline`).
+    pub baseline: Option<BaselineReport>,
+}
+
+/// The order lines of each channel against a healthy baseline recording
+/// of the same machine (each log at its own shaft speeds).
+#[derive(Debug, Clone, Serialize)]
+pub struct BaselineReport {
+    pub file: String,
+    /// The baseline's speeds.
+    pub speeds: SpeedsUsed,
+    /// The baseline's own diagnosis.
+    pub diagnosis: Vec<Finding>,
+    pub channels: Vec<BaselineChannel>,
+    /// Channels of this log that the baseline lacks.
+    pub missing: Vec<String>,
+}
+
+/// One channel against its baseline.
+#[derive(Debug, Clone, Serialize)]
+pub struct BaselineChannel {
+    pub channel: String,
+    pub unit: String,
+    pub lines: Vec<BaselineLine>,
+}
+
+/// One order line: current and baseline amplitude (0-pk, channel unit).
+#[derive(Debug, Clone, Serialize)]
+pub struct BaselineLine {
+    pub label: String,
+    pub current: f64,
+    pub baseline: f64,
+    /// current / max(baseline, baseline noise floor).
+    pub ratio: f64,
 }
 
 /// The shaft speeds the analysis used.
@@ -293,7 +325,26 @@ impl Report {
             }
         }
         if let Some(b) = &self.baseline {
-            let _ = writeln!(s, "\nbaseline: {b}");
+            let _ = writeln!(s, "\nagainst baseline {} (its diagnosis: {}):", b.file, {
+                let f: Vec<String> = b
+                    .diagnosis
+                    .iter()
+                    .map(|d| format!("{} {}", d.location, d.fault))
+                    .collect();
+                f.join(", ")
+            });
+            for c in &b.channels {
+                let grown: Vec<String> = c
+                    .lines
+                    .iter()
+                    .filter(|l| l.ratio.is_finite())
+                    .map(|l| format!("{} x{:.2}", l.label, l.ratio))
+                    .collect();
+                let _ = writeln!(s, "  {:<10} {}", c.channel, grown.join(", "));
+            }
+            if !b.missing.is_empty() {
+                let _ = writeln!(s, "  not in the baseline: {}", b.missing.join(", "));
+            }
         }
         s
     }
