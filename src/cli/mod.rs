@@ -5,6 +5,7 @@ mod analyze;
 mod common;
 mod demo;
 mod export;
+mod import;
 mod info;
 mod modes;
 mod simulate;
@@ -35,6 +36,8 @@ enum Command {
     Info(info::Args),
     /// Waveforms of a log to WAV or CSV.
     Export(export::Args),
+    /// A recording from another tool (CSV, WAV, NumPy, MATLAB, TDMS) as a log.
+    Import(import::Args),
     /// Spectra, orders, orbits and a fault diagnosis of a log.
     Analyze(analyze::Args),
     /// Simulate the paper's case 1 (loose and normal), record, analyze and
@@ -56,6 +59,7 @@ pub fn main() -> ExitCode {
             Err(e) => Err(e),
         },
         Command::Export(a) => export::run(a),
+        Command::Import(a) => import::run(a),
         Command::Analyze(a) => analyze::run(a),
         Command::Demo(a) => demo::run(a),
     };

@@ -62,6 +62,10 @@ pub trait SampleSource {
     fn channels(&self) -> &[SourceChannel];
     /// Appends up to `max` next samples of channel `index` to `out`; appends
     /// nothing once the channel is exhausted.
-    fn read_next(&mut self, index: usize, max: usize, out: &mut Vec<f64>)
-    -> Result<(), ImportError>;
+    fn read_next(
+        &mut self,
+        index: usize,
+        max: usize,
+        out: &mut Vec<f64>,
+    ) -> Result<(), ImportError>;
 }

@@ -159,6 +159,12 @@ pub enum SampleFormat {
     S16Le,
     /// Signed 32-bit little-endian, 4 bytes per sample.
     S32Le,
+    /// IEEE 754 binary32 little-endian, 4 bytes per sample: float sources
+    /// (imported float WAV, `<f4` arrays) kept without quantization.
+    F32Le,
+    /// IEEE 754 binary64 little-endian, 8 bytes per sample: float sources
+    /// (imported CSV, `<f8` arrays) kept without quantization.
+    F64Le,
 }
 
 impl SampleFormat {
@@ -167,12 +173,16 @@ impl SampleFormat {
         match self {
             SampleFormat::S16Le => "s16le",
             SampleFormat::S32Le => "s32le",
+            SampleFormat::F32Le => "f32le",
+            SampleFormat::F64Le => "f64le",
         }
     }
     pub fn from_name(s: &str) -> Option<Self> {
         match s {
             "s16le" => Some(SampleFormat::S16Le),
             "s32le" => Some(SampleFormat::S32Le),
+            "f32le" => Some(SampleFormat::F32Le),
+            "f64le" => Some(SampleFormat::F64Le),
             _ => None,
         }
     }
@@ -180,8 +190,13 @@ impl SampleFormat {
     pub fn width(self) -> usize {
         match self {
             SampleFormat::S16Le => 2,
-            SampleFormat::S32Le => 4,
+            SampleFormat::S32Le | SampleFormat::F32Le => 4,
+            SampleFormat::F64Le => 8,
         }
+    }
+    /// Whether samples are floating point (`f32le`, `f64le`).
+    pub fn is_float(self) -> bool {
+        matches!(self, SampleFormat::F32Le | SampleFormat::F64Le)
     }
 }
 
@@ -471,8 +486,8 @@ impl Recorder {
         Ok(ChannelId(self.waveforms.len() - 1))
     }
 
-    /// Writes one block of raw codes (as s16le or s32le per the channel;
-    /// a code out of that range is an error). `t0` is the time of
+    /// Writes one block of raw codes (packed per the channel's format; a
+    /// code out of the s16le range, or not exact in f32le, is an error). `t0` is the time of
     /// `codes[0]` in s since the run start, `dt` the sample interval and
     /// `first_index` the sample index of `codes[0]`. Log and publish time is
     /// t0, which is also the acquisition time for the flush policy.
@@ -493,12 +508,53 @@ impl Recorder {
         if codes.is_empty() {
             return Err(self.invalid("empty waveform block".into()));
         }
+        self.write_packed(ch, t0, dt, first_index, Codes::Int(codes))
+    }
+
+    /// Writes one block of samples given as numbers: for `f32le`/`f64le`
+    /// channels the stored samples themselves (engineering value
+    /// `offset + scale * sample`), for `s16le`/`s32le` channels integer
+    /// codes. A sample that is not finite, not exact in the channel's
+    /// format (f32le: not a binary32 value; integers: not an integer in
+    /// range) is an error naming its index. Otherwise as
+    /// [`write_block`](Self::write_block).
+    pub fn write_block_values(
+        &mut self,
+        ch: ChannelId,
+        t0: f64,
+        dt: f64,
+        first_index: u64,
+        samples: &[f64],
+    ) -> Result<(), RecordError> {
+        if ch.0 >= self.waveforms.len() {
+            return Err(self.invalid(format!("unknown waveform channel {}", ch.0)));
+        }
+        if !(dt > 0.0) || !dt.is_finite() {
+            return Err(self.invalid(format!("dt {dt} not positive")));
+        }
+        if samples.is_empty() {
+            return Err(self.invalid("empty waveform block".into()));
+        }
+        self.write_packed(ch, t0, dt, first_index, Codes::Float(samples))
+    }
+
+    fn write_packed(
+        &mut self,
+        ch: ChannelId,
+        t0: f64,
+        dt: f64,
+        first_index: u64,
+        codes: Codes<'_>,
+    ) -> Result<(), RecordError> {
         let log_time = self.time_ns(t0)?;
         self.maybe_flush(t0)?;
         let w = &mut self.waveforms[ch.0];
         let mut block = std::mem::take(&mut w.template);
         block.codes.clear();
-        let packed = pack_codes(w.format, codes, &mut block.codes);
+        let packed = match codes {
+            Codes::Int(c) => pack_codes(w.format, c, &mut block.codes),
+            Codes::Float(v) => pack_values(w.format, v, &mut block.codes),
+        };
         block.t0 = Some(prost_types::Timestamp {
             seconds: (log_time / 1_000_000_000) as i64,
             nanos: (log_time % 1_000_000_000) as i32,
@@ -507,10 +563,13 @@ impl Recorder {
         block.first_index = first_index;
         self.buf.clear();
         block.encode(&mut self.buf).expect("Vec grows as needed");
-        let overall = w
-            .overall_topic
-            .clone()
-            .map(|topic| (topic, overall_json(&block, t0, dt, codes)));
+        let overall = w.overall_topic.clone().map(|topic| {
+            let v = match codes {
+                Codes::Int(c) => overall_json(&block, t0, dt, c),
+                Codes::Float(v) => overall_json(&block, t0, dt, v),
+            };
+            (topic, v)
+        });
         let header = mcap::records::MessageHeader {
             channel_id: w.mcap_id,
             sequence: w.sequence,
@@ -520,10 +579,11 @@ impl Recorder {
         w.template = block;
         if let Err(i) = packed {
             let format = w.format.name();
-            return Err(self.invalid(format!(
-                "code {} at index {i} does not fit {format}",
-                codes[i]
-            )));
+            let code = match codes {
+                Codes::Int(c) => c[i].to_string(),
+                Codes::Float(v) => v[i].to_string(),
+            };
+            return Err(self.invalid(format!("code {code} at index {i} does not fit {format}")));
         }
         w.sequence = w.sequence.wrapping_add(1);
         let r = self
@@ -785,7 +845,24 @@ fn finished(path: &Path) -> RecordError {
     }
 }
 
-/// Appends `codes` little-endian; `Err(i)` for the first code out of range.
+/// The samples of one block as given to the recorder.
+#[derive(Clone, Copy)]
+enum Codes<'a> {
+    Int(&'a [i32]),
+    Float(&'a [f64]),
+}
+
+impl Codes<'_> {
+    fn len(&self) -> usize {
+        match self {
+            Codes::Int(c) => c.len(),
+            Codes::Float(v) => v.len(),
+        }
+    }
+}
+
+/// Appends `codes` little-endian; `Err(i)` for the first code out of range
+/// (or, for f32le, not exactly representable).
 fn pack_codes(format: SampleFormat, codes: &[i32], out: &mut Vec<u8>) -> Result<(), usize> {
     out.reserve(codes.len() * format.width());
     for (i, &c) in codes.iter().enumerate() {
@@ -795,28 +872,79 @@ fn pack_codes(format: SampleFormat, codes: &[i32], out: &mut Vec<u8>) -> Result<
                 out.extend_from_slice(&c.to_le_bytes());
             }
             SampleFormat::S32Le => out.extend_from_slice(&c.to_le_bytes()),
+            SampleFormat::F32Le => {
+                let f = c as f32;
+                if f as i32 != c {
+                    return Err(i);
+                }
+                out.extend_from_slice(&f.to_le_bytes());
+            }
+            SampleFormat::F64Le => out.extend_from_slice(&(c as f64).to_le_bytes()),
+        }
+    }
+    Ok(())
+}
+
+/// Appends samples given as numbers; `Err(i)` for the first one that is not
+/// finite or not exact in `format`.
+fn pack_values(format: SampleFormat, v: &[f64], out: &mut Vec<u8>) -> Result<(), usize> {
+    out.reserve(v.len() * format.width());
+    for (i, &x) in v.iter().enumerate() {
+        if !x.is_finite() {
+            return Err(i);
+        }
+        match format {
+            SampleFormat::S16Le | SampleFormat::S32Le => {
+                let lim = if format == SampleFormat::S16Le {
+                    32768.0
+                } else {
+                    2147483648.0
+                };
+                if x.fract() != 0.0 || x < -lim || x >= lim {
+                    return Err(i);
+                }
+                if format == SampleFormat::S16Le {
+                    out.extend_from_slice(&(x as i16).to_le_bytes());
+                } else {
+                    out.extend_from_slice(&(x as i32).to_le_bytes());
+                }
+            }
+            SampleFormat::F32Le => {
+                let f = x as f32;
+                if f as f64 != x {
+                    return Err(i);
+                }
+                out.extend_from_slice(&f.to_le_bytes());
+            }
+            SampleFormat::F64Le => out.extend_from_slice(&x.to_le_bytes()),
         }
     }
     Ok(())
 }
 
 /// The `/overall` message of a block (see `schemas/overall.json`).
-fn overall_json(block: &WaveformBlock, t0: f64, dt: f64, codes: &[i32]) -> serde_json::Value {
+fn overall_json<T: Copy + Into<f64>>(
+    block: &WaveformBlock,
+    t0: f64,
+    dt: f64,
+    codes: &[T],
+) -> serde_json::Value {
     let n = codes.len() as f64;
-    let (mut sum, mut lo, mut hi) = (0.0, i32::MAX, i32::MIN);
+    let (mut sum, mut lo, mut hi) = (0.0, f64::INFINITY, f64::NEG_INFINITY);
     for &c in codes {
-        sum += c as f64;
+        let c: f64 = c.into();
+        sum += c;
         lo = lo.min(c);
         hi = hi.max(c);
     }
     let mean_code = sum / n;
     let var = codes
         .iter()
-        .map(|&c| (c as f64 - mean_code).powi(2))
+        .map(|&c| (c.into() - mean_code).powi(2))
         .sum::<f64>()
         / n;
     let value = |c: f64| block.offset + block.scale * c;
-    let (a, b) = (value(lo as f64), value(hi as f64));
+    let (a, b) = (value(lo), value(hi));
     serde_json::json!({
         "t0": t0,
         "duration": n * dt,
@@ -855,6 +983,36 @@ mod tests {
         assert_eq!(v["peak_to_peak"], 4.0);
         assert_eq!(v["min"], -1.0);
         assert_eq!(v["duration"], 2.0);
+    }
+
+    #[test]
+    fn record_pack_float_formats() {
+        let mut out = Vec::new();
+        pack_values(SampleFormat::F32Le, &[1.5, -0.25], &mut out).unwrap();
+        assert_eq!(out, [0, 0, 0xc0, 0x3f, 0, 0, 0x80, 0xbe]);
+        out.clear();
+        pack_values(SampleFormat::F64Le, &[0.1], &mut out).unwrap();
+        assert_eq!(out, 0.1f64.to_le_bytes());
+        assert_eq!(
+            pack_values(SampleFormat::F32Le, &[0.5, 0.1], &mut out),
+            Err(1)
+        );
+        assert_eq!(
+            pack_values(SampleFormat::F64Le, &[f64::NAN], &mut out),
+            Err(0)
+        );
+        assert_eq!(
+            pack_values(SampleFormat::S16Le, &[3.0, 2.5], &mut out),
+            Err(1)
+        );
+        assert_eq!(
+            pack_values(SampleFormat::S16Le, &[-32768.0, 32768.0], &mut out),
+            Err(1)
+        );
+        assert_eq!(
+            pack_codes(SampleFormat::F32Le, &[16_777_217], &mut out),
+            Err(0)
+        );
     }
 
     #[test]

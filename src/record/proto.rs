@@ -30,7 +30,7 @@ pub struct WaveformBlock {
     /// Sample index of `codes[0]` since the run start.
     #[prost(uint64, tag = "3")]
     pub first_index: u64,
-    /// `"s16le"` or `"s32le"`.
+    /// `"s16le"`, `"s32le"`, `"f32le"` or `"f64le"`.
     #[prost(string, tag = "4")]
     pub format: String,
     /// Raw ADC codes, little-endian, packed per `format`.
@@ -48,16 +48,16 @@ pub struct WaveformBlock {
 }
 
 impl WaveformBlock {
-    /// Decodes `codes` per `format` (`None` for an unknown format or a byte
-    /// count that is not a whole number of samples).
+    /// Decodes integer `codes` per `format` (`None` for a float or unknown
+    /// format, or a byte count that is not a whole number of samples).
     pub fn decode_codes(&self) -> Option<Vec<i32>> {
-        let width = super::SampleFormat::from_name(&self.format)?.width();
-        if !self.codes.len().is_multiple_of(width) {
+        let format = super::SampleFormat::from_name(&self.format)?;
+        if format.is_float() || !self.codes.len().is_multiple_of(format.width()) {
             return None;
         }
         Some(
             self.codes
-                .chunks_exact(width)
+                .chunks_exact(format.width())
                 .map(|c| match c {
                     [a, b] => i16::from_le_bytes([*a, *b]) as i32,
                     [a, b, c, d] => i32::from_le_bytes([*a, *b, *c, *d]),
@@ -67,15 +67,43 @@ impl WaveformBlock {
         )
     }
 
-    /// Engineering values `offset + scale * code`.
+    /// Number of samples (`None` for an unknown format or a byte count that
+    /// is not a whole number of samples).
+    pub fn sample_count(&self) -> Option<usize> {
+        let width = super::SampleFormat::from_name(&self.format)?.width();
+        self.codes
+            .len()
+            .is_multiple_of(width)
+            .then(|| self.codes.len() / width)
+    }
+
+    /// The stored samples as numbers, any format (integer codes, or the
+    /// f32le/f64le samples).
+    pub fn samples(&self) -> Option<Vec<f64>> {
+        use super::SampleFormat as F;
+        let format = F::from_name(&self.format)?;
+        let n = self.sample_count()?;
+        let w = format.width();
+        let mut out = Vec::with_capacity(n);
+        for c in self.codes.chunks_exact(w) {
+            out.push(match (format, c) {
+                (F::S16Le, [a, b]) => i16::from_le_bytes([*a, *b]) as f64,
+                (F::S32Le, &[a, b, c, d]) => i32::from_le_bytes([a, b, c, d]) as f64,
+                (F::F32Le, &[a, b, c, d]) => f32::from_le_bytes([a, b, c, d]) as f64,
+                (F::F64Le, c) => f64::from_le_bytes(c.try_into().ok()?),
+                _ => return None,
+            });
+        }
+        Some(out)
+    }
+
+    /// Engineering values `offset + scale * sample`.
     pub fn values(&self) -> Option<Vec<f64>> {
-        let codes = self.decode_codes()?;
-        Some(
-            codes
-                .iter()
-                .map(|&c| self.offset + self.scale * c as f64)
-                .collect(),
-        )
+        let mut v = self.samples()?;
+        for x in &mut v {
+            *x = self.offset + self.scale * *x;
+        }
+        Some(v)
     }
 }
 
@@ -144,5 +172,18 @@ mod tests {
         assert_eq!(back, m);
         assert_eq!(back.decode_codes(), Some(vec![-1, 2]));
         assert_eq!(back.values(), Some(vec![0.5, 2.0]));
+
+        // Float formats decode as themselves; odd byte counts are refused.
+        let mut f = m.clone();
+        f.format = "f32le".into();
+        f.codes = [1.5f32.to_le_bytes(), (-2.0f32).to_le_bytes()].concat();
+        assert_eq!(f.decode_codes(), None);
+        assert_eq!(f.values(), Some(vec![1.75, 0.0]));
+        f.format = "f64le".into();
+        f.codes = 0.1f64.to_le_bytes().to_vec();
+        assert_eq!(f.sample_count(), Some(1));
+        assert_eq!(f.samples(), Some(vec![0.1]));
+        f.codes.pop();
+        assert_eq!(f.values(), None);
     }
 }

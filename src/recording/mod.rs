@@ -102,7 +102,7 @@ pub struct WaveformInfo {
     pub unit: String,
     /// Sample interval, s.
     pub dt: f64,
-    /// Sample format ("s16le", "s32le").
+    /// Sample format ("s16le", "s32le", "f32le", "f64le").
     pub format: String,
     /// Blocks.
     pub blocks: u64,
@@ -528,7 +528,7 @@ impl Recording {
                     let block = WaveformBlock::decode(data).map_err(|e| {
                         format!("{name}: waveform block at log time {log_time} ns: {e}")
                     })?;
-                    let n = block.decode_codes().map(|c| c.len()).ok_or_else(|| {
+                    let n = block.sample_count().ok_or_else(|| {
                         format!(
                             "{name}: waveform block at log time {log_time} ns: codes of {} \
                              bytes do not fit format `{}`",

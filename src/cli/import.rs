@@ -1,0 +1,69 @@
+//! `rotordaq import INPUT [--map MAP.toml] -o OUT.mcap`: a recording from
+//! another tool (CSV, WAV, NumPy, MATLAB, TDMS) as a rotordaq log.
+
+use super::common::CliResult;
+use rotordaq::import::{ImportOptions, Mapping, import_to_mcap};
+use std::path::PathBuf;
+
+/// Arguments of `import`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// The recording: .csv, .wav, .npy, .npz, .mat or .tdms.
+    input: PathBuf,
+    /// Mapping file (TOML): names, sensor kinds, units, sensitivities,
+    /// locations, keyphasor/tachometer channels, speeds. See docs/import.md.
+    #[arg(long)]
+    map: Option<PathBuf>,
+    /// Input format (default: from the extension): csv, wav, npy, npz, mat,
+    /// tdms.
+    #[arg(long)]
+    format: Option<String>,
+    /// Sample rate of every channel, Hz (for files that give none, such as
+    /// .npz; overrides the mapping and the file).
+    #[arg(long)]
+    rate: Option<f64>,
+    /// Output MCAP log.
+    #[arg(short, long)]
+    out: PathBuf,
+}
+
+/// Runs `import`.
+pub fn run(args: Args) -> CliResult {
+    let mapping = args.map.as_deref().map(Mapping::from_file).transpose()?;
+    let opts = ImportOptions {
+        format: args.format,
+        sample_rate_hz: args.rate,
+        ..ImportOptions::default()
+    };
+    let s = import_to_mcap(&args.input, mapping.as_ref(), &args.out, &opts)?;
+    for w in &s.warnings {
+        eprintln!("warning: {w}");
+    }
+    println!(
+        "rotordaq import: {} ({}, sha256 {})",
+        args.input.display(),
+        s.format.name(),
+        s.sha256
+    );
+    for c in &s.channels {
+        println!(
+            "  {:<16} <- {:<16} {:<13} {:<8} {:>10} Hz {:>10} samples  {}",
+            c.name,
+            c.source,
+            c.kind.name(),
+            c.unit,
+            c.sample_rate_hz,
+            c.samples,
+            c.format
+        );
+    }
+    for (shaft, n) in &s.keyphasor_events {
+        println!("  keyphasor {shaft}: {n} events");
+    }
+    println!(
+        "  wrote {} ({:.2} MB)",
+        args.out.display(),
+        s.record.bytes as f64 / 1e6
+    );
+    Ok(())
+}

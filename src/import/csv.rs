@@ -1,0 +1,549 @@
+//! Delimited text: a header row of column names (`name`, `name (unit)` or
+//! `name [unit]`), then one row per sample instant.
+//!
+//! The delimiter (tab, `;`, `,`, `|`) and the decimal separator (`.` or
+//! `,`, as European loggers write with `;`) are detected from the header
+//! and the first data row unless given. A time column (named `time`, `t`,
+//! `timestamp`, `time (s)`, `time [ms]`, ...) gives the sample rate; it must
+//! be uniform. Rows are parsed in batches into per-channel queues, so
+//! channels read in step (as the import does) hold a bounded amount.
+
+use super::source::{ImportError, SampleSource, SourceChannel};
+use super::{OpenOptions, SAMPLE_FORMAT_PROPERTY};
+use std::collections::VecDeque;
+use std::fs::File;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+
+/// Rows parsed per refill of the queues.
+const BATCH_ROWS: usize = 4096;
+/// Data rows looked at to detect the delimiter and decimal separator.
+const PEEK_ROWS: usize = 20;
+/// Rows used to measure the sample rate from the time column.
+const RATE_ROWS: usize = 1024;
+
+/// A CSV file open for reading.
+pub struct CsvSource {
+    path: PathBuf,
+    reader: BufReader<File>,
+    channels: Vec<SourceChannel>,
+    /// Column of each channel.
+    cols: Vec<usize>,
+    ncols: usize,
+    header_line: u64,
+    delimiter: u8,
+    decimal: u8,
+    time_col: Option<usize>,
+    /// Seconds per time-column unit.
+    time_factor: f64,
+    /// (t of row 0, dt) once measured.
+    clock: Option<(f64, f64)>,
+    /// Time values of the first rows, until the rate is measured.
+    first_times: Vec<f64>,
+    rows: u64,
+    line: u64,
+    queues: Vec<VecDeque<f64>>,
+    done: bool,
+    buf: Vec<u8>,
+    cell: Vec<u8>,
+    values: Vec<f64>,
+}
+
+/// `name (unit)` / `name [unit]` -> (name, unit).
+fn split_unit(h: &str) -> (String, Option<String>) {
+    let h = h.trim();
+    for (open, close) in [('(', ')'), ('[', ']')] {
+        if h.ends_with(close)
+            && let Some(i) = h.rfind(open)
+        {
+            let name = h[..i].trim();
+            let unit = h[i + 1..h.len() - 1].trim();
+            if !name.is_empty() && !unit.is_empty() {
+                return (name.to_string(), Some(unit.to_string()));
+            }
+        }
+    }
+    (h.to_string(), None)
+}
+
+fn unquote(s: &str) -> &str {
+    let s = s.trim();
+    s.strip_prefix('"')
+        .and_then(|s| s.strip_suffix('"'))
+        .unwrap_or(s)
+}
+
+/// Splits a line into fields (no quoting inside fields).
+fn fields(line: &str, delim: u8) -> Vec<&str> {
+    if delim == b' ' {
+        line.split_whitespace().collect()
+    } else {
+        line.split(delim as char).collect()
+    }
+}
+
+fn is_time_name(name: &str) -> bool {
+    let n = name.to_ascii_lowercase();
+    matches!(
+        n.as_str(),
+        "time" | "t" | "timestamp" | "time_s" | "times" | "seconds" | "sec" | "elapsed"
+    ) || n.starts_with("time ")
+        || n.starts_with("time_")
+}
+
+/// Parses one numeric cell (bytes, trimmed) with the given decimal mark.
+#[inline]
+fn parse_cell(raw: &[u8], decimal: u8, scratch: &mut Vec<u8>) -> Option<f64> {
+    let mut s = raw;
+    while let [b' ' | b'\t' | b'\r', rest @ ..] = s {
+        s = rest;
+    }
+    while let [rest @ .., b' ' | b'\t' | b'\r'] = s {
+        s = rest;
+    }
+    if let [b'"', inner @ .., b'"'] = s {
+        s = inner;
+    }
+    if decimal == b',' {
+        scratch.clear();
+        scratch.extend(s.iter().map(|&b| if b == b',' { b'.' } else { b }));
+        s = scratch;
+    }
+    if s.is_empty() {
+        return None;
+    }
+    std::str::from_utf8(s).ok()?.parse::<f64>().ok()
+}
+
+impl CsvSource {
+    /// Opens `path`, reads its header and the first rows.
+    pub fn open(path: &Path, opts: &OpenOptions) -> Result<Self, ImportError> {
+        let io = |source| ImportError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        let fmt = |line: u64, message: String| ImportError::Format {
+            path: path.to_path_buf(),
+            at: format!("line {line}"),
+            message,
+        };
+        let mut reader = BufReader::with_capacity(1 << 20, File::open(path).map_err(io)?);
+        let mut line = 0u64;
+        let mut buf = Vec::new();
+        // Header: the first line that is neither blank nor a `#` comment.
+        let header = loop {
+            buf.clear();
+            if reader.read_until(b'\n', &mut buf).map_err(io)? == 0 {
+                return Err(fmt(
+                    line.max(1),
+                    "no header row (expected a row of column names)".into(),
+                ));
+            }
+            line += 1;
+            let text = String::from_utf8_lossy(&buf);
+            let text = text.trim_start_matches('\u{feff}').trim_end();
+            if !text.trim().is_empty() && !text.starts_with('#') {
+                break text.to_string();
+            }
+        };
+        let header_line = line;
+        // Peek at the first data rows (BufReader keeps them for the parser).
+        let peek: Vec<String> = {
+            let b = reader.fill_buf().map_err(io)?;
+            let text = String::from_utf8_lossy(b);
+            let mut rows: Vec<String> = text
+                .lines()
+                .map(|l| l.trim_end().to_string())
+                .filter(|l| !l.trim().is_empty())
+                .take(PEEK_ROWS + 1)
+                .collect();
+            if b.len() == reader.capacity() && rows.len() > PEEK_ROWS {
+                rows.pop(); // possibly cut at the buffer's end
+            }
+            rows.truncate(PEEK_ROWS);
+            rows
+        };
+        let delimiter = match opts.delimiter {
+            Some(d) => d,
+            None => detect_delimiter(&header, &peek),
+        };
+        let decimal = match opts.decimal {
+            Some(d) => d,
+            None => {
+                let cells: Vec<&str> = peek.iter().flat_map(|l| fields(l, delimiter)).collect();
+                if delimiter != b','
+                    && cells.iter().any(|c| c.contains(','))
+                    && !cells.iter().any(|c| c.contains('.'))
+                {
+                    b','
+                } else {
+                    b'.'
+                }
+            }
+        };
+        if decimal == delimiter {
+            return Err(fmt(
+                header_line,
+                format!(
+                    "the decimal separator `{}` is also the delimiter",
+                    decimal as char
+                ),
+            ));
+        }
+        let raw: Vec<&str> = fields(&header, delimiter)
+            .into_iter()
+            .map(unquote)
+            .collect();
+        let names: Vec<(String, Option<String>)> = raw.iter().map(|h| split_unit(h)).collect();
+        if names
+            .iter()
+            .any(|(n, _)| n.parse::<f64>().is_ok() || n.replace(',', ".").parse::<f64>().is_ok())
+        {
+            return Err(fmt(
+                header_line,
+                format!("expected a header row of column names, found `{header}`"),
+            ));
+        }
+        let ncols = names.len();
+        let time_col = match opts.time_column.as_deref() {
+            Some("none") => None,
+            Some(t) => Some(
+                names
+                    .iter()
+                    .zip(&raw)
+                    .position(|((n, _), r)| n == t || *r == t)
+                    .ok_or_else(|| {
+                        fmt(
+                            header_line,
+                            format!(
+                                "no time column `{t}` (columns: {})",
+                                names
+                                    .iter()
+                                    .map(|(n, _)| n.as_str())
+                                    .collect::<Vec<_>>()
+                                    .join(", ")
+                            ),
+                        )
+                    })?,
+            ),
+            None => names.iter().position(|(n, _)| is_time_name(n)),
+        };
+        let time_factor = match time_col.and_then(|c| names[c].1.as_deref()) {
+            Some("ms") => 1e-3,
+            Some("us") | Some("µs") => 1e-6,
+            Some("ns") => 1e-9,
+            Some("min") => 60.0,
+            _ => 1.0,
+        };
+        let mut channels = Vec::new();
+        let mut cols = Vec::new();
+        for (i, (n, u)) in names.iter().enumerate() {
+            if Some(i) == time_col {
+                continue;
+            }
+            let mut ch = SourceChannel {
+                name: if n.is_empty() {
+                    format!("column{}", i + 1)
+                } else {
+                    n.clone()
+                },
+                unit: u.clone(),
+                ..Default::default()
+            };
+            ch.properties.insert("column".into(), (i + 1).to_string());
+            ch.properties
+                .insert(SAMPLE_FORMAT_PROPERTY.into(), "f64le".into());
+            channels.push(ch);
+            cols.push(i);
+        }
+        if channels.is_empty() {
+            return Err(fmt(
+                header_line,
+                "no data columns besides the time column".into(),
+            ));
+        }
+        let n = channels.len();
+        let mut s = CsvSource {
+            path: path.to_path_buf(),
+            reader,
+            channels,
+            cols,
+            ncols,
+            header_line,
+            delimiter,
+            decimal,
+            time_col,
+            time_factor,
+            clock: None,
+            first_times: Vec::new(),
+            rows: 0,
+            line,
+            queues: vec![VecDeque::new(); n],
+            done: false,
+            buf,
+            cell: Vec::new(),
+            values: vec![0.0; ncols],
+        };
+        for ch in &mut s.channels {
+            ch.properties
+                .insert("delimiter".into(), (delimiter as char).to_string());
+            ch.properties
+                .insert("decimal".into(), (decimal as char).to_string());
+        }
+        if s.time_col.is_some() {
+            while s.clock.is_none() && !s.done {
+                s.fill()?;
+            }
+            if let Some((t0, dt)) = s.clock {
+                for ch in &mut s.channels {
+                    ch.sample_rate_hz = Some(1.0 / dt);
+                    ch.start_time = Some(format!("{t0} s"));
+                }
+            }
+        }
+        Ok(s)
+    }
+
+    fn err(&self, line: u64, message: String) -> ImportError {
+        ImportError::Format {
+            path: self.path.clone(),
+            at: format!("line {line}"),
+            message,
+        }
+    }
+
+    /// Measures the sample interval from the first rows' times.
+    fn measure_clock(&mut self) -> Result<(), ImportError> {
+        let t = &self.first_times;
+        if t.len() < 2 {
+            return Err(self.err(
+                self.line,
+                "fewer than 2 rows: cannot tell the sample rate from the time column".into(),
+            ));
+        }
+        let dt = (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64;
+        if !(dt > 0.0) || !dt.is_finite() {
+            return Err(self.err(
+                self.header_line + 1,
+                format!(
+                    "the time column does not increase ({} s .. {} s over the first {} rows)",
+                    t[0],
+                    t[t.len() - 1],
+                    t.len()
+                ),
+            ));
+        }
+        // Times printed with a few decimals: snap a rate within 1e-6 of an
+        // integer number of Hz to it.
+        let fs = 1.0 / dt;
+        let dt = if (fs - fs.round()).abs() < 1e-6 * fs {
+            1.0 / fs.round()
+        } else {
+            dt
+        };
+        self.clock = Some((t[0], dt));
+        let first = std::mem::take(&mut self.first_times);
+        for (k, &tk) in first.iter().enumerate() {
+            self.check_time(k as u64, tk, self.header_line + 1 + k as u64)?;
+        }
+        Ok(())
+    }
+
+    fn check_time(&self, row: u64, t: f64, line: u64) -> Result<(), ImportError> {
+        let Some((t0, dt)) = self.clock else {
+            return Ok(());
+        };
+        let want = t0 + row as f64 * dt;
+        if !((t - want).abs() <= 0.25 * dt) {
+            return Err(self.err(
+                line,
+                format!(
+                    "time {t} s, expected {want} s: samples must be uniform at {} Hz (measured \
+                     from the first rows)",
+                    1.0 / dt
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Parses up to [`BATCH_ROWS`] rows into the queues.
+    fn fill(&mut self) -> Result<(), ImportError> {
+        let mut rows = 0;
+        while rows < BATCH_ROWS {
+            self.buf.clear();
+            let n = self
+                .reader
+                .read_until(b'\n', &mut self.buf)
+                .map_err(|source| ImportError::Io {
+                    path: self.path.clone(),
+                    source,
+                })?;
+            if n == 0 {
+                self.done = true;
+                if self.clock.is_none() && self.time_col.is_some() {
+                    self.measure_clock()?;
+                }
+                return Ok(());
+            }
+            self.line += 1;
+            let line = self.line;
+            let mut end = self.buf.len();
+            while end > 0 && matches!(self.buf[end - 1], b'\n' | b'\r' | b' ' | b'\t') {
+                end -= 1;
+            }
+            if end == 0 {
+                continue; // blank line
+            }
+            // Split and parse the cells.
+            let mut k = 0;
+            let mut start = 0;
+            let bytes = &self.buf[..end];
+            let whitespace = self.delimiter == b' ';
+            let mut i = 0;
+            loop {
+                let at_end = i == bytes.len();
+                if at_end || bytes[i] == self.delimiter {
+                    if !(whitespace && i == start) {
+                        let cell = &bytes[start..i];
+                        if k < self.ncols {
+                            match parse_cell(cell, self.decimal, &mut self.cell) {
+                                Some(v) => self.values[k] = v,
+                                None => {
+                                    let text = String::from_utf8_lossy(cell).trim().to_string();
+                                    let col = self.column_name(k);
+                                    return Err(self.err(
+                                        line,
+                                        format!(
+                                            "column {} ({col}): `{text}` is not a number \
+                                             (decimal separator `{}`)",
+                                            k + 1,
+                                            self.decimal as char
+                                        ),
+                                    ));
+                                }
+                            }
+                        }
+                        k += 1;
+                    }
+                    start = i + 1;
+                    if at_end {
+                        break;
+                    }
+                }
+                i += 1;
+            }
+            if k != self.ncols {
+                return Err(self.err(
+                    line,
+                    format!(
+                        "{k} fields, expected {} as in the header on line {} (delimiter `{}`)",
+                        self.ncols,
+                        self.header_line,
+                        match self.delimiter {
+                            b'\t' => "\\t".to_string(),
+                            d => (d as char).to_string(),
+                        }
+                    ),
+                ));
+            }
+            if let Some(tc) = self.time_col {
+                let t = self.values[tc] * self.time_factor;
+                if self.clock.is_none() {
+                    self.first_times.push(t);
+                    if self.first_times.len() >= RATE_ROWS {
+                        self.measure_clock()?;
+                    }
+                } else {
+                    self.check_time(self.rows, t, line)?;
+                }
+            }
+            for (q, &c) in self.queues.iter_mut().zip(&self.cols) {
+                q.push_back(self.values[c]);
+            }
+            self.rows += 1;
+            rows += 1;
+        }
+        Ok(())
+    }
+
+    fn column_name(&self, k: usize) -> String {
+        if Some(k) == self.time_col {
+            return "the time column".into();
+        }
+        self.cols
+            .iter()
+            .position(|&c| c == k)
+            .map(|i| format!("`{}`", self.channels[i].name))
+            .unwrap_or_default()
+    }
+}
+
+/// Picks the delimiter that splits the header and the first data rows into
+/// the same number (> 1) of fields, preferring tab, `;`, `,`, `|`, then
+/// runs of spaces; `,` if none does.
+fn detect_delimiter(header: &str, rows: &[String]) -> u8 {
+    let same = |d: u8| {
+        let a = fields(header, d).len();
+        a > 1 && rows.iter().all(|r| fields(r, d).len() == a)
+    };
+    [b'\t', b';', b',', b'|', b' ']
+        .into_iter()
+        .find(|&d| same(d))
+        .unwrap_or(b',')
+}
+
+impl SampleSource for CsvSource {
+    fn channels(&self) -> &[SourceChannel] {
+        &self.channels
+    }
+
+    fn read_next(
+        &mut self,
+        index: usize,
+        max: usize,
+        out: &mut Vec<f64>,
+    ) -> Result<(), ImportError> {
+        if index >= self.queues.len() {
+            return Err(ImportError::Other {
+                path: self.path.clone(),
+                message: format!("no channel {index}"),
+            });
+        }
+        while self.queues[index].len() < max && !self.done {
+            self.fill()?;
+        }
+        let q = &mut self.queues[index];
+        let n = max.min(q.len());
+        out.extend(q.drain(..n));
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn import_csv_helpers() {
+        assert_eq!(
+            split_unit("prox13x (m)"),
+            ("prox13x".into(), Some("m".into()))
+        );
+        assert_eq!(split_unit("a [m/s^2]"), ("a".into(), Some("m/s^2".into())));
+        assert_eq!(split_unit("sensor_1"), ("sensor_1".into(), None));
+        let rows = |r: &[&str]| r.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        assert_eq!(
+            detect_delimiter("t;a;b", &rows(&["0;1;2", "0,1;2,5;3"])),
+            b';'
+        );
+        assert_eq!(detect_delimiter("t,a,b", &rows(&["0.1,2.5,3"])), b',');
+        assert_eq!(detect_delimiter("t\ta", &rows(&["0,1\t2"])), b'\t');
+        assert_eq!(detect_delimiter("t a", &rows(&["0.1   2"])), b' ');
+        let mut s = Vec::new();
+        assert_eq!(parse_cell(b" 2,5 \r", b',', &mut s), Some(2.5));
+        assert_eq!(parse_cell(b"-1.5e-3", b'.', &mut s), Some(-1.5e-3));
+        assert_eq!(parse_cell(b"x", b'.', &mut s), None);
+        assert_eq!(parse_cell(b"", b'.', &mut s), None);
+    }
+}

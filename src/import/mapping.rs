@@ -1,0 +1,389 @@
+//! The mapping file (TOML): how the columns or channels of a recording
+//! become rotordaq channels. Every key is documented in `docs/import.md`;
+//! an unknown key is an error naming the file, the line and the key.
+//!
+//! ```toml
+//! [source]
+//! sample_rate_hz = 25000.0     # when the file gives none
+//! [rig]
+//! name = "Brito et al. 2023 test bench"
+//! [run]
+//! case = "healthy"
+//! [speeds]                     # rpm per shaft, when no keyphasor/tach
+//! inner = 1300.0
+//! [[channel]]
+//! source = "sensor_1"          # column header, `ch0`, variable name
+//! name = "acc1_h"
+//! kind = "accelerometer"
+//! unit = "g"
+//! sensitivity = 1.0            # file units per engineering unit
+//! plane = "bearing_1"
+//! angle_deg = 0.0
+//! ```
+
+use super::Layout;
+use super::source::ImportError;
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use toml::Spanned;
+
+/// What a channel measures.
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum Kind {
+    /// Eddy-current displacement probe.
+    Proximity,
+    /// Accelerometer.
+    Accelerometer,
+    /// Velocity pickup.
+    Velocity,
+    /// Once-per-revolution pulse (notch or reflective tape); its pulses
+    /// become keyphasor events.
+    Keyphasor,
+    /// N-pulses-per-revolution tachometer; every `pulses_per_rev` pulses
+    /// make one keyphasor event.
+    Tachometer,
+    /// Anything else (recorded, not analysed).
+    #[default]
+    Generic,
+}
+
+impl Kind {
+    /// Lower-case name, as in the sensor table of simulated logs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Kind::Proximity => "proximity",
+            Kind::Accelerometer => "accelerometer",
+            Kind::Velocity => "velocity",
+            Kind::Keyphasor => "keyphasor",
+            Kind::Tachometer => "tachometer",
+            Kind::Generic => "generic",
+        }
+    }
+    /// Keyphasor or tachometer.
+    pub fn is_pulse(self) -> bool {
+        matches!(self, Kind::Keyphasor | Kind::Tachometer)
+    }
+}
+
+/// `[source]`: reader settings the file may not state.
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SourceMap {
+    /// `csv`, `wav`, `npy`, `npz`, `mat`, `tdms` (default: the extension).
+    pub format: Option<String>,
+    /// Samples per second of every channel, Hz (overrides the file).
+    pub sample_rate_hz: Option<f64>,
+    /// CSV: the time column's header, or `"none"`.
+    pub time_column: Option<String>,
+    /// CSV: `","`, `";"`, `"\t"`, `"|"` or `" "` (default: detected).
+    pub delimiter: Option<String>,
+    /// CSV: `"."` or `","` (default: detected).
+    pub decimal: Option<String>,
+    /// .npy/.npz/.mat 2-D arrays: `auto`, `rows_are_samples`,
+    /// `rows_are_channels`.
+    #[serde(default)]
+    pub layout: Layout,
+    /// .npz/.mat: only these variables.
+    pub variables: Option<Vec<String>>,
+    /// Device name in the topics `/daq/<device>/<channel>` (default
+    /// `import`).
+    pub device: Option<String>,
+}
+
+/// `[rig]`: what is known of the machine.
+#[derive(Clone, Debug, Default, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RigMap {
+    pub name: Option<String>,
+    pub description: Option<String>,
+}
+
+/// `[run]`: what is known of the run.
+#[derive(Clone, Debug, Default, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunMap {
+    /// Short case name (default: the input's file stem).
+    pub case: Option<String>,
+    pub description: Option<String>,
+    /// E.g. `normal`, `unbalance`, `loose` (default `unknown`).
+    pub fault_state: Option<String>,
+    /// Start of the recording as text (ISO 8601), if known.
+    pub start_time: Option<String>,
+}
+
+/// `[[channel]]`: one channel.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ChannelMap {
+    /// Channel in the file: CSV column header (without its unit), WAV
+    /// `ch0`.., array/variable name (`name[k]` for a column of a 2-D
+    /// array), TDMS `group/channel`.
+    pub source: Spanned<String>,
+    /// Name in the log (default: `source`).
+    pub name: Option<String>,
+    #[serde(default)]
+    pub kind: Kind,
+    /// Engineering unit (default: the file's, else `unknown`).
+    pub unit: Option<String>,
+    /// File units per engineering unit, e.g. 0.1 for a 100 mV/g
+    /// accelerometer logged in V and mapped to `g` (default 1).
+    pub sensitivity: Option<f64>,
+    /// File value at zero measurand, e.g. a probe's gap voltage (default 0):
+    /// engineering value = (file value - bias) / sensitivity.
+    pub bias: Option<f64>,
+    /// Shaft (keyphasor, tachometer, or the shaft a probe looks at).
+    pub shaft: Option<String>,
+    /// Rotor node of the measuring plane.
+    pub node: Option<u32>,
+    /// Measuring plane or pedestal name (the sensor table's `pedestal`).
+    pub plane: Option<String>,
+    /// Sensor direction in the XY plane, deg from +X toward +Y (default 0).
+    pub angle_deg: Option<f64>,
+    /// Tachometer: pulses per revolution (keyphasor: 1).
+    pub pulses_per_rev: Option<u32>,
+    /// Keyphasor/tachometer: pulse threshold in file units (default:
+    /// midway between the channel's minimum and maximum).
+    pub threshold: Option<f64>,
+    /// This channel's sample rate, Hz (overrides `[source]` and the file).
+    pub sample_rate_hz: Option<f64>,
+}
+
+/// What to do with channels of the file that no `[[channel]]` names.
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum Unmapped {
+    /// Import them as generic sensors, with a warning.
+    #[default]
+    Import,
+    /// Leave them out.
+    Skip,
+}
+
+/// A parsed mapping file.
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Mapping {
+    #[serde(default)]
+    pub source: SourceMap,
+    #[serde(default)]
+    pub rig: RigMap,
+    #[serde(default)]
+    pub run: RunMap,
+    /// Shaft speeds, rpm, for logs without keyphasor or tachometer.
+    #[serde(default)]
+    pub speeds: BTreeMap<String, f64>,
+    /// Channels no `[[channel]]` names: `import` (default) or `skip`.
+    #[serde(default)]
+    pub unmapped: Unmapped,
+    #[serde(default, rename = "channel")]
+    pub channels: Vec<ChannelMap>,
+    /// The file and its text (for messages and the attachment).
+    #[serde(skip)]
+    pub path: PathBuf,
+    #[serde(skip)]
+    pub text: String,
+}
+
+fn line_of(text: &str, pos: usize) -> usize {
+    text.as_bytes()[..pos.min(text.len())]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
+        + 1
+}
+
+impl Mapping {
+    /// Reads and checks a mapping file.
+    pub fn from_file(path: &Path) -> Result<Mapping, ImportError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ImportError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::parse(&text, path)
+    }
+
+    /// Parses and checks mapping text; `path` names it in messages.
+    pub fn parse(text: &str, path: &Path) -> Result<Mapping, ImportError> {
+        let mut m: Mapping = toml::from_str(text).map_err(|e| ImportError::Format {
+            path: path.to_path_buf(),
+            at: match e.span() {
+                Some(s) => format!("line {}", line_of(text, s.start)),
+                None => "mapping".into(),
+            },
+            message: e.message().trim_end().to_string(),
+        })?;
+        m.path = path.to_path_buf();
+        m.text = text.to_string();
+        m.check()?;
+        Ok(m)
+    }
+
+    /// An error at the line of channel `i` (its `source` key).
+    pub fn channel_error(&self, i: usize, key: &str, message: String) -> ImportError {
+        let line = self
+            .channels
+            .get(i)
+            .map(|c| line_of(&self.text, c.source.span().start))
+            .unwrap_or(0);
+        ImportError::Format {
+            path: self.path.clone(),
+            at: format!("line {line}"),
+            message: format!("key `channel[{i}].{key}`: {message}"),
+        }
+    }
+
+    fn key_error(&self, key: &str, message: String) -> ImportError {
+        let needle = key.rsplit('.').next().unwrap_or(key);
+        let line = self
+            .text
+            .lines()
+            .position(|l| l.trim_start().starts_with(needle))
+            .map(|i| i + 1);
+        ImportError::Format {
+            path: self.path.clone(),
+            at: line
+                .map(|l| format!("line {l}"))
+                .unwrap_or_else(|| "mapping".into()),
+            message: format!("key `{key}`: {message}"),
+        }
+    }
+
+    fn check(&self) -> Result<(), ImportError> {
+        let positive = |x: f64| x > 0.0 && x.is_finite();
+        if let Some(r) = self.source.sample_rate_hz
+            && !positive(r)
+        {
+            return Err(self.key_error(
+                "source.sample_rate_hz",
+                format!("{r}: expected a positive number of Hz"),
+            ));
+        }
+        for (k, v) in [
+            ("delimiter", &self.source.delimiter),
+            ("decimal", &self.source.decimal),
+        ] {
+            if let Some(d) = v
+                && (d.len() != 1 || (k == "decimal" && d != "." && d != ","))
+            {
+                return Err(self.key_error(
+                    &format!("source.{k}"),
+                    format!(
+                        "`{d}`: expected {}",
+                        if k == "decimal" {
+                            "\".\" or \",\""
+                        } else {
+                            "one character such as \",\", \";\" or \"\\t\""
+                        }
+                    ),
+                ));
+            }
+        }
+        for (shaft, rpm) in &self.speeds {
+            if !positive(*rpm) {
+                return Err(self.key_error(
+                    &format!("speeds.{shaft}"),
+                    format!("{rpm}: expected a positive speed in rpm"),
+                ));
+            }
+        }
+        let mut names = BTreeMap::new();
+        for (i, c) in self.channels.iter().enumerate() {
+            let name = c.name.clone().unwrap_or_else(|| c.source.get_ref().clone());
+            if name.is_empty() || name.contains('/') {
+                return Err(self.channel_error(
+                    i,
+                    "name",
+                    format!("`{name}`: expected a non-empty name without `/`"),
+                ));
+            }
+            if let Some(j) = names.insert(name.clone(), i) {
+                return Err(self.channel_error(
+                    i,
+                    "name",
+                    format!("`{name}` is already the name of channel[{j}]"),
+                ));
+            }
+            if let Some(s) = c.sensitivity
+                && !(s != 0.0 && s.is_finite())
+            {
+                return Err(self.channel_error(
+                    i,
+                    "sensitivity",
+                    format!("{s}: expected a non-zero number (file units per engineering unit)"),
+                ));
+            }
+            if let Some(b) = c.bias
+                && !b.is_finite()
+            {
+                return Err(self.channel_error(i, "bias", format!("{b}: expected a number")));
+            }
+            if let Some(r) = c.sample_rate_hz
+                && !positive(r)
+            {
+                return Err(self.channel_error(
+                    i,
+                    "sample_rate_hz",
+                    format!("{r}: expected a positive number of Hz"),
+                ));
+            }
+            if c.kind.is_pulse() && c.shaft.is_none() {
+                return Err(self.channel_error(
+                    i,
+                    "shaft",
+                    format!("a {} channel needs the shaft it measures", c.kind.name()),
+                ));
+            }
+            if c.pulses_per_rev == Some(0) {
+                return Err(self.channel_error(
+                    i,
+                    "pulses_per_rev",
+                    "0: expected at least 1".into(),
+                ));
+            }
+            if c.pulses_per_rev.is_some_and(|p| p != 1) && c.kind == Kind::Keyphasor {
+                return Err(self.channel_error(
+                    i,
+                    "pulses_per_rev",
+                    "a keyphasor gives 1 pulse per revolution; use kind = \"tachometer\"".into(),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Reader settings from `[source]`.
+    pub fn open_options(&self) -> super::OpenOptions {
+        let byte = |s: &Option<String>| {
+            s.as_deref().map(|d| match d {
+                "\\t" => b'\t',
+                d => d.as_bytes()[0],
+            })
+        };
+        let mut variables = self.source.variables.clone();
+        if variables.is_none() && self.unmapped == Unmapped::Skip && !self.channels.is_empty() {
+            // only what the channels name (variable part of `name[k]`)
+            let mut v: Vec<String> = self
+                .channels
+                .iter()
+                .map(|c| {
+                    let s = c.source.get_ref();
+                    match s.find('[') {
+                        Some(i) if s.ends_with(']') => s[..i].to_string(),
+                        _ => s.clone(),
+                    }
+                })
+                .collect();
+            v.dedup();
+            variables = Some(v);
+        }
+        super::OpenOptions {
+            delimiter: byte(&self.source.delimiter),
+            decimal: byte(&self.source.decimal),
+            time_column: self.source.time_column.clone(),
+            layout: self.source.layout,
+            variables,
+        }
+    }
+}
