@@ -1,8 +1,10 @@
 //! CSV import speed: a ~200 MB CSV (time column + 4 channels, 9-digit
 //! exponent notation as `rotordaq export` writes it) generated here, then
 //! imported to MCAP through the library; median of 3 runs, in MB/s of
-//! input (target: at least 50 MB/s). Also prints the peak resident memory,
-//! which stays bounded whatever the input size.
+//! input (target: at least 50 MB/s). Also prints the CPU time (the
+//! checksum runs on a second thread), since this machine is shared and
+//! noisy, and the peak resident memory, which stays bounded whatever the
+//! input size.
 //!
 //! `cargo bench --bench import_csv` (ROTORDAQ_BENCH_MB sets the size).
 
@@ -20,6 +22,19 @@ fn peak_rss_mb() -> f64 {
                 .and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok())
         })
         .map(|kb| kb / 1024.0)
+        .unwrap_or(f64::NAN)
+}
+
+/// CPU time of this process (all threads), s, from /proc/self/stat
+/// (utime + stime, in clock ticks of 1/100 s).
+fn cpu_s() -> f64 {
+    std::fs::read_to_string("/proc/self/stat")
+        .ok()
+        .and_then(|s| {
+            let rest = s.rsplit_once(')')?.1;
+            let f: Vec<&str> = rest.split_whitespace().collect();
+            Some((f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?) / 100.0)
+        })
         .unwrap_or(f64::NAN)
 }
 
@@ -72,16 +87,20 @@ fn main() {
     let map = Mapping::from_file(&map_path).unwrap();
     let out = dir.join("big.mcap");
     let mut times = Vec::new();
+    let mut cpu = Vec::new();
     for _ in 0..3 {
-        let t = Instant::now();
+        let (t, c) = (Instant::now(), cpu_s());
         let s = import_to_mcap(&csv, Some(&map), &out, &ImportOptions::default()).unwrap();
         times.push(t.elapsed().as_secs_f64());
+        cpu.push(cpu_s() - c);
         assert_eq!(s.channels.len(), 4);
     }
     times.sort_by(f64::total_cmp);
+    cpu.sort_by(f64::total_cmp);
     let med = times[1];
     println!(
-        "import_csv: {:.1} MB CSV ({} rows), median {:.3} s of {:?} -> {:.1} MB/s; MCAP {:.1} MB; peak RSS {:.0} MB",
+        "import_csv: {:.1} MB CSV ({} rows), median {:.3} s of {:?} -> {:.1} MB/s (CPU time, both \
+         threads: median {:.2} s); MCAP {:.1} MB; peak RSS {:.0} MB",
         size / 1e6,
         rows,
         med,
@@ -90,6 +109,7 @@ fn main() {
             .map(|t| (t * 1000.0).round() / 1000.0)
             .collect::<Vec<_>>(),
         size / 1e6 / med,
+        cpu[1],
         std::fs::metadata(&out).unwrap().len() as f64 / 1e6,
         peak_rss_mb()
     );

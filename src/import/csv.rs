@@ -91,6 +91,99 @@ fn is_time_name(name: &str) -> bool {
         || n.starts_with("time_")
 }
 
+/// Exact powers of ten representable in f64.
+const POW10: [f64; 23] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
+    1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
+];
+
+/// Clinger's fast path: a decimal `[+-]digits[.digits][(e|E)[+-]digits]`
+/// with at most 19 significant digits whose value is `m * 10^e` with
+/// `m <= 2^53` and `|e| <= 22` is one correctly rounded multiplication or
+/// division of two exact doubles. `None` for anything else (the caller
+/// falls back to the standard parser).
+#[inline]
+fn parse_fast(s: &[u8], decimal: u8) -> Option<f64> {
+    match parse_prefix(s, decimal) {
+        Some((v, n)) if n == s.len() => Some(v),
+        _ => None,
+    }
+}
+
+/// [`parse_fast`] on the longest numeric prefix of `s`: (value, bytes used).
+#[inline]
+fn parse_prefix(s: &[u8], decimal: u8) -> Option<(f64, usize)> {
+    let mut i = 0;
+    let neg = match s.first() {
+        Some(b'-') => {
+            i = 1;
+            true
+        }
+        Some(b'+') => {
+            i = 1;
+            false
+        }
+        _ => false,
+    };
+    let mut mant: u64 = 0;
+    let mut sig = 0u32;
+    let mut exp: i32 = 0;
+    let mut digits = 0;
+    while i < s.len() && s[i].is_ascii_digit() {
+        mant = mant.wrapping_mul(10).wrapping_add((s[i] - b'0') as u64);
+        sig += (mant != 0) as u32;
+        digits += 1;
+        i += 1;
+    }
+    if i < s.len() && s[i] == decimal {
+        i += 1;
+        while i < s.len() && s[i].is_ascii_digit() {
+            mant = mant.wrapping_mul(10).wrapping_add((s[i] - b'0') as u64);
+            sig += (mant != 0) as u32;
+            exp -= 1;
+            digits += 1;
+            i += 1;
+        }
+    }
+    if digits == 0 || sig > 19 {
+        return None;
+    }
+    if i < s.len() && (s[i] == b'e' || s[i] == b'E') {
+        i += 1;
+        let eneg = match s.get(i) {
+            Some(b'-') => {
+                i += 1;
+                true
+            }
+            Some(b'+') => {
+                i += 1;
+                false
+            }
+            _ => false,
+        };
+        let start = i;
+        let mut e: i32 = 0;
+        while i < s.len() && s[i].is_ascii_digit() && i - start < 5 {
+            e = e * 10 + (s[i] - b'0') as i32;
+            i += 1;
+        }
+        if i == start {
+            return None;
+        }
+        exp += if eneg { -e } else { e };
+    }
+    if mant > 1 << 53 || !(-22..=22).contains(&exp) {
+        return None;
+    }
+    let m = mant as f64;
+    let v = if exp >= 0 {
+        m * POW10[exp as usize]
+    } else {
+        m / POW10[(-exp) as usize]
+    };
+    Some((if neg { -v } else { v }, i))
+}
+
 /// Parses one numeric cell (bytes, trimmed) with the given decimal mark.
 #[inline]
 fn parse_cell(raw: &[u8], decimal: u8, scratch: &mut Vec<u8>) -> Option<f64> {
@@ -103,6 +196,9 @@ fn parse_cell(raw: &[u8], decimal: u8, scratch: &mut Vec<u8>) -> Option<f64> {
     }
     if let [b'"', inner @ .., b'"'] = s {
         s = inner;
+    }
+    if let Some(v) = parse_fast(s, decimal) {
+        return Some(v);
     }
     if decimal == b',' {
         scratch.clear();
@@ -395,43 +491,54 @@ impl CsvSource {
             if end == 0 {
                 continue; // blank line
             }
-            // Split and parse the cells.
-            let mut k = 0;
-            let mut start = 0;
+            // Split and parse the cells: the fast parser reads a number up
+            // to the delimiter; anything else goes through `parse_cell`.
             let bytes = &self.buf[..end];
-            let whitespace = self.delimiter == b' ';
+            let delim = self.delimiter;
+            let whitespace = delim == b' ';
+            let len = bytes.len();
+            let mut k = 0;
             let mut i = 0;
             loop {
-                let at_end = i == bytes.len();
-                if at_end || bytes[i] == self.delimiter {
-                    if !(whitespace && i == start) {
-                        let cell = &bytes[start..i];
-                        if k < self.ncols {
-                            match parse_cell(cell, self.decimal, &mut self.cell) {
-                                Some(v) => self.values[k] = v,
-                                None => {
-                                    let text = String::from_utf8_lossy(cell).trim().to_string();
-                                    let col = self.column_name(k);
-                                    return Err(self.err(
-                                        line,
-                                        format!(
-                                            "column {} ({col}): `{text}` is not a number \
-                                             (decimal separator `{}`)",
-                                            k + 1,
-                                            self.decimal as char
-                                        ),
-                                    ));
-                                }
-                            }
-                        }
-                        k += 1;
-                    }
-                    start = i + 1;
-                    if at_end {
-                        break;
+                if whitespace {
+                    while i < len && (bytes[i] == b' ' || bytes[i] == b'\t') {
+                        i += 1;
                     }
                 }
-                i += 1;
+                let is_delim = |b: u8| b == delim || (whitespace && b == b'\t');
+                let (value, stop) = match parse_prefix(&bytes[i..], self.decimal) {
+                    Some((v, n)) if i + n == len || is_delim(bytes[i + n]) => (Some(v), i + n),
+                    _ => {
+                        let e = bytes[i..]
+                            .iter()
+                            .position(|&b| is_delim(b))
+                            .map_or(len, |p| i + p);
+                        (parse_cell(&bytes[i..e], self.decimal, &mut self.cell), e)
+                    }
+                };
+                if k < self.ncols {
+                    match value {
+                        Some(v) => self.values[k] = v,
+                        None => {
+                            let text = String::from_utf8_lossy(&bytes[i..stop]).trim().to_string();
+                            let col = self.column_name(k);
+                            return Err(self.err(
+                                line,
+                                format!(
+                                    "column {} ({col}): `{text}` is not a number (decimal \
+                                     separator `{}`)",
+                                    k + 1,
+                                    self.decimal as char
+                                ),
+                            ));
+                        }
+                    }
+                }
+                k += 1;
+                if stop >= len {
+                    break;
+                }
+                i = stop + 1;
             }
             if k != self.ncols {
                 return Err(self.err(
@@ -545,5 +652,82 @@ mod tests {
         assert_eq!(parse_cell(b"-1.5e-3", b'.', &mut s), Some(-1.5e-3));
         assert_eq!(parse_cell(b"x", b'.', &mut s), None);
         assert_eq!(parse_cell(b"", b'.', &mut s), None);
+        assert_eq!(parse_cell(b"1e", b'.', &mut s), None);
+        assert_eq!(parse_cell(b"-", b'.', &mut s), None);
+        assert_eq!(parse_cell(b".", b'.', &mut s), None);
+        assert_eq!(
+            parse_cell(b"NaN", b'.', &mut s).map(f64::is_nan),
+            Some(true)
+        );
+    }
+
+    /// The fast path gives the same bits as the standard library's
+    /// (correctly rounded) parser, or defers to it.
+    #[test]
+    fn import_csv_fast_parse_matches_std() {
+        let mut cases: Vec<String> = [
+            "0",
+            "-0",
+            "1",
+            "0.1",
+            "-1.5e-3",
+            "3.051757812e-4",
+            "9007199254740993",
+            "123456789012345678901",
+            "1e22",
+            "1e23",
+            "4.9e-324",
+            "1.7976931348623157e308",
+            "+2.5",
+            ".5",
+            "5.",
+            "0.000000000000000000001",
+            "2.2250738585072014e-308",
+            "00001.2500",
+            "7.755420108e-8",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        // deterministic pseudo-random decimals
+        let mut x: u64 = 0x9e3779b97f4a7c15;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        for _ in 0..200_000 {
+            let digits = 1 + next() % 19;
+            let m: String = (0..digits)
+                .map(|_| (b'0' + (next() % 10) as u8) as char)
+                .collect();
+            let dot = (next() % (digits + 1)) as usize;
+            let e = (next() % 60) as i64 - 30;
+            let sign = if next() % 2 == 0 { "-" } else { "" };
+            cases.push(format!("{sign}{}.{}e{e}", &m[..dot], &m[dot..]));
+            cases.push(format!("{sign}{}.{}", &m[..dot], &m[dot..]));
+        }
+        let mut fast = 0;
+        for c in &cases {
+            let want: f64 = c.parse().unwrap();
+            if let Some(v) = parse_fast(c.as_bytes(), b'.') {
+                assert_eq!(v.to_bits(), want.to_bits(), "{c}");
+                fast += 1;
+            }
+            let mut s = Vec::new();
+            assert_eq!(
+                parse_cell(c.as_bytes(), b'.', &mut s).map(f64::to_bits),
+                Some(want.to_bits()),
+                "{c}"
+            );
+            let comma = c.replace('.', ",");
+            assert_eq!(
+                parse_cell(comma.as_bytes(), b',', &mut s).map(f64::to_bits),
+                Some(want.to_bits()),
+                "{c}"
+            );
+        }
+        assert!(fast > cases.len() / 2, "{fast} of {}", cases.len());
     }
 }

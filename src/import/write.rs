@@ -31,7 +31,8 @@ pub struct ImportOptions {
     pub sample_rate_hz: Option<f64>,
     /// Samples per waveform block (default 4096).
     pub block_len: usize,
-    /// Recorder settings.
+    /// Recorder settings (default: zstd level 1, since float samples
+    /// compress little and level 1 keeps the import fast).
     pub recorder: RecorderOptions,
 }
 
@@ -41,7 +42,7 @@ impl Default for ImportOptions {
             format: None,
             sample_rate_hz: None,
             block_len: 4096,
-            recorder: RecorderOptions::new(),
+            recorder: RecorderOptions::new().compression_level(1),
         }
     }
 }
@@ -180,13 +181,18 @@ pub fn import_to_mcap(
         .or(mapping.and_then(|m| m.source.format.as_deref()));
     let format = Format::resolve(input, given)?;
     let open_opts = mapping.map(Mapping::open_options).unwrap_or_default();
-    let mut src = open_source(input, format, &open_opts)?;
+    let src = open_source(input, format, &open_opts)?;
     let mut warnings = Vec::new();
     let plans = plan(input, mapping, src.as_ref(), opts, &mut warnings)?;
     if plans.is_empty() {
         return Err(other(input, "no channels to import".into()));
     }
-    let sha256 = sha256_file(input)?;
+    // The checksum is computed on a second thread while the data is
+    // converted; the `run` metadata that holds it is written at the end.
+    let hasher = {
+        let p = input.to_path_buf();
+        std::thread::spawn(move || sha256_file(&p))
+    };
     let input_bytes = std::fs::metadata(input).map(|m| m.len()).unwrap_or(0);
 
     // Pulse channels: levels from a first pass over a second cursor.
@@ -219,16 +225,7 @@ pub fn import_to_mcap(
     let tmp = dir.join(format!(".{file_name}.{}.partial", std::process::id()));
     let guard = TempFile(Some(tmp.clone()));
     let mut rec = Recorder::create(&tmp, opts.recorder.clone()).map_err(rec_err)?;
-    write_metadata(
-        &mut rec,
-        input,
-        mapping,
-        format,
-        &plans,
-        &sha256,
-        input_bytes,
-    )
-    .map_err(rec_err)?;
+    write_metadata(&mut rec, mapping, format, &plans).map_err(rec_err)?;
     let device = mapping
         .and_then(|m| m.source.device.clone())
         .unwrap_or_else(|| "import".into());
@@ -248,55 +245,86 @@ pub fn import_to_mcap(
         );
     }
 
-    // Channels in step, one block each per round.
+    // Channels in step, one block each per round, read on a second thread
+    // (its own cursor) and handed over through a bounded queue, so that
+    // parsing and compression overlap and memory stays bounded.
     let n = plans.len();
-    let mut done = vec![false; n];
-    let mut counts = vec![0u64; n];
-    let mut events: BTreeMap<String, u64> = BTreeMap::new();
-    let mut buf = Vec::with_capacity(opts.block_len);
     let block = opts.block_len.max(1);
-    while done.iter().any(|d| !d) {
-        for k in 0..n {
-            if done[k] {
-                continue;
-            }
-            let p = &plans[k];
-            buf.clear();
-            src.read_next(p.index, block, &mut buf)?;
-            if buf.is_empty() {
-                done[k] = true;
-                continue;
-            }
-            let first = counts[k];
-            let dt = 1.0 / p.fs;
-            let t0 = first as f64 * dt;
-            if let Err(e) = rec.write_block_values(ids[k], t0, dt, first, &buf) {
-                // name the sample that does not fit
-                let bad = buf.iter().position(|v| !v.is_finite()).map(|i| {
-                    format!(
-                        "sample {}: {} is not a finite number",
-                        first + i as u64,
-                        buf[i]
-                    )
-                });
-                return Err(match bad {
-                    Some(m) => ImportError::Format {
-                        path: input.to_path_buf(),
-                        at: format!("channel `{}`", p.source),
-                        message: m,
-                    },
-                    None => rec_err(e),
-                });
-            }
-            counts[k] += buf.len() as u64;
-            if let Some(d) = detectors.get_mut(&k) {
-                let shaft = p.map.shaft.clone().unwrap_or_default();
-                for (t, rev, rpm) in d.feed(&buf, first) {
-                    rec.write_keyphasor(&shaft, t, rev, rpm).map_err(rec_err)?;
-                    *events.entry(shaft.clone()).or_default() += 1;
+    drop(src);
+    let (tx, rx) = std::sync::mpsc::sync_channel::<Result<(usize, Vec<f64>), ImportError>>(2 * n);
+    let reader = {
+        let (path, oo) = (input.to_path_buf(), open_opts.clone());
+        let indices: Vec<usize> = plans.iter().map(|p| p.index).collect();
+        std::thread::spawn(move || {
+            let mut src = match open_source(&path, format, &oo) {
+                Ok(s) => s,
+                Err(e) => {
+                    let _ = tx.send(Err(e));
+                    return;
+                }
+            };
+            let mut done = vec![false; indices.len()];
+            while done.iter().any(|d| !d) {
+                for (k, &index) in indices.iter().enumerate() {
+                    if done[k] {
+                        continue;
+                    }
+                    let mut buf = Vec::with_capacity(block);
+                    let r = src.read_next(index, block, &mut buf);
+                    let stop = r.is_err();
+                    done[k] = buf.is_empty();
+                    if tx.send(r.map(|()| (k, buf))).is_err() || stop {
+                        return; // the writer stopped, or this is an error
+                    }
                 }
             }
+        })
+    };
+    let mut counts = vec![0u64; n];
+    let mut events: BTreeMap<String, u64> = BTreeMap::new();
+    let mut finished = 0;
+    while finished < n {
+        let Ok(msg) = rx.recv() else {
+            return Err(other(input, "the reading thread stopped".into()));
+        };
+        let (k, buf) = msg?;
+        if buf.is_empty() {
+            finished += 1;
+            continue;
         }
+        let p = &plans[k];
+        let first = counts[k];
+        let dt = 1.0 / p.fs;
+        let t0 = first as f64 * dt;
+        if let Err(e) = rec.write_block_values(ids[k], t0, dt, first, &buf) {
+            // name the sample that does not fit
+            let bad = buf.iter().position(|v| !v.is_finite()).map(|i| {
+                format!(
+                    "sample {}: {} is not a finite number",
+                    first + i as u64,
+                    buf[i]
+                )
+            });
+            return Err(match bad {
+                Some(m) => ImportError::Format {
+                    path: input.to_path_buf(),
+                    at: format!("channel `{}`", p.source),
+                    message: m,
+                },
+                None => rec_err(e),
+            });
+        }
+        counts[k] += buf.len() as u64;
+        if let Some(d) = detectors.get_mut(&k) {
+            let shaft = p.map.shaft.clone().unwrap_or_default();
+            for (t, rev, rpm) in d.feed(&buf, first) {
+                rec.write_keyphasor(&shaft, t, rev, rpm).map_err(rec_err)?;
+                *events.entry(shaft.clone()).or_default() += 1;
+            }
+        }
+    }
+    if reader.join().is_err() {
+        return Err(other(input, "the reading thread failed".into()));
     }
     for (k, d) in &detectors {
         let p = &plans[*k];
@@ -310,6 +338,10 @@ pub fn import_to_mcap(
             ));
         }
     }
+    let sha256 = hasher
+        .join()
+        .map_err(|_| other(input, "the checksum thread failed".into()))??;
+    write_run_metadata(&mut rec, input, mapping, format, &sha256, input_bytes).map_err(rec_err)?;
     let mut acq = BTreeMap::new();
     acq.insert("completed".to_string(), "true".to_string());
     for (p, c) in plans.iter().zip(&counts) {
@@ -535,16 +567,13 @@ fn plan(
     Ok(plans)
 }
 
-/// `rig`, `daq` (with the sensor table) and `run` metadata, and the
-/// mapping as an attachment.
+/// `rig` and `daq` (with the sensor table) metadata, and the mapping as an
+/// attachment.
 fn write_metadata(
     rec: &mut Recorder,
-    input: &Path,
     mapping: Option<&Mapping>,
     format: Format,
     plans: &[Plan],
-    sha256: &str,
-    bytes: u64,
 ) -> Result<(), RecordError> {
     let rig = mapping.map(|m| m.rig.clone()).unwrap_or_default();
     let rig_name = rig.name.clone().unwrap_or_else(|| "unknown".into());
@@ -594,6 +623,26 @@ fn write_metadata(
         serde_json::json!({"imported_from": format.name(), "device": device}).to_string(),
     );
     rec.add_metadata("daq", daq)?;
+    if let Some(mp) = mapping {
+        let name = mp
+            .path
+            .file_name()
+            .map(|n| n.to_string_lossy().to_string())
+            .unwrap_or_else(|| "mapping.toml".into());
+        rec.add_attachment(&name, "application/toml", mp.text.as_bytes(), 0)?;
+    }
+    Ok(())
+}
+
+/// The `run` metadata: what the recording is and where it came from.
+fn write_run_metadata(
+    rec: &mut Recorder,
+    input: &Path,
+    mapping: Option<&Mapping>,
+    format: Format,
+    sha256: &str,
+    bytes: u64,
+) -> Result<(), RecordError> {
     let run = mapping.map(|m| m.run.clone()).unwrap_or_default();
     let case = run.case.clone().unwrap_or_else(|| {
         input
@@ -635,14 +684,5 @@ fn write_metadata(
     }
     let json = serde_json::to_string(&m).unwrap_or_default();
     m.insert("json".into(), json);
-    rec.add_metadata("run", m)?;
-    if let Some(mp) = mapping {
-        let name = mp
-            .path
-            .file_name()
-            .map(|n| n.to_string_lossy().to_string())
-            .unwrap_or_else(|| "mapping.toml".into());
-        rec.add_attachment(&name, "application/toml", mp.text.as_bytes(), 0)?;
-    }
-    Ok(())
+    rec.add_metadata("run", m)
 }
