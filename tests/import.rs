@@ -1013,3 +1013,36 @@ fn mapping_errors_name_file_line_and_key() {
         assert!(err.contains(want), "{text:?}: {err}");
     }
 }
+
+#[test]
+fn same_input_gives_bit_identical_logs() {
+    let d = dir("determinism");
+    let p = csv_with(&d, "a.csv", 0, "");
+    std::fs::write(
+        d.join("m.toml"),
+        "[[channel]]\nsource = \"a\"\nkind = \"accelerometer\"\n",
+    )
+    .unwrap();
+    let m = Mapping::from_file(&d.join("m.toml")).unwrap();
+    let (x, y) = (d.join("x.mcap"), d.join("y.mcap"));
+    let small = ImportOptions {
+        block_len: 1000,
+        ..ImportOptions::default()
+    };
+    import_to_mcap(&p, Some(&m), &x, &small).unwrap();
+    import_to_mcap(&p, Some(&m), &y, &small).unwrap();
+    assert_eq!(std::fs::read(&x).unwrap(), std::fs::read(&y).unwrap());
+    let rec = Recording::open(&x).unwrap();
+    assert!(
+        !rec.truncated && rec.warnings.is_empty(),
+        "{:?}",
+        rec.warnings
+    );
+    let a = rec.waveform("a").unwrap();
+    assert_eq!(a.values.len(), 20_000);
+    assert_eq!(a.values[12_345], 12_345.0);
+    let info = rec.waveforms.iter().find(|w| w.name == "a").unwrap();
+    assert_eq!(info.blocks, 20);
+    // unmapped `b` came in as generic, with the file's (unknown) unit
+    assert_eq!(rec.waveform("b").unwrap().values[9], 2.0);
+}
