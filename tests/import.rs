@@ -1046,3 +1046,20 @@ fn same_input_gives_bit_identical_logs() {
     // unmapped `b` came in as generic, with the file's (unknown) unit
     assert_eq!(rec.waveform("b").unwrap().values[9], 2.0);
 }
+
+#[test]
+fn non_uniform_time_column_names_the_line() {
+    let d = dir("bad_time");
+    let p = csv_with(&d, "g.csv", 5_002, "5.0004,1,2");
+    let out = d.join("g.mcap");
+    let err = fails(
+        &["import", p.to_str().unwrap(), "-o", out.to_str().unwrap()],
+        &d,
+    );
+    assert!(
+        err.contains(
+            "g.csv: line 5002: time 5.0004 s, expected 5 s: samples must be uniform at 1000 Hz"
+        ),
+        "{err}"
+    );
+}

@@ -38,6 +38,8 @@ pub struct CsvSource {
     time_factor: f64,
     /// (t of row 0, dt) once measured.
     clock: Option<(f64, f64)>,
+    /// Sample rate from the time column, Hz.
+    rate: f64,
     /// Time values of the first rows, until the rate is measured.
     first_times: Vec<f64>,
     rows: u64,
@@ -371,6 +373,7 @@ impl CsvSource {
             time_col,
             time_factor,
             clock: None,
+            rate: 0.0,
             first_times: Vec::new(),
             rows: 0,
             line,
@@ -390,9 +393,9 @@ impl CsvSource {
             while s.clock.is_none() && !s.done {
                 s.fill()?;
             }
-            if let Some((t0, dt)) = s.clock {
+            if let Some((t0, _)) = s.clock {
                 for ch in &mut s.channels {
-                    ch.sample_rate_hz = Some(1.0 / dt);
+                    ch.sample_rate_hz = Some(s.rate);
                     ch.start_time = Some(format!("{t0} s"));
                 }
             }
@@ -432,12 +435,13 @@ impl CsvSource {
         // Times printed with a few decimals: snap a rate within 1e-6 of an
         // integer number of Hz to it.
         let fs = 1.0 / dt;
-        let dt = if (fs - fs.round()).abs() < 1e-6 * fs {
-            1.0 / fs.round()
+        if (fs - fs.round()).abs() < 1e-6 * fs {
+            self.rate = fs.round();
+            self.clock = Some((t[0], 1.0 / fs.round()));
         } else {
-            dt
-        };
-        self.clock = Some((t[0], dt));
+            self.rate = fs;
+            self.clock = Some((t[0], dt));
+        }
         let first = std::mem::take(&mut self.first_times);
         for (k, &tk) in first.iter().enumerate() {
             self.check_time(k as u64, tk, self.header_line + 1 + k as u64)?;
@@ -456,7 +460,7 @@ impl CsvSource {
                 format!(
                     "time {t} s, expected {want} s: samples must be uniform at {} Hz (measured \
                      from the first rows)",
-                    1.0 / dt
+                    self.rate
                 ),
             ));
         }
