@@ -1063,3 +1063,105 @@ fn non_uniform_time_column_names_the_line() {
         "{err}"
     );
 }
+
+/// Cut and damaged files of every format give errors (or fewer samples),
+/// never a panic or a hang: every prefix length on a grid, and single
+/// corrupted bytes at deterministic positions.
+#[test]
+fn damaged_files_never_panic() {
+    use rotordaq::import::{Format, OpenOptions, open_source};
+    let d = dir("damaged");
+    let n = 300;
+    let x: Vec<f64> = (0..2 * n).map(|i| i as f64 * 0.5).collect();
+    let xb = le(&x, |v: f64| v.to_le_bytes().to_vec());
+    let npy_file = npy("<f8", false, &[n, 2], &xb);
+    let mut csv = String::from("time;a;b\n");
+    for k in 0..n {
+        csv += &format!("{},{};{};{}\n", k / 1000, k % 1000, k, -(k as i64));
+    }
+    let wav = {
+        let p = d.join("w.wav");
+        let spec = hound::WavSpec {
+            channels: 2,
+            sample_rate: 1000,
+            bits_per_sample: 16,
+            sample_format: hound::SampleFormat::Int,
+        };
+        let mut w = hound::WavWriter::create(&p, spec).unwrap();
+        for k in 0..2 * n as i32 {
+            w.write_sample((k * 37 % 1000) as i16).unwrap();
+        }
+        w.finalize().unwrap();
+        std::fs::read(&p).unwrap()
+    };
+    let mat = Mat::new()
+        .add(mi_matrix(6, &[n as u32, 2], "a", 9, &xb), false)
+        .add(mi_matrix(6, &[n as u32, 2], "bb", 9, &xb), true)
+        .0;
+    let files: Vec<(&str, Format, Vec<u8>)> = vec![
+        ("f.csv", Format::Csv, csv.into_bytes()),
+        ("f.npy", Format::Npy, npy_file.clone()),
+        (
+            "s.npz",
+            Format::Npz,
+            zip(&[("a.npy", npy_file.clone())], false),
+        ),
+        (
+            "z.npz",
+            Format::Npz,
+            zip(&[("a.npy", npy_file.clone())], true),
+        ),
+        ("f.mat", Format::Mat, mat),
+        ("f.wav", Format::Wav, wav),
+    ];
+    let mut outcomes = [0usize; 2];
+    for (name, format, bytes) in &files {
+        let mut variants: Vec<Vec<u8>> = Vec::new();
+        let len = bytes.len();
+        for cut in (0..len)
+            .step_by((len / 60).max(1))
+            .chain(len.saturating_sub(16)..len)
+        {
+            variants.push(bytes[..cut].to_vec());
+        }
+        let mut state: u64 = 12345;
+        for _ in 0..60 {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let mut v = bytes.clone();
+            let at = (state >> 33) as usize % len;
+            v[at] ^= 0x5a | (state as u8 & 0x81);
+            variants.push(v);
+        }
+        let p = d.join(name);
+        for v in variants {
+            std::fs::write(&p, &v).unwrap();
+            let ok = match open_source(&p, *format, &OpenOptions::default()) {
+                Err(_) => false,
+                Ok(mut src) => {
+                    let mut fine = true;
+                    for c in 0..src.channels().len() {
+                        let mut got = 0;
+                        for _ in 0..10_000 {
+                            let mut out = Vec::new();
+                            match src.read_next(c, 1000, &mut out) {
+                                Err(_) => {
+                                    fine = false;
+                                    break;
+                                }
+                                Ok(()) if out.is_empty() => break,
+                                Ok(()) => got += out.len(),
+                            }
+                        }
+                        assert!(got <= 2 * n, "{name}: {got} samples");
+                    }
+                    fine
+                }
+            };
+            outcomes[ok as usize] += 1;
+        }
+    }
+    // Both outcomes occur (a corrupted sample byte is just another value).
+    assert!(outcomes[0] > 100 && outcomes[1] > 10, "{outcomes:?}");
+}

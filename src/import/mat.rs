@@ -176,7 +176,10 @@ fn parse_matrix<R: Read>(r: &mut Counting<R>, big: bool, nbytes: u64) -> io::Res
         data: 0,
         compressed: None,
     };
-    let numel: u64 = dims.iter().product();
+    let numel = dims
+        .iter()
+        .try_fold(1u64, |a, &d| a.checked_mul(d))
+        .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidData, "dimensions overflow"))?;
     if !(6..=15).contains(&class) {
         v.refusal = Some(format!(
             "a {} (class {class}), expected a numeric array",
@@ -216,7 +219,7 @@ fn parse_matrix<R: Read>(r: &mut Counting<R>, big: bool, nbytes: u64) -> io::Res
     })?;
     v.dtype = dtype;
     v.data = r.pos;
-    let need = numel * dtype.width() as u64;
+    let need = numel.saturating_mul(dtype.width() as u64);
     if (n as u64) < need || (tl == 8 && r.pos + need > end) {
         return Err(io::Error::new(
             io::ErrorKind::UnexpectedEof,

@@ -167,7 +167,10 @@ fn array_info(
 ) -> Result<ArrayInfo, ImportError> {
     let (dtype, big_endian) = dtype_of(&h.descr).map_err(|m| format_err(path, at, m))?;
     let (rows, cols) = rows_cols(&h.shape).map_err(|m| format_err(path, at, m))?;
-    let need = rows * cols * dtype.width() as u64;
+    let need = rows
+        .checked_mul(cols)
+        .and_then(|n| n.checked_mul(dtype.width() as u64))
+        .ok_or_else(|| format_err(path, at, format!("shape {:?} is too large", h.shape)))?;
     if let Some(have) = data_len
         && have < need
     {
@@ -338,7 +341,7 @@ fn zip_entries(path: &Path, f: &mut File) -> Result<Vec<ZipEntry>, ImportError> 
             if id == 1 {
                 let mut q = x + 4;
                 for field in [&mut uncompressed, &mut compressed, &mut local_offset] {
-                    if *field == 0xffff_ffff && q + 8 <= x + 4 + sz {
+                    if *field == 0xffff_ffff && q + 8 <= (x + 4 + sz).min(cd.len()) {
                         *field = u64le(&cd, q);
                         q += 8;
                     }
