@@ -6,6 +6,7 @@ mod common;
 mod compare;
 mod demo;
 mod export;
+mod import;
 mod info;
 mod modes;
 mod simulate;
@@ -36,6 +37,8 @@ enum Command {
     Info(info::Args),
     /// Waveforms of a log to WAV or CSV.
     Export(export::Args),
+    /// A recording from another tool (CSV, WAV, NumPy, MATLAB, TDMS) as a log.
+    Import(import::Args),
     /// Spectra, orders, orbits and a fault diagnosis of a log.
     Analyze(analyze::Args),
     /// Two logs side by side (e.g. simulated against experimental) with
@@ -60,6 +63,7 @@ pub fn main() -> ExitCode {
             Err(e) => Err(e),
         },
         Command::Export(a) => export::run(a),
+        Command::Import(a) => import::run(a),
         Command::Analyze(a) => analyze::run(a),
         Command::Compare(a) => compare::run(a),
         Command::Demo(a) => demo::run(a),
