@@ -9,6 +9,7 @@
 pub mod analysis;
 pub mod config;
 pub mod daq;
+pub mod dataset;
 pub mod diagnosis;
 pub mod import;
 pub mod linalg;

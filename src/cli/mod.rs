@@ -3,6 +3,7 @@
 
 mod analyze;
 mod common;
+mod dataset;
 mod demo;
 mod export;
 mod info;
@@ -40,6 +41,9 @@ enum Command {
     /// Simulate the paper's case 1 (loose and normal), record, analyze and
     /// write HTML reports of both.
     Demo(demo::Args),
+    /// A labelled synthetic dataset from a sweep file (one MCAP and one
+    /// manifest row per run; resumable, shardable), or `dataset merge`.
+    Dataset(dataset::Args),
 }
 
 /// Entry point of the binary.
@@ -58,6 +62,7 @@ pub fn main() -> ExitCode {
         Command::Export(a) => export::run(a),
         Command::Analyze(a) => analyze::run(a),
         Command::Demo(a) => demo::run(a),
+        Command::Dataset(a) => dataset::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,158 @@
+//! `rotordaq dataset SWEEP.toml -o DIR`: a labelled synthetic dataset, and
+//! `rotordaq dataset merge DIR... -o DIR` (docs/datasets.md).
+
+use super::common::CliResult;
+use rotordaq::dataset::runner::{fmt_secs, stderr_is_terminal};
+use rotordaq::dataset::{DatasetOptions, Shard, Sweep, merge, run_sweep};
+use std::path::PathBuf;
+
+/// Arguments of `dataset`.
+#[derive(clap::Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+pub struct Args {
+    #[command(subcommand)]
+    command: Option<Sub>,
+    /// The sweep file (TOML).
+    #[arg(required = true)]
+    sweep: Option<PathBuf>,
+    /// Output directory (created; rerunning resumes it).
+    #[arg(long, short, required = true)]
+    out: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Only shard i of N (0-based, e.g. 3/8): a deterministic share by run id.
+    #[arg(long)]
+    shard: Option<String>,
+    /// Also store the analyzer's feature vector per run (features.csv).
+    #[arg(long)]
+    features: bool,
+    /// Redo runs recorded as failed.
+    #[arg(long)]
+    retry_failed: bool,
+    /// Check the sweep and list the runs without simulating.
+    #[arg(long)]
+    dry_run: bool,
+}
+
+#[derive(clap::Subcommand)]
+enum Sub {
+    /// Join shard directories: checks that every run of the sweep is there
+    /// exactly once, verifies checksums, writes one manifest.
+    Merge(MergeArgs),
+}
+
+/// Arguments of `dataset merge`.
+#[derive(clap::Args)]
+pub struct MergeArgs {
+    /// Shard directories.
+    #[arg(required = true)]
+    dirs: Vec<PathBuf>,
+    /// Output directory.
+    #[arg(long, short)]
+    out: PathBuf,
+}
+
+/// Runs `dataset`.
+pub fn run(args: Args) -> CliResult {
+    if let Some(Sub::Merge(m)) = args.command {
+        let s = merge(&m.dirs, &m.out)?;
+        println!(
+            "merged {} of {} runs ({} failed) into {}{}",
+            s.rows,
+            s.total,
+            s.failed,
+            m.out.display(),
+            if s.features {
+                ", with features.csv"
+            } else {
+                ""
+            }
+        );
+        return Ok(());
+    }
+    let (Some(sweep_path), Some(out)) = (args.sweep, args.out) else {
+        return Err("usage: rotordaq dataset SWEEP.toml -o DIR".into());
+    };
+    let sweep = Sweep::load(&sweep_path)?;
+    let shard = args.shard.as_deref().map(Shard::parse).transpose()?;
+    if args.dry_run {
+        let plan = sweep.plan()?;
+        let mine: Vec<_> = plan
+            .iter()
+            .filter(|r| shard.is_none_or(|s| s.contains(&r.id)))
+            .collect();
+        println!(
+            "{}: {} runs ({} grid points x {} samples), {} in this shard; all configs valid",
+            sweep_path.display(),
+            plan.len(),
+            sweep.grid_points(),
+            sweep.samples,
+            mine.len()
+        );
+        for r in mine {
+            let p: Vec<String> = r
+                .params
+                .iter()
+                .map(|(n, v)| format!("{n}={}", rotordaq::dataset::sweep::value_text(v)))
+                .collect();
+            println!(
+                "{} {} {}",
+                r.id,
+                sweep.split.assign(sweep.seed, &r.id),
+                p.join(" ")
+            );
+        }
+        return Ok(());
+    }
+    let jobs = match args.jobs {
+        Some(0) => return Err("--jobs 0: expected at least 1 worker".into()),
+        Some(n) => n,
+        None => DatasetOptions::default().jobs,
+    };
+    let opts = DatasetOptions {
+        jobs,
+        shard,
+        features: args.features,
+        retry_failed: args.retry_failed,
+        progress: stderr_is_terminal(),
+    };
+    let s = run_sweep(&sweep, &out, &opts)?;
+    for w in &s.warnings {
+        eprintln!("warning: {w}");
+    }
+    let mut labels = std::collections::BTreeMap::new();
+    for r in &s.rows {
+        let k = if r.status == "ok" {
+            r.label.as_str()
+        } else {
+            "failed"
+        };
+        *labels.entry(k.to_string()).or_insert(0usize) += 1;
+    }
+    let l: Vec<String> = labels.iter().map(|(k, v)| format!("{k} {v}")).collect();
+    println!(
+        "{}: {} runs{}: {} done now, {} already done, {} redone; {} failed; {} wall, {:.1} s simulated",
+        out.display(),
+        s.planned,
+        match shard {
+            Some(sh) => format!(" (shard {sh} of {} runs)", s.total),
+            None => String::new(),
+        },
+        s.ran,
+        s.skipped,
+        s.redone,
+        s.failed,
+        fmt_secs(s.wall),
+        s.simulated
+    );
+    println!("  labels: {}", l.join(", "));
+    for r in s.rows.iter().filter(|r| r.status != "ok").take(10) {
+        println!("  failed {}: {}", r.run_id, r.error);
+    }
+    if let Some(c) = &s.confusion {
+        println!("  analyzer (pedestal_looseness found) against labels:");
+        print!("{}", c.render());
+    }
+    Ok(())
+}

@@ -1,0 +1,241 @@
+//! The manifest of a dataset directory: one row per run, as JSON Lines
+//! (`manifest.jsonl`, appended and fsynced after each run, the record that
+//! resume trusts) and CSV (`manifest.csv`, written at the end with the same
+//! rows). Columns are listed in `docs/datasets.md`.
+
+use serde::{Deserialize, Serialize};
+use std::io::Write;
+use std::path::Path;
+
+/// One run of the manifest.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Row {
+    /// Stable run id.
+    pub run_id: String,
+    /// `ok` or `failed`.
+    pub status: String,
+    /// Why the run failed (empty when ok).
+    pub error: String,
+    /// `train`, `validation` or `test`.
+    pub split: String,
+    /// Derived label (`loose_active`, `loose_inactive`, `normal`,
+    /// `normal_lifting`; empty when failed).
+    pub label: String,
+    /// Configured pedestal state, `loose` or `normal`.
+    pub configured_state: String,
+    /// Loose side `A`/`B` (empty when normal).
+    pub loose_side: String,
+    /// The fault's pedestal (empty without `[fault]`).
+    pub pedestal: String,
+    /// Whether an edge of that pedestal left contact after the run-in.
+    pub lifted_off: Option<bool>,
+    /// Impacts after the run-in.
+    pub impacts: Option<u64>,
+    /// Largest lift of the pedestal's edges after the run-in, m (negative:
+    /// pressed into the foundation throughout).
+    pub max_lift_m: Option<f64>,
+    /// Axis values by axis name.
+    pub params: serde_json::Map<String, serde_json::Value>,
+    /// The MCAP, relative to the dataset directory (empty when failed).
+    pub path: String,
+    /// sha256 of the MCAP (empty when failed).
+    pub sha256: String,
+    /// Size of the MCAP, bytes.
+    pub bytes: u64,
+    /// Simulation (noise) seed.
+    pub seed: u64,
+    /// Output duration, s.
+    pub duration_s: f64,
+    /// Run-in before the output, s.
+    pub run_in_s: f64,
+    /// Simulated time in all (run-in + output), s.
+    pub simulated_s: f64,
+    /// Solver steps taken.
+    pub steps: u64,
+    /// sha256 of the run and rig TOML simulated.
+    pub config_sha256: String,
+}
+
+/// Reads `manifest.jsonl`; a line that does not parse (a torn last line
+/// after a kill) is skipped and counted. Later rows of an id replace
+/// earlier ones.
+pub fn read_jsonl(path: &Path) -> std::io::Result<(Vec<Row>, usize)> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok((Vec::new(), 0)),
+        Err(e) => return Err(e),
+    };
+    let mut rows: Vec<Row> = Vec::new();
+    let mut index = std::collections::HashMap::new();
+    let mut bad = 0;
+    for line in text.lines().filter(|l| !l.trim().is_empty()) {
+        match serde_json::from_str::<Row>(line) {
+            Ok(r) => {
+                if let Some(&i) = index.get(&r.run_id) {
+                    rows[i] = r;
+                } else {
+                    index.insert(r.run_id.clone(), rows.len());
+                    rows.push(r);
+                }
+            }
+            Err(_) => bad += 1,
+        }
+    }
+    Ok((rows, bad))
+}
+
+/// A row as one JSON line (no newline).
+pub fn json_line(row: &Row) -> String {
+    serde_json::to_string(row).unwrap_or_default()
+}
+
+/// Appends rows to `manifest.jsonl`, each flushed and fsynced.
+pub struct Appender {
+    file: std::fs::File,
+}
+
+impl Appender {
+    /// Opens for appending (creating the file).
+    pub fn open(path: &Path) -> std::io::Result<Self> {
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(path)?;
+        Ok(Self { file })
+    }
+
+    /// Writes one row and syncs it to disk.
+    pub fn append(&mut self, row: &Row) -> std::io::Result<()> {
+        let mut line = json_line(row);
+        line.push('\n');
+        self.file.write_all(line.as_bytes())?;
+        self.file.flush()?;
+        self.file.sync_data()
+    }
+}
+
+/// Quotes a CSV field when it holds `,`, `"` or a line break (RFC 4180).
+pub fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+/// A float for CSV: shortest round-trip text, `NaN` for NaN.
+pub fn csv_f64(x: f64) -> String {
+    if x.is_nan() {
+        "NaN".into()
+    } else {
+        format!("{x:?}")
+    }
+}
+
+fn json_cell(v: Option<&serde_json::Value>) -> String {
+    match v {
+        None | Some(serde_json::Value::Null) => String::new(),
+        Some(serde_json::Value::String(s)) => s.clone(),
+        Some(serde_json::Value::Number(n)) => match n.as_f64() {
+            Some(x) if n.is_f64() => csv_f64(x),
+            _ => n.to_string(),
+        },
+        Some(other) => other.to_string(),
+    }
+}
+
+/// CSV columns before the parameters.
+pub const CSV_HEAD: &[&str] = &[
+    "run_id",
+    "status",
+    "split",
+    "label",
+    "configured_state",
+    "loose_side",
+    "pedestal",
+    "lifted_off",
+    "impacts",
+    "max_lift_m",
+];
+
+/// CSV columns after the parameters.
+pub const CSV_TAIL: &[&str] = &[
+    "path",
+    "sha256",
+    "bytes",
+    "seed",
+    "duration_s",
+    "run_in_s",
+    "simulated_s",
+    "steps",
+    "config_sha256",
+    "error",
+];
+
+/// The manifest as CSV: [`CSV_HEAD`], `param.NAME` per axis (in `axes`
+/// order), [`CSV_TAIL`].
+pub fn to_csv(rows: &[Row], axes: &[String]) -> String {
+    let mut out = String::new();
+    let mut head: Vec<String> = CSV_HEAD.iter().map(|s| s.to_string()).collect();
+    head.extend(axes.iter().map(|a| csv_field(&format!("param.{a}"))));
+    head.extend(CSV_TAIL.iter().map(|s| s.to_string()));
+    out.push_str(&head.join(","));
+    out.push('\n');
+    for r in rows {
+        let opt = |v: Option<String>| v.unwrap_or_default();
+        let mut cells = vec![
+            csv_field(&r.run_id),
+            r.status.clone(),
+            r.split.clone(),
+            r.label.clone(),
+            r.configured_state.clone(),
+            r.loose_side.clone(),
+            csv_field(&r.pedestal),
+            opt(r.lifted_off.map(|b| b.to_string())),
+            opt(r.impacts.map(|b| b.to_string())),
+            opt(r.max_lift_m.map(csv_f64)),
+        ];
+        for a in axes {
+            cells.push(csv_field(&json_cell(r.params.get(a))));
+        }
+        cells.extend([
+            csv_field(&r.path),
+            r.sha256.clone(),
+            r.bytes.to_string(),
+            r.seed.to_string(),
+            csv_f64(r.duration_s),
+            csv_f64(r.run_in_s),
+            csv_f64(r.simulated_s),
+            r.steps.to_string(),
+            r.config_sha256.clone(),
+            csv_field(&r.error),
+        ]);
+        out.push_str(&cells.join(","));
+        out.push('\n');
+    }
+    out
+}
+
+/// Writes `bytes` to `path` atomically: a temporary name in the same
+/// directory, fsync, rename, fsync of the directory.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+    }
+    std::fs::rename(&tmp, path)?;
+    sync_dir(dir)
+}
+
+/// fsync of a directory (makes renames in it durable).
+pub fn sync_dir(dir: &Path) -> std::io::Result<()> {
+    std::fs::File::open(dir)?.sync_all()
+}

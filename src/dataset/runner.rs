@@ -1,0 +1,945 @@
+//! Running a sweep into a dataset directory: a work queue over std threads
+//! (each run single-threaded), atomic writes, the manifest as the commit
+//! record, resume by checksum, progress on a terminal.
+//!
+//! Layout of a dataset directory:
+//!
+//! ```text
+//! DIR/sweep.json         the plan: sweep name, run ids, shard, digests
+//! DIR/manifest.jsonl     one row per finished run (appended, fsynced)
+//! DIR/manifest.csv       the same rows as CSV (written at the end)
+//! DIR/features.csv       with --features: one row per ok run
+//! DIR/runs/ID.mcap       one recording per run
+//! DIR/features/ID.json   with --features: the run's feature vector
+//! ```
+
+use super::features::{Features, features};
+use super::hash::{file_sha256, sha256_hex};
+use super::manifest::{self, Appender, Row, csv_f64, csv_field, sync_dir, write_atomic};
+use super::shard::Shard;
+use super::sweep::{PlannedRun, Sweep, value_text};
+use crate::pipeline::{PipelineOptions, simulate_to_mcap};
+use crate::recording::Recording;
+use crate::report::{AnalyzeOptions, analyze};
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, HashMap, HashSet};
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+/// Options of [`run_sweep`].
+#[derive(Clone, Debug)]
+pub struct DatasetOptions {
+    /// Worker threads (default: all cores).
+    pub jobs: usize,
+    /// Only this shard's runs.
+    pub shard: Option<Shard>,
+    /// Also compute and store the analyzer's feature vector per run.
+    pub features: bool,
+    /// Redo runs recorded as failed (default: keep them as failed).
+    pub retry_failed: bool,
+    /// Draw a progress bar on stderr (the CLI sets it when stderr is a
+    /// terminal).
+    pub progress: bool,
+}
+
+impl Default for DatasetOptions {
+    fn default() -> Self {
+        Self {
+            jobs: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            shard: None,
+            features: false,
+            retry_failed: false,
+            progress: false,
+        }
+    }
+}
+
+/// Analyzer against ground truth: counts per (label, analyzer verdict).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Confusion {
+    /// label -> (analyzer found looseness, analyzer did not).
+    pub counts: BTreeMap<String, (usize, usize)>,
+}
+
+impl Confusion {
+    /// Whether a label should show looseness: the pedestal moved
+    /// (`loose_active`, `normal_lifting`).
+    pub fn expects_loose(label: &str) -> bool {
+        label == "loose_active" || label == "normal_lifting"
+    }
+
+    /// Share of runs where the analyzer's verdict matches the label.
+    pub fn accuracy(&self) -> f64 {
+        let (mut ok, mut n) = (0, 0);
+        for (l, &(yes, no)) in &self.counts {
+            n += yes + no;
+            ok += if Self::expects_loose(l) { yes } else { no };
+        }
+        ok as f64 / n.max(1) as f64
+    }
+
+    /// A small text table.
+    pub fn render(&self) -> String {
+        let mut s = format!("  {:<16} {:>10} {:>10}\n", "label", "loose", "not loose");
+        for (l, (y, n)) in &self.counts {
+            s.push_str(&format!("  {l:<16} {y:>10} {n:>10}\n"));
+        }
+        s.push_str(&format!("  accuracy {:.3}\n", self.accuracy()));
+        s
+    }
+}
+
+/// What [`run_sweep`] did.
+#[derive(Clone, Debug)]
+pub struct DatasetSummary {
+    /// Runs in the whole sweep.
+    pub total: usize,
+    /// Runs of this shard (all runs without `--shard`).
+    pub planned: usize,
+    /// Runs already finished and verified, not redone.
+    pub skipped: usize,
+    /// Runs simulated now.
+    pub ran: usize,
+    /// Manifest rows redone because the file was missing, its checksum or
+    /// its config did not match.
+    pub redone: usize,
+    /// Failed runs among this shard's rows.
+    pub failed: usize,
+    /// Every row of this directory, by run id.
+    pub rows: Vec<Row>,
+    /// Wall time, s.
+    pub wall: f64,
+    /// Simulated seconds of the runs done now.
+    pub simulated: f64,
+    /// Analyzer against labels (with features).
+    pub confusion: Option<Confusion>,
+    /// Warnings (dropped manifest rows, torn lines, analysis failures).
+    pub warnings: Vec<String>,
+}
+
+/// The plan record `sweep.json` of a dataset directory.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct PlanFile {
+    /// Format tag.
+    pub format: String,
+    /// Sweep name.
+    pub sweep: String,
+    /// sha256 of the sweep file text.
+    pub sweep_sha256: String,
+    /// sha256 over every run's `id config_sha256` line of the whole sweep.
+    pub plan_sha256: String,
+    /// Runs in the whole sweep.
+    pub total_runs: usize,
+    /// `i/N`, or null for the whole sweep.
+    pub shard: Option<String>,
+    /// Axis names (the manifest's `param.` columns), in order.
+    pub axes: Vec<String>,
+    /// Every run id of the whole sweep, in plan order.
+    pub runs: Vec<String>,
+}
+
+const FORMAT: &str = "rotordaq-dataset 1";
+
+/// Exclusive lock on `DIR/.lock` (released when the process ends, even on
+/// a kill).
+struct DirLock {
+    _file: std::fs::File,
+}
+
+impl DirLock {
+    fn take(dir: &Path) -> Result<Self, String> {
+        let p = dir.join(".lock");
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&p)
+            .map_err(|e| format!("{}: cannot open: {e}", p.display()))?;
+        #[cfg(unix)]
+        {
+            use std::os::fd::AsRawFd;
+            // SAFETY: flock on a descriptor we own; no memory is involved.
+            let r = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
+            if r != 0 {
+                return Err(format!(
+                    "{}: another `rotordaq dataset` is writing this directory",
+                    dir.display()
+                ));
+            }
+        }
+        Ok(Self { _file: file })
+    }
+}
+
+fn remove_stale_temps(dir: &Path) {
+    let Ok(rd) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in rd.flatten() {
+        let n = e.file_name().to_string_lossy().to_string();
+        if n.starts_with('.') && n.contains(".tmp-") {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
+}
+
+fn plan_file(sweep: &Sweep, plan: &[PlannedRun], shard: Option<Shard>) -> PlanFile {
+    let mut s = String::new();
+    for r in plan {
+        s.push_str(&format!("{} {}\n", r.id, r.config_sha256));
+    }
+    PlanFile {
+        format: FORMAT.into(),
+        sweep: sweep.name.clone(),
+        sweep_sha256: sweep.text_sha256(),
+        plan_sha256: sha256_hex(s.as_bytes()),
+        total_runs: plan.len(),
+        shard: shard.map(|s| s.to_string()),
+        axes: sweep.axes.iter().map(|a| a.name.clone()).collect(),
+        runs: plan.iter().map(|r| r.id.clone()).collect(),
+    }
+}
+
+fn base_row(sweep: &Sweep, p: &PlannedRun) -> Row {
+    let mut params = serde_json::Map::new();
+    for (n, v) in &p.params {
+        params.insert(
+            n.clone(),
+            serde_json::to_value(v).unwrap_or(serde_json::Value::String(value_text(v))),
+        );
+    }
+    Row {
+        run_id: p.id.clone(),
+        status: "failed".into(),
+        error: String::new(),
+        split: sweep.split.assign(sweep.seed, &p.id).into(),
+        label: String::new(),
+        configured_state: p.configured.state.into(),
+        loose_side: p.configured.side.clone(),
+        pedestal: p.configured.pedestal.clone(),
+        lifted_off: None,
+        impacts: None,
+        max_lift_m: None,
+        params,
+        path: String::new(),
+        sha256: String::new(),
+        bytes: 0,
+        seed: p.seed,
+        duration_s: p.duration,
+        run_in_s: p.run_in,
+        simulated_s: p.duration + p.run_in,
+        steps: 0,
+        config_sha256: p.config_sha256.clone(),
+    }
+}
+
+/// Sidecar `features/ID.json`.
+#[derive(Serialize, Deserialize)]
+struct FeatureFile {
+    run_id: String,
+    error: String,
+    names: Vec<String>,
+    values: Vec<Option<f64>>,
+    faults: Vec<String>,
+    loose_detected: bool,
+}
+
+fn analyze_file(path: &Path) -> Result<Features, String> {
+    let rec = Recording::open(path).map_err(|e| e.to_string())?;
+    let report = analyze(&rec, &AnalyzeOptions::default())?;
+    Ok(features(&report))
+}
+
+fn write_features(dir: &Path, id: &str, mcap: &Path) -> Result<(), String> {
+    let f = analyze_file(mcap);
+    let file = match f {
+        Ok(f) => FeatureFile {
+            run_id: id.into(),
+            error: String::new(),
+            names: f.values.iter().map(|v| v.0.clone()).collect(),
+            values: f
+                .values
+                .iter()
+                .map(|v| v.1.is_finite().then_some(v.1))
+                .collect(),
+            faults: f.faults,
+            loose_detected: f.loose_detected,
+        },
+        Err(e) => FeatureFile {
+            run_id: id.into(),
+            error: e,
+            names: Vec::new(),
+            values: Vec::new(),
+            faults: Vec::new(),
+            loose_detected: false,
+        },
+    };
+    let text = serde_json::to_string(&file).map_err(|e| e.to_string())?;
+    let p = dir.join("features").join(format!("{id}.json"));
+    write_atomic(&p, text.as_bytes()).map_err(|e| format!("{}: {e}", p.display()))
+}
+
+fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
+    p.downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| p.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "panic".into())
+}
+
+/// Simulates one run into `DIR/runs/ID.mcap` (temporary name, fsync,
+/// rename) and returns its manifest row; failures become `failed` rows.
+fn execute(sweep: &Sweep, p: &PlannedRun, dir: &Path, with_features: bool) -> Row {
+    let mut row = base_row(sweep, p);
+    let runs = dir.join("runs");
+    let fin = runs.join(format!("{}.mcap", p.id));
+    let tmp = runs.join(format!(".{}.mcap.tmp-{}", p.id, std::process::id()));
+    let fail = |mut row: Row, e: String| {
+        let _ = std::fs::remove_file(&tmp);
+        row.error = e;
+        row
+    };
+    let loaded = match sweep.load_run(p) {
+        Ok(l) => l,
+        Err(e) => return fail(row, e),
+    };
+    let opts = PipelineOptions::default();
+    let res = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        simulate_to_mcap(&loaded, &tmp, &opts)
+    }));
+    let s = match res {
+        Ok(Ok(s)) => s,
+        Ok(Err(e)) => return fail(row, e.to_string()),
+        Err(pa) => return fail(row, format!("panic: {}", panic_text(pa.as_ref()))),
+    };
+    let sync = std::fs::File::open(&tmp).and_then(|f| f.sync_all());
+    let sha = sync.and_then(|_| file_sha256(&tmp));
+    let sha = match sha {
+        Ok(h) => h,
+        Err(e) => return fail(row, format!("{}: {e}", tmp.display())),
+    };
+    if with_features && let Err(e) = write_features(dir, &p.id, &tmp) {
+        return fail(row, e);
+    }
+    if let Err(e) = std::fs::rename(&tmp, &fin).and_then(|_| sync_dir(&runs)) {
+        return fail(row, format!("{}: cannot rename: {e}", fin.display()));
+    }
+    // Ground truth of the fault's pedestal (every pedestal without a fault).
+    let m = &s.model;
+    let edges: Vec<usize> = (0..m.edges.len())
+        .filter(|&e| {
+            p.configured.pedestal.is_empty()
+                || m.pedestals[m.edges[e].pedestal].name == p.configured.pedestal
+        })
+        .collect();
+    let lifted = edges.iter().any(|&e| s.run.lifted_off[e]);
+    let max_lift = edges
+        .iter()
+        .map(|&e| s.run.max_lift[e])
+        .fold(f64::NEG_INFINITY, f64::max);
+    let impacts = s.run.impacts_in_output;
+    row.status = "ok".into();
+    row.label = sweep
+        .labels
+        .label(p.configured.state == "loose", lifted, impacts)
+        .into();
+    row.lifted_off = Some(lifted);
+    row.impacts = Some(impacts);
+    row.max_lift_m = max_lift.is_finite().then_some(max_lift);
+    row.path = format!("runs/{}.mcap", p.id);
+    row.sha256 = sha;
+    row.bytes = s.record.bytes;
+    row.steps = s.run.steps;
+    row
+}
+
+/// Maps `f` over `items` on `jobs` scoped threads, results in item order.
+pub fn par_map<T: Sync, R: Send>(items: &[T], jobs: usize, f: impl Fn(&T) -> R + Sync) -> Vec<R> {
+    let next = AtomicUsize::new(0);
+    let out: Mutex<Vec<Option<R>>> = Mutex::new((0..items.len()).map(|_| None).collect());
+    std::thread::scope(|sc| {
+        for _ in 0..jobs.max(1).min(items.len().max(1)) {
+            sc.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    if i >= items.len() {
+                        break;
+                    }
+                    let r = f(&items[i]);
+                    if let Ok(mut o) = out.lock() {
+                        o[i] = Some(r);
+                    }
+                }
+            });
+        }
+    });
+    out.into_inner()
+        .unwrap_or_default()
+        .into_iter()
+        .flatten()
+        .collect()
+}
+
+struct Progress {
+    on: bool,
+    start: Instant,
+    total: usize,
+    done: usize,
+    failed: usize,
+    last: Option<Instant>,
+}
+
+impl Progress {
+    fn draw(&mut self, force: bool) {
+        if !self.on {
+            return;
+        }
+        let now = Instant::now();
+        if !force
+            && self
+                .last
+                .is_some_and(|l| now.duration_since(l).as_secs_f64() < 0.2)
+        {
+            return;
+        }
+        self.last = Some(now);
+        let el = self.start.elapsed().as_secs_f64();
+        let frac = self.done as f64 / self.total.max(1) as f64;
+        let w = 30;
+        let fill = ((frac * w as f64) as usize).min(w);
+        let eta = if self.done > 0 {
+            fmt_secs(el / self.done as f64 * (self.total - self.done) as f64)
+        } else {
+            "--".into()
+        };
+        let failed = if self.failed > 0 {
+            format!(", {} failed", self.failed)
+        } else {
+            String::new()
+        };
+        eprint!(
+            "\r\x1b[2K[{}{}] {}/{} runs{failed}, {} elapsed, ETA {eta}",
+            "#".repeat(fill),
+            ".".repeat(w - fill),
+            self.done,
+            self.total,
+            fmt_secs(el)
+        );
+        let _ = std::io::stderr().flush();
+    }
+}
+
+/// `1h02m`, `3m05s`, `12s`.
+pub fn fmt_secs(s: f64) -> String {
+    let s = s.max(0.0).round() as u64;
+    if s >= 3600 {
+        format!("{}h{:02}m", s / 3600, (s % 3600) / 60)
+    } else if s >= 60 {
+        format!("{}m{:02}s", s / 60, s % 60)
+    } else {
+        format!("{s}s")
+    }
+}
+
+/// Whether stderr is a terminal (where the CLI draws progress).
+pub fn stderr_is_terminal() -> bool {
+    std::io::stderr().is_terminal()
+}
+
+fn io(p: &Path) -> impl Fn(std::io::Error) -> String + '_ {
+    move |e| format!("{}: {e}", p.display())
+}
+
+/// Runs (this shard of) a sweep into `dir`, resuming what is there.
+///
+/// Every run is planned and validated before the first starts. Runs whose
+/// manifest row is `ok`, whose config is unchanged and whose file matches
+/// the recorded sha256 are skipped; failed runs are kept as failed unless
+/// `retry_failed`. Each finished run is renamed into place, then its row is
+/// appended to `manifest.jsonl` and fsynced; `manifest.csv` (and
+/// `features.csv`) are rewritten at the end, all rows sorted by run id.
+pub fn run_sweep(
+    sweep: &Sweep,
+    dir: &Path,
+    opts: &DatasetOptions,
+) -> Result<DatasetSummary, String> {
+    let t0 = Instant::now();
+    let plan = sweep.plan().map_err(|e| e.to_string())?;
+    let mine: Vec<&PlannedRun> = plan
+        .iter()
+        .filter(|r| opts.shard.is_none_or(|s| s.contains(&r.id)))
+        .collect();
+    for sub in ["", "runs", "features"] {
+        let d = dir.join(sub);
+        std::fs::create_dir_all(&d).map_err(|e| format!("{}: cannot create: {e}", d.display()))?;
+    }
+    let _lock = DirLock::take(dir)?;
+    for sub in ["", "runs", "features"] {
+        remove_stale_temps(&dir.join(sub));
+    }
+    let pf = plan_file(sweep, &plan, opts.shard);
+    let plan_path = dir.join("sweep.json");
+    if let Ok(text) = std::fs::read_to_string(&plan_path)
+        && let Ok(old) = serde_json::from_str::<PlanFile>(&text)
+        && old.shard != pf.shard
+    {
+        return Err(format!(
+            "{}: this directory holds shard {} of a sweep; give the same --shard or another directory",
+            dir.display(),
+            old.shard.as_deref().unwrap_or("(none: the whole sweep)")
+        ));
+    }
+    let pj = serde_json::to_string_pretty(&pf).map_err(|e| e.to_string())?;
+    write_atomic(&plan_path, pj.as_bytes()).map_err(io(&plan_path))?;
+
+    // Resume: keep verified rows.
+    let mpath = dir.join("manifest.jsonl");
+    let (old, torn) = manifest::read_jsonl(&mpath).map_err(io(&mpath))?;
+    let mut warnings = Vec::new();
+    if torn > 0 {
+        warnings.push(format!(
+            "{}: {torn} unreadable line(s) (an interrupted write) dropped",
+            mpath.display()
+        ));
+    }
+    let by_id: HashMap<&str, &PlannedRun> = mine.iter().map(|r| (r.id.as_str(), *r)).collect();
+    let mut kept: BTreeMap<String, Row> = BTreeMap::new();
+    let (mut dropped, mut redone) = (0, 0);
+    let checks: Vec<(Row, bool)> = par_map(&old, opts.jobs, |r| {
+        let Some(p) = by_id.get(r.run_id.as_str()) else {
+            return (r.clone(), false);
+        };
+        if r.config_sha256 != p.config_sha256 {
+            return (r.clone(), false);
+        }
+        if r.status == "failed" {
+            return (r.clone(), !opts.retry_failed);
+        }
+        let f = dir.join(&r.path);
+        let good = r.status == "ok" && file_sha256(&f).is_ok_and(|h| h == r.sha256);
+        (r.clone(), good)
+    });
+    for (r, good) in checks {
+        if !by_id.contains_key(r.run_id.as_str()) {
+            dropped += 1;
+        } else if good {
+            kept.insert(r.run_id.clone(), r);
+        } else {
+            redone += 1;
+        }
+    }
+    if dropped > 0 {
+        warnings.push(format!(
+            "{dropped} manifest row(s) of runs not in this sweep{} dropped (their files stay in runs/)",
+            if opts.shard.is_some() { " shard" } else { "" }
+        ));
+    }
+    let rows_text: String = kept
+        .values()
+        .map(|r| manifest::json_line(r) + "\n")
+        .collect();
+    write_atomic(&mpath, rows_text.as_bytes()).map_err(io(&mpath))?;
+
+    // Finished runs without features get them from their file.
+    if opts.features {
+        let need: Vec<&Row> = kept
+            .values()
+            .filter(|r| {
+                r.status == "ok"
+                    && !dir
+                        .join("features")
+                        .join(format!("{}.json", r.run_id))
+                        .exists()
+            })
+            .collect();
+        for e in par_map(&need, opts.jobs, |r| {
+            write_features(dir, &r.run_id, &dir.join(&r.path))
+        }) {
+            e?;
+        }
+    }
+
+    let todo: Vec<&PlannedRun> = mine
+        .iter()
+        .copied()
+        .filter(|r| !kept.contains_key(&r.id))
+        .collect();
+    let skipped = kept.len();
+    let mut app = Appender::open(&mpath).map_err(io(&mpath))?;
+    let mut prog = Progress {
+        on: opts.progress,
+        start: Instant::now(),
+        total: todo.len(),
+        done: 0,
+        failed: 0,
+        last: None,
+    };
+    let mut simulated = 0.0;
+    let mut write_err = None;
+    let (tx, rx) = std::sync::mpsc::channel::<Row>();
+    let next = AtomicUsize::new(0);
+    std::thread::scope(|sc| {
+        for _ in 0..opts.jobs.max(1).min(todo.len().max(1)) {
+            let tx = tx.clone();
+            let (next, todo) = (&next, &todo);
+            sc.spawn(move || {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    if i >= todo.len() {
+                        break;
+                    }
+                    let row = execute(sweep, todo[i], dir, opts.features);
+                    if tx.send(row).is_err() {
+                        break;
+                    }
+                }
+            });
+        }
+        drop(tx);
+        prog.draw(true);
+        for row in rx {
+            if write_err.is_none()
+                && let Err(e) = app.append(&row)
+            {
+                write_err = Some(format!("{}: {e}", mpath.display()));
+                // Stop handing out work; runs in flight finish.
+                next.store(usize::MAX / 2, Ordering::Relaxed);
+            }
+            prog.done += 1;
+            if row.status != "ok" {
+                prog.failed += 1;
+            } else {
+                simulated += row.simulated_s;
+            }
+            kept.insert(row.run_id.clone(), row);
+            prog.draw(false);
+        }
+    });
+    if prog.on {
+        prog.draw(true);
+        eprintln!();
+    }
+    if let Some(e) = write_err {
+        return Err(e);
+    }
+    let ran = prog.done;
+    let rows: Vec<Row> = kept.into_values().collect();
+    finish_dir(dir, &rows, &pf.axes)?;
+    let confusion = if opts.features {
+        let (c, w) = write_features_csv(dir, &rows)?;
+        warnings.extend(w);
+        Some(c)
+    } else {
+        None
+    };
+    Ok(DatasetSummary {
+        total: plan.len(),
+        planned: mine.len(),
+        skipped,
+        ran,
+        redone,
+        failed: rows.iter().filter(|r| r.status != "ok").count(),
+        rows,
+        wall: t0.elapsed().as_secs_f64(),
+        simulated,
+        confusion,
+        warnings,
+    })
+}
+
+/// Rewrites `manifest.jsonl` and `manifest.csv` with `rows` (sorted).
+fn finish_dir(dir: &Path, rows: &[Row], axes: &[String]) -> Result<(), String> {
+    let mpath = dir.join("manifest.jsonl");
+    let text: String = rows.iter().map(|r| manifest::json_line(r) + "\n").collect();
+    write_atomic(&mpath, text.as_bytes()).map_err(io(&mpath))?;
+    let cpath = dir.join("manifest.csv");
+    write_atomic(&cpath, manifest::to_csv(rows, axes).as_bytes()).map_err(io(&cpath))
+}
+
+/// Writes `DIR/features.csv` from the `features/ID.json` of every ok row
+/// and returns the analyzer's agreement with the labels.
+///
+/// Columns: `run_id`, `split`, `label`, `configured_state`, the feature
+/// columns (the union over runs, in the order first met), `analyzer_loose`
+/// (1/0), `analyzer_faults` (`location/shaft:fault;...`). Missing values
+/// are `NaN`.
+pub fn write_features_csv(dir: &Path, rows: &[Row]) -> Result<(Confusion, Vec<String>), String> {
+    let mut warnings = Vec::new();
+    let mut cols: Vec<String> = Vec::new();
+    let mut seen: HashSet<String> = HashSet::new();
+    type Values = HashMap<String, Option<f64>>;
+    let mut table: Vec<(&Row, Values, FeatureFile)> = Vec::new();
+    let mut conf = Confusion::default();
+    for r in rows.iter().filter(|r| r.status == "ok") {
+        let p = dir.join("features").join(format!("{}.json", r.run_id));
+        let text = std::fs::read_to_string(&p).map_err(io(&p))?;
+        let f: FeatureFile =
+            serde_json::from_str(&text).map_err(|e| format!("{}: {e}", p.display()))?;
+        if !f.error.is_empty() {
+            warnings.push(format!("{}: analysis failed: {}", r.run_id, f.error));
+        }
+        for n in &f.names {
+            if seen.insert(n.clone()) {
+                cols.push(n.clone());
+            }
+        }
+        let map = f
+            .names
+            .iter()
+            .cloned()
+            .zip(f.values.iter().copied())
+            .collect();
+        let e = conf.counts.entry(r.label.clone()).or_default();
+        if f.loose_detected {
+            e.0 += 1;
+        } else {
+            e.1 += 1;
+        }
+        table.push((r, map, f));
+    }
+    let mut out = String::from("run_id,split,label,configured_state");
+    for c in &cols {
+        out.push(',');
+        out.push_str(&csv_field(c));
+    }
+    out.push_str(",analyzer_loose,analyzer_faults\n");
+    for (r, map, f) in &table {
+        out.push_str(&format!(
+            "{},{},{},{}",
+            csv_field(&r.run_id),
+            r.split,
+            r.label,
+            r.configured_state
+        ));
+        for c in &cols {
+            out.push(',');
+            out.push_str(&csv_f64(map.get(c).copied().flatten().unwrap_or(f64::NAN)));
+        }
+        let faults = if f.error.is_empty() {
+            f.faults.join(";")
+        } else {
+            format!("error: {}", f.error)
+        };
+        out.push_str(&format!(
+            ",{},{}\n",
+            u8::from(f.loose_detected),
+            csv_field(&faults)
+        ));
+    }
+    let p = dir.join("features.csv");
+    write_atomic(&p, out.as_bytes()).map_err(io(&p))?;
+    Ok((conf, warnings))
+}
+
+/// What [`merge`] joined.
+#[derive(Clone, Debug)]
+pub struct MergeSummary {
+    /// Runs of the sweep.
+    pub total: usize,
+    /// Rows joined.
+    pub rows: usize,
+    /// Failed runs among them.
+    pub failed: usize,
+    /// Whether `features.csv` was written (every ok run had features).
+    pub features: bool,
+}
+
+/// Joins shard directories into `out`: checks they come from the same
+/// sweep plan, that every run id of the sweep is present exactly once and
+/// none is foreign, verifies each file's sha256, hard-links (or copies) the
+/// files into `out/runs/` and writes the joined manifest.
+pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<MergeSummary, String> {
+    if inputs.is_empty() {
+        return Err("merge: no input directories".into());
+    }
+    let mut plan: Option<(PathBuf, PlanFile)> = None;
+    let mut rows: Vec<(PathBuf, Row)> = Vec::new();
+    for d in inputs {
+        if d.canonicalize()
+            .ok()
+            .is_some_and(|c| out.canonicalize().ok() == Some(c))
+        {
+            return Err(format!(
+                "merge: the output {} is also an input",
+                out.display()
+            ));
+        }
+        let pp = d.join("sweep.json");
+        let text = std::fs::read_to_string(&pp).map_err(|e| {
+            format!(
+                "{}: cannot read ({e}); is it a dataset directory?",
+                pp.display()
+            )
+        })?;
+        let pf: PlanFile =
+            serde_json::from_str(&text).map_err(|e| format!("{}: {e}", pp.display()))?;
+        if pf.format != FORMAT {
+            return Err(format!(
+                "{}: format `{}`, expected `{FORMAT}`",
+                pp.display(),
+                pf.format
+            ));
+        }
+        match &plan {
+            Some((first, p0)) if p0.plan_sha256 != pf.plan_sha256 => {
+                return Err(format!(
+                    "{} and {} come from different sweep plans (plan sha256 {} vs {})",
+                    first.display(),
+                    d.display(),
+                    &p0.plan_sha256[..12],
+                    &pf.plan_sha256[..12]
+                ));
+            }
+            Some(_) => {}
+            None => plan = Some((d.clone(), pf)),
+        }
+        let mp = d.join("manifest.jsonl");
+        let (rs, torn) = manifest::read_jsonl(&mp).map_err(io(&mp))?;
+        if torn > 0 {
+            return Err(format!(
+                "{}: {torn} unreadable line(s); rerun that shard to finish it",
+                mp.display()
+            ));
+        }
+        rows.extend(rs.into_iter().map(|r| (d.clone(), r)));
+    }
+    let Some((_, pf)) = plan else {
+        return Err("merge: no input directories".into());
+    };
+    let expected: HashSet<&str> = pf.runs.iter().map(String::as_str).collect();
+    let mut where_: HashMap<String, Vec<PathBuf>> = HashMap::new();
+    for (d, r) in &rows {
+        where_.entry(r.run_id.clone()).or_default().push(d.clone());
+    }
+    let mut problems = Vec::new();
+    let list = |v: &[String]| {
+        let mut s = v.iter().take(20).cloned().collect::<Vec<_>>().join(", ");
+        if v.len() > 20 {
+            s.push_str(&format!(", ... ({} in all)", v.len()));
+        }
+        s
+    };
+    let mut doubled: Vec<String> = where_
+        .iter()
+        .filter(|(_, d)| d.len() > 1)
+        .map(|(id, d)| {
+            let ds: Vec<String> = d.iter().map(|p| p.display().to_string()).collect();
+            format!("{id} (in {})", ds.join(" and "))
+        })
+        .collect();
+    doubled.sort();
+    if !doubled.is_empty() {
+        problems.push(format!(
+            "{} run(s) doubled: {}",
+            doubled.len(),
+            list(&doubled)
+        ));
+    }
+    let mut foreign: Vec<String> = where_
+        .keys()
+        .filter(|id| !expected.contains(id.as_str()))
+        .cloned()
+        .collect();
+    foreign.sort();
+    if !foreign.is_empty() {
+        problems.push(format!(
+            "{} run(s) not in the sweep: {}",
+            foreign.len(),
+            list(&foreign)
+        ));
+    }
+    let missing: Vec<String> = pf
+        .runs
+        .iter()
+        .filter(|id| !where_.contains_key(id.as_str()))
+        .cloned()
+        .collect();
+    if !missing.is_empty() {
+        problems.push(format!(
+            "{} of {} run(s) missing: {}",
+            missing.len(),
+            pf.total_runs,
+            list(&missing)
+        ));
+    }
+    if !problems.is_empty() {
+        return Err(format!("merge: {}", problems.join("; ")));
+    }
+    for sub in ["", "runs", "features"] {
+        let d = out.join(sub);
+        std::fs::create_dir_all(&d).map_err(|e| format!("{}: cannot create: {e}", d.display()))?;
+    }
+    let _lock = DirLock::take(out)?;
+    let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let results = par_map(&rows, jobs, |(d, r)| -> Result<bool, String> {
+        if r.status != "ok" {
+            return Ok(false);
+        }
+        let src = d.join(&r.path);
+        let h = file_sha256(&src).map_err(io(&src))?;
+        if h != r.sha256 {
+            return Err(format!(
+                "{}: sha256 {h} does not match the manifest ({}); rerun that shard",
+                src.display(),
+                r.sha256
+            ));
+        }
+        let dst = out.join(&r.path);
+        place(&src, &dst)?;
+        let fs = d.join("features").join(format!("{}.json", r.run_id));
+        let has = fs.exists();
+        if has {
+            place(
+                &fs,
+                &out.join("features").join(format!("{}.json", r.run_id)),
+            )?;
+        }
+        Ok(has)
+    });
+    let mut all_features = true;
+    for (res, (_, r)) in results.into_iter().zip(&rows) {
+        let has = res?;
+        if r.status == "ok" && !has {
+            all_features = false;
+        }
+    }
+    let mut joined: Vec<Row> = rows.into_iter().map(|(_, r)| r).collect();
+    joined.sort_by(|a, b| a.run_id.cmp(&b.run_id));
+    finish_dir(out, &joined, &pf.axes)?;
+    let merged = PlanFile {
+        shard: None,
+        ..pf.clone()
+    };
+    let pj = serde_json::to_string_pretty(&merged).map_err(|e| e.to_string())?;
+    let pp = out.join("sweep.json");
+    write_atomic(&pp, pj.as_bytes()).map_err(io(&pp))?;
+    if all_features {
+        write_features_csv(out, &joined)?;
+    }
+    Ok(MergeSummary {
+        total: pf.total_runs,
+        rows: joined.len(),
+        failed: joined.iter().filter(|r| r.status != "ok").count(),
+        features: all_features,
+    })
+}
+
+/// Hard-links `src` to `dst` (copying across file systems), atomically.
+fn place(src: &Path, dst: &Path) -> Result<(), String> {
+    let dir = dst.parent().unwrap_or(Path::new("."));
+    let name = dst
+        .file_name()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    let _ = std::fs::remove_file(&tmp);
+    if std::fs::hard_link(src, &tmp).is_err() {
+        std::fs::copy(src, &tmp).map_err(io(src))?;
+        std::fs::File::open(&tmp)
+            .and_then(|f| f.sync_all())
+            .map_err(io(&tmp))?;
+    }
+    std::fs::rename(&tmp, dst).map_err(io(dst))
+}

@@ -1,0 +1,614 @@
+//! `rotordaq dataset`: the committed 200-run sweep labelled and scored
+//! against the analyzer, resume after a kill, shards and merge, stable ids
+//! and splits, byte-identical files whatever the jobs or shard, and bad
+//! sweep files rejected before any run.
+
+use rotordaq::dataset::{DatasetOptions, Shard, Sweep, merge, run_sweep};
+use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const BIN: &str = env!("CARGO_BIN_EXE_rotordaq");
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("rotordaq-dataset-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A small, fast sweep: `samples` runs per grid point of 0.05 s run-in +
+/// 0.1 s output, loose and normal (and, with `side_a`, a second grid value
+/// of the loose side), random unbalance and speed.
+fn small_sweep(dir: &Path, samples: usize, side_a: bool) -> PathBuf {
+    let base = repo().join("configs/paper_case1_loose.toml");
+    let text = format!(
+        r#"[sweep]
+name = "small"
+base = "{}"
+seed = 11
+samples = {samples}
+
+[set]
+"run.solver.duration" = 0.1
+"run.solver.run_in" = 0.05
+
+[[axis]]
+name = "state"
+key = "run.fault.state"
+values = ["loose", "normal"]
+
+[[axis]]
+name = "side"
+key = "run.fault.loose_side"
+values = {}
+
+[[axis]]
+name = "unbalance"
+keys = ["rig.disks[0].unbalance", "rig.disks[1].unbalance"]
+draw = "log_uniform"
+from = 5e-4
+to = 3e-3
+
+[[axis]]
+name = "inner_rpm"
+key = "run.speeds.inner"
+draw = "uniform"
+from = 3800.0
+to = 4400.0
+"#,
+        base.display(),
+        if side_a { r#"["B", "A"]"# } else { r#"["B"]"# }
+    );
+    let p = dir.join("sweep.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// A minimal RFC 4180 reader (quoted fields, doubled quotes).
+fn read_csv(path: &Path) -> Vec<BTreeMap<String, String>> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut recs: Vec<Vec<String>> = Vec::new();
+    let mut field = String::new();
+    let mut rec = Vec::new();
+    let mut q = false;
+    let mut chars = text.chars().peekable();
+    while let Some(c) = chars.next() {
+        match (q, c) {
+            (true, '"') if chars.peek() == Some(&'"') => {
+                field.push('"');
+                chars.next();
+            }
+            (true, '"') => q = false,
+            (true, c) => field.push(c),
+            (false, '"') => q = true,
+            (false, ',') => rec.push(std::mem::take(&mut field)),
+            (false, '\n') => {
+                rec.push(std::mem::take(&mut field));
+                recs.push(std::mem::take(&mut rec));
+            }
+            (false, c) => field.push(c),
+        }
+    }
+    let head = recs.remove(0);
+    recs.into_iter()
+        .map(|r| {
+            assert_eq!(r.len(), head.len(), "ragged CSV row in {}", path.display());
+            head.iter().cloned().zip(r).collect()
+        })
+        .collect()
+}
+
+fn jsonl(path: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+/// sha256 by the system's `sha256sum` (an implementation independent of
+/// the crate's), or None where it is not installed.
+fn sha256sum(path: &Path) -> Option<String> {
+    let o = Command::new("sha256sum").arg(path).output().ok()?;
+    let s = String::from_utf8(o.stdout).ok()?;
+    s.split_whitespace().next().map(String::from)
+}
+
+#[test]
+fn reference_200_sweep_is_labelled_and_scored() {
+    let out = tmpdir("ref200");
+    let sweep = Sweep::load(&repo().join("configs/sweeps/reference_200.toml")).unwrap();
+    assert_eq!(sweep.run_count(), 200);
+    let opts = DatasetOptions {
+        jobs: 2,
+        features: true,
+        ..DatasetOptions::default()
+    };
+    let s = run_sweep(&sweep, &out, &opts).unwrap();
+    assert_eq!((s.ran, s.skipped, s.failed), (200, 0, 0));
+
+    // Every run labelled, and the label follows from the configured state
+    // and the ground truth columns by the documented rule.
+    let man = read_csv(&out.join("manifest.csv"));
+    assert_eq!(man.len(), 200);
+    let mut by_label: BTreeMap<String, usize> = BTreeMap::new();
+    for r in &man {
+        assert_eq!(r["status"], "ok", "{}: {}", r["run_id"], r["error"]);
+        let loose = r["configured_state"] == "loose";
+        let active = r["lifted_off"] == "true" || r["impacts"].parse::<u64>().unwrap() >= 1;
+        let want = match (loose, active) {
+            (true, true) => "loose_active",
+            (true, false) => "loose_inactive",
+            (false, false) => "normal",
+            (false, true) => "normal_lifting",
+        };
+        assert_eq!(r["label"], want, "{}", r["run_id"]);
+        *by_label.entry(want.to_string()).or_default() += 1;
+        // the tightened pedestal never leaves the foundation (preload 2 kN)
+        if !loose {
+            assert_eq!(r["lifted_off"], "false");
+            assert_eq!(r["impacts"], "0");
+        }
+        // the loosened side lifts only above ~1e-3 kg m per inner disk
+        let u: f64 = r["param.inner_unbalance"].parse().unwrap();
+        if loose && u < 0.6e-3 {
+            assert_eq!(r["label"], "loose_inactive", "{} at {u:e}", r["run_id"]);
+        }
+        if loose && u > 1.3e-3 {
+            assert_eq!(r["label"], "loose_active", "{} at {u:e}", r["run_id"]);
+        }
+        assert_eq!(
+            sha256sum(&out.join(&r["path"])).unwrap_or(r["sha256"].clone()),
+            r["sha256"]
+        );
+    }
+    println!("labels: {by_label:?}");
+    assert_eq!(by_label["normal"], 100);
+    assert!(by_label["loose_active"] >= 20 && by_label["loose_inactive"] >= 20);
+
+    // JSON Lines and CSV hold the same rows.
+    let js = jsonl(&out.join("manifest.jsonl"));
+    assert_eq!(js.len(), man.len());
+    for (j, c) in js.iter().zip(&man) {
+        for k in ["run_id", "label", "sha256", "split", "path"] {
+            assert_eq!(j[k].as_str().unwrap(), c[k]);
+        }
+        let lift: f64 = c["max_lift_m"].parse().unwrap();
+        assert_eq!(j["max_lift_m"].as_f64().unwrap(), lift);
+    }
+
+    // Splits near 0.7 / 0.15 / 0.15: binomial(200, 0.7) has sd 6.5.
+    let train = man.iter().filter(|r| r["split"] == "train").count();
+    assert!((train as i64 - 140).abs() <= 26, "train {train}");
+
+    // The analyzer against the ground truth, from features.csv.
+    let feat = read_csv(&out.join("features.csv"));
+    assert_eq!(feat.len(), 200);
+    let mut conf: BTreeMap<(String, bool), usize> = BTreeMap::new();
+    let mut wrong = Vec::new();
+    for f in &feat {
+        let said = f["analyzer_loose"] == "1";
+        *conf.entry((f["label"].clone(), said)).or_default() += 1;
+        // looseness is there to find exactly when the pedestal moved
+        let moved = f["label"] == "loose_active" || f["label"] == "normal_lifting";
+        if said != moved {
+            wrong.push(format!(
+                "{} {} -> {}",
+                f["run_id"], f["label"], f["analyzer_faults"]
+            ));
+        }
+        assert!(f["prox13x.2X1_ratio"].parse::<f64>().is_ok());
+    }
+    println!("confusion (label, analyzer found looseness) -> runs: {conf:?}");
+    println!("misclassified: {wrong:#?}");
+    let acc = 1.0 - wrong.len() as f64 / 200.0;
+    println!("analyzer accuracy {acc:.3}");
+    // A pedestal that never lifted moves like a tight one (a linear
+    // system): the analyzer must not call looseness there.
+    assert_eq!(conf.get(&("normal".into(), true)), None);
+    assert_eq!(conf.get(&("loose_inactive".into(), true)), None);
+    // Looseness that did act is found in at least 90 % of runs: the
+    // analyzer's rules were set on the paper's case 1 (side B, 4200/5400
+    // rpm); this sweep varies side, speeds, gap, bolt and noise.
+    let act = by_label["loose_active"];
+    let found = conf
+        .get(&("loose_active".into(), true))
+        .copied()
+        .unwrap_or(0);
+    assert!(found as f64 >= 0.9 * act as f64, "found {found} of {act}");
+    assert!(acc >= 0.95, "accuracy {acc}");
+    assert!((s.confusion.unwrap().accuracy() - acc).abs() < 1e-12);
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn ids_params_and_splits_stay_when_runs_are_added() {
+    let d = tmpdir("stable");
+    let p10 = small_sweep(&d, 10, false);
+    let a = Sweep::load(&p10).unwrap().plan().unwrap();
+    let p20 = small_sweep(&d, 20, true);
+    let sw = Sweep::load(&p20).unwrap();
+    let b = sw.plan().unwrap();
+    assert_eq!(a.len(), 20);
+    assert_eq!(b.len(), 80);
+    let bm: HashMap<&str, _> = b.iter().map(|r| (r.id.as_str(), r)).collect();
+    for r in &a {
+        let q = bm
+            .get(r.id.as_str())
+            .unwrap_or_else(|| panic!("{} lost", r.id));
+        assert_eq!(q.params, r.params);
+        assert_eq!(q.seed, r.seed);
+        assert_eq!(q.config_sha256, r.config_sha256);
+        assert_eq!(
+            sw.split.assign(sw.seed, &r.id),
+            sw.split.assign(sw.seed, &q.id)
+        );
+    }
+    // every id once; random draws really vary
+    let ids: BTreeSet<&str> = b.iter().map(|r| r.id.as_str()).collect();
+    assert_eq!(ids.len(), b.len());
+    let u: BTreeSet<String> = b.iter().map(|r| format!("{:?}", r.params[2].1)).collect();
+    assert_eq!(u.len(), b.len());
+    // log-uniform draws within their range, spread over it
+    let lg: Vec<f64> = b
+        .iter()
+        .map(|r| r.params[2].1.as_float().unwrap().ln())
+        .collect();
+    let (lo, hi) = (5e-4f64.ln(), 3e-3f64.ln());
+    assert!(lg.iter().all(|&x| x >= lo && x < hi));
+    let mean = lg.iter().sum::<f64>() / lg.len() as f64;
+    // uniform in log: mean (lo+hi)/2, sd of the mean (hi-lo)/sqrt(12*80) = 0.058
+    assert!((mean - 0.5 * (lo + hi)).abs() < 0.27, "{mean}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn shards_partition_the_sweep_and_merge_to_the_same_bytes() {
+    let d = tmpdir("shards");
+    let sp = small_sweep(&d, 4, false);
+    let sweep = Sweep::load(&sp).unwrap();
+    let plan: BTreeSet<String> = sweep.plan().unwrap().into_iter().map(|r| r.id).collect();
+    assert_eq!(plan.len(), 8);
+    // The union of shards is the run set, without duplicates.
+    for n in [1u64, 2, 3, 5, 8, 13] {
+        let mut seen: Vec<String> = Vec::new();
+        for i in 0..n {
+            let s = Shard { index: i, count: n };
+            seen.extend(plan.iter().filter(|id| s.contains(id)).cloned());
+        }
+        let set: BTreeSet<String> = seen.iter().cloned().collect();
+        assert_eq!(set.len(), seen.len(), "{n} shards: a run in two shards");
+        assert_eq!(set, plan, "{n} shards");
+    }
+
+    // The whole sweep on 2 workers, and 3 shards on 1 worker each, through
+    // the binary.
+    let full = d.join("full");
+    let o = Command::new(BIN)
+        .args([
+            "dataset",
+            sp.to_str().unwrap(),
+            "-o",
+            full.to_str().unwrap(),
+            "--jobs",
+            "2",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut shard_dirs = Vec::new();
+    for i in 0..3 {
+        let sd = d.join(format!("shard{i}"));
+        let o = Command::new(BIN)
+            .args(["dataset", sp.to_str().unwrap(), "-o", sd.to_str().unwrap()])
+            .args(["--jobs", "1", "--shard", &format!("{i}/3")])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        shard_dirs.push(sd);
+    }
+    let merged = d.join("merged");
+    let s = merge(&shard_dirs, &merged).unwrap();
+    assert_eq!((s.rows, s.total, s.failed), (8, 8, 0));
+    let ids: BTreeSet<String> = jsonl(&merged.join("manifest.jsonl"))
+        .iter()
+        .map(|r| r["run_id"].as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(ids, plan);
+    // Byte-identical files whatever the jobs or shard.
+    for id in &plan {
+        let a = std::fs::read(full.join(format!("runs/{id}.mcap"))).unwrap();
+        let b = std::fs::read(merged.join(format!("runs/{id}.mcap"))).unwrap();
+        assert!(a == b, "{id}: files differ between --jobs 2 and a shard");
+    }
+    assert!(
+        std::fs::read(full.join("manifest.csv")).unwrap()
+            == std::fs::read(merged.join("manifest.csv")).unwrap(),
+        "manifest.csv of the full run and of the merge differ"
+    );
+
+    // A missing shard is reported with its ids; a shard given twice is doubled.
+    let e = merge(&shard_dirs[..2], &d.join("m2")).unwrap_err();
+    let missing: Vec<&String> = plan
+        .iter()
+        .filter(|id| Shard { index: 2, count: 3 }.contains(id))
+        .collect();
+    assert!(
+        e.contains(&format!("{} of 8 run(s) missing", missing.len())),
+        "{e}"
+    );
+    for id in missing {
+        assert!(e.contains(id.as_str()), "{e}");
+    }
+    let twice = vec![
+        shard_dirs[0].clone(),
+        shard_dirs[1].clone(),
+        shard_dirs[2].clone(),
+        full.clone(),
+    ];
+    let e = merge(&twice, &d.join("m3")).unwrap_err();
+    assert!(e.contains("8 run(s) doubled"), "{e}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn killed_mid_sweep_resumes_without_redoing_or_damage() {
+    let d = tmpdir("kill");
+    let sp = small_sweep(&d, 6, false);
+    let out = d.join("out");
+    let mut child = Command::new(BIN)
+        .args([
+            "dataset",
+            sp.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+            "--jobs",
+            "1",
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let man = out.join("manifest.jsonl");
+    let t0 = std::time::Instant::now();
+    loop {
+        let n = std::fs::read_to_string(&man)
+            .map(|t| t.lines().count())
+            .unwrap_or(0);
+        if n >= 3 {
+            break;
+        }
+        if let Ok(Some(st)) = child.try_wait() {
+            panic!("the sweep ended ({st}) before it could be killed");
+        }
+        assert!(t0.elapsed().as_secs() < 300, "no progress");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+
+    // What was committed: rows whose files match their checksums.
+    // (a line torn by the kill would be skipped, as resume does)
+    let (rows, _) = rotordaq::dataset::manifest::read_jsonl(&man).unwrap();
+    assert!(rows.len() >= 3 && rows.len() < 12, "{} rows", rows.len());
+    let mut done: HashMap<String, (String, std::time::SystemTime)> = HashMap::new();
+    for r in &rows {
+        let p = out.join(&r.path);
+        let h = rotordaq::dataset::hash::file_sha256(&p).unwrap();
+        assert_eq!(h, r.sha256);
+        let mtime = std::fs::metadata(&p).unwrap().modified().unwrap();
+        done.insert(r.run_id.clone(), (h, mtime));
+    }
+    // No damaged file under a final name: every `.mcap` reads to the end.
+    for e in std::fs::read_dir(out.join("runs")).unwrap() {
+        let p = e.unwrap().path();
+        let name = p.file_name().unwrap().to_string_lossy().to_string();
+        if name.ends_with(".mcap") && !name.starts_with('.') {
+            let rec = rotordaq::recording::Recording::open(&p).unwrap();
+            assert!(!rec.truncated, "{name} is damaged");
+        }
+    }
+
+    std::thread::sleep(std::time::Duration::from_millis(50));
+    let o = Command::new(BIN)
+        .args([
+            "dataset",
+            sp.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+            "--jobs",
+            "1",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains(&format!(
+            "{} done now, {} already done, 0 redone",
+            12 - done.len(),
+            done.len()
+        )),
+        "{text}"
+    );
+    let rows = jsonl(&man);
+    assert_eq!(rows.len(), 12);
+    for r in &rows {
+        assert_eq!(r["status"], "ok");
+        let id = r["run_id"].as_str().unwrap();
+        if let Some((h, mtime)) = done.get(id) {
+            let p = out.join(r["path"].as_str().unwrap());
+            assert_eq!(r["sha256"].as_str().unwrap(), h);
+            assert_eq!(
+                &std::fs::metadata(&p).unwrap().modified().unwrap(),
+                mtime,
+                "{id} was redone"
+            );
+        }
+    }
+    // No temporary files left, and the result equals an uninterrupted run.
+    for e in std::fs::read_dir(out.join("runs")).unwrap() {
+        let n = e.unwrap().file_name().to_string_lossy().to_string();
+        assert!(!n.contains(".tmp-"), "left over: {n}");
+    }
+    let clean = d.join("clean");
+    let s = run_sweep(
+        &Sweep::load(&sp).unwrap(),
+        &clean,
+        &DatasetOptions {
+            jobs: 2,
+            ..DatasetOptions::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(s.ran, 12);
+    assert!(
+        std::fs::read(clean.join("manifest.jsonl")).unwrap() == std::fs::read(&man).unwrap(),
+        "manifest.jsonl differs from an uninterrupted run"
+    );
+
+    // A file damaged after the fact is found by its checksum and redone.
+    let victim = out.join(rows[0]["path"].as_str().unwrap());
+    let mut bytes = std::fs::read(&victim).unwrap();
+    let k = bytes.len() / 2;
+    bytes[k] ^= 0xff;
+    std::fs::write(&victim, bytes).unwrap();
+    let o = Command::new(BIN)
+        .args(["dataset", sp.to_str().unwrap(), "-o", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("1 done now, 11 already done, 1 redone"),
+        "{text}"
+    );
+    assert!(
+        std::fs::read(clean.join("manifest.jsonl")).unwrap() == std::fs::read(&man).unwrap(),
+        "manifest.jsonl differs from an uninterrupted run"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// Runs `dataset` on a sweep text and returns (success, stderr).
+fn run_bad(d: &Path, name: &str, body: &str) -> (bool, String, PathBuf) {
+    let base = repo().join("configs/paper_case1_loose.toml");
+    let text = format!(
+        "[sweep]\nbase = \"{}\"\nseed = 1\nsamples = 2\n\n{body}",
+        base.display()
+    );
+    let p = d.join(format!("{name}.toml"));
+    std::fs::write(&p, text).unwrap();
+    let out = d.join(format!("{name}-out"));
+    let o = Command::new(BIN)
+        .args(["dataset", p.to_str().unwrap(), "-o", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    (
+        o.status.success(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+        out,
+    )
+}
+
+#[test]
+fn bad_sweeps_fail_before_any_run_naming_the_axis() {
+    let d = tmpdir("bad");
+    let cases: &[(&str, &str, &[&str])] = &[
+        (
+            "unknown_key",
+            "[[axis]]\nname = \"gap\"\nkey = \"run.fault.gapp\"\nvalues = [1e-4]\n",
+            &[
+                "axis `gap`",
+                "unknown field `gapp`",
+                "bad-sweeps/unknown_key.toml:6",
+            ],
+        ),
+        (
+            "unknown_table",
+            "[[axis]]\nname = \"x\"\nkey = \"run.nosuch.x\"\nvalues = [1.0]\n",
+            &["axis `x`", "unknown field `nosuch`"],
+        ),
+        (
+            "index_out_of_range",
+            "[[axis]]\nname = \"mass\"\nkey = \"rig.disks[7].mass\"\nvalues = [1.0]\n",
+            &[
+                "axis `mass`",
+                "`rig.disks` has 4 elements, so index 7 is out of range",
+            ],
+        ),
+        (
+            "bad_root",
+            "[[axis]]\nname = \"r\"\nkey = \"solver.dt\"\nvalues = [1e-5]\n",
+            &["axis `r`", "must start with `run.` or `rig.`"],
+        ),
+        (
+            "empty_values",
+            "[[axis]]\nname = \"speed\"\nkey = \"run.speeds.inner\"\nvalues = []\n",
+            &["axis `speed`", "`values` is empty"],
+        ),
+        (
+            "empty_range",
+            "[[axis]]\nname = \"speed\"\nkey = \"run.speeds.inner\"\ndraw = \"uniform\"\nfrom = 4000.0\nto = 4000.0\n",
+            &["axis `speed`", "empty range"],
+        ),
+        (
+            "empty_grid_range",
+            "[[axis]]\nname = \"speed\"\nkey = \"run.speeds.inner\"\nfrom = 4000.0\nto = 4000.0\nsteps = 3\n",
+            &["axis `speed`", "empty range"],
+        ),
+        (
+            "zero_steps",
+            "[[axis]]\nname = \"speed\"\nkey = \"run.speeds.inner\"\nfrom = 4000.0\nto = 4400.0\nsteps = 0\n",
+            &["axis `speed`", "`steps` = 0"],
+        ),
+        (
+            "negative_gap",
+            "[[axis]]\nname = \"gap\"\nkey = \"run.fault.gap\"\nvalues = [1e-4, -1e-4]\n",
+            &["axis `gap` = -0.0001", "fault.gap"],
+        ),
+        (
+            "bad_type",
+            "[[axis]]\nname = \"state\"\nkey = \"run.fault.state\"\nvalues = [\"wobbly\"]\n",
+            &["axis `state` = wobbly", "unknown variant `wobbly`"],
+        ),
+        (
+            "random_invalid",
+            "[[axis]]\nname = \"unb\"\nkey = \"rig.disks[0].unbalance\"\ndraw = \"uniform\"\nfrom = -1e-3\nto = 1e-3\n",
+            &["axis `unb`", "disks[0].unbalance"],
+        ),
+        (
+            "reserved_seed",
+            "[[axis]]\nname = \"s\"\nkey = \"run.seed\"\nvalues = [1]\n",
+            &["axis `s`", "set by the sweep"],
+        ),
+    ];
+    let d2 = d.join("bad-sweeps");
+    std::fs::create_dir_all(&d2).unwrap();
+    for (name, body, want) in cases {
+        let (ok, err, out) = run_bad(&d2, name, body);
+        assert!(!ok, "{name}: accepted");
+        for w in *want {
+            assert!(err.contains(w), "{name}: `{w}` not in: {err}");
+        }
+        assert!(!err.contains("panicked"), "{name}: {err}");
+        assert!(!out.exists(), "{name}: output created before the check");
+    }
+    // Non-positive counts in [sweep].
+    let base = repo().join("configs/paper_case1_loose.toml");
+    for n in ["0", "-3"] {
+        let p = d2.join(format!("samples{n}.toml"));
+        std::fs::write(
+            &p,
+            format!("[sweep]\nbase = \"{}\"\nsamples = {n}\n", base.display()),
+        )
+        .unwrap();
+        let e = Sweep::load(&p).unwrap_err().to_string();
+        assert!(e.contains("sweep.samples") && e.contains(":3:"), "{e}");
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
