@@ -1,6 +1,8 @@
 //! Dataset throughput with 1 and 2 worker threads on a small sweep (8 runs
 //! of the reference rig, 0.05 s run-in + 0.2 s output, loose and normal,
-//! each to its own MCAP), and the ratio. Prints medians of several repeats.
+//! each to its own MCAP), and the ratio. Prints medians of several repeats,
+//! the CPU time per run and the cores the process actually got (CPU / wall):
+//! on a loaded machine the ratio is bounded by those.
 //!
 //!     cargo bench --bench dataset            # 3 repeats each
 //!     ROTORDAQ_BENCH_RUNS=5 cargo bench --bench dataset
@@ -8,6 +10,15 @@
 use rotordaq::dataset::{DatasetOptions, Sweep, run_sweep};
 use std::path::PathBuf;
 use std::time::Instant;
+
+/// User + system CPU time of this process, s.
+fn cpu_seconds() -> f64 {
+    // SAFETY: getrusage fills the struct we pass; no other memory is touched.
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) };
+    let tv = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    tv(u.ru_utime) + tv(u.ru_stime)
+}
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -51,26 +62,42 @@ to = 3e-3
     let mut rate = Vec::new();
     for jobs in [1usize, 2] {
         let mut walls = Vec::new();
+        let mut cpus = Vec::new();
         for k in 0..repeats {
             let dir = root.join(format!("j{jobs}-{k}"));
             let opts = DatasetOptions {
                 jobs,
                 ..DatasetOptions::default()
             };
-            let t = Instant::now();
+            let (t, c) = (Instant::now(), cpu_seconds());
             let s = run_sweep(&sweep, &dir, &opts).expect("sweep run");
             walls.push(t.elapsed().as_secs_f64());
+            cpus.push(cpu_seconds() - c);
             assert_eq!(s.ran, runs);
             let _ = std::fs::remove_dir_all(&dir);
         }
         let m = median(walls.clone());
+        let util: Vec<f64> = cpus.iter().zip(&walls).map(|(c, w)| c / w).collect();
         println!(
-            "{jobs} worker(s): {runs} runs, median {m:.3} s wall = {:.2} runs/s, repeats {:?}",
+            "{jobs} worker(s): {runs} runs, median {m:.3} s wall = {:.2} runs/s, repeats {:?}; \
+             CPU {:.2} s/run, cores in use (CPU / wall) {:?}",
             runs as f64 / m,
-            walls.iter().map(|w| format!("{w:.3}")).collect::<Vec<_>>()
+            walls.iter().map(|w| format!("{w:.3}")).collect::<Vec<_>>(),
+            median(cpus.clone()) / runs as f64,
+            util.iter().map(|u| format!("{u:.2}")).collect::<Vec<_>>()
         );
         rate.push(runs as f64 / m);
     }
     println!("throughput 2 workers / 1 worker: {:.2}x", rate[1] / rate[0]);
+    // On a shared machine the ratio is bounded by the cores the scheduler
+    // gives the process: compare with the `cores in use` figures.
+    let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+    println!(
+        "load average (1, 5, 15 min): {}",
+        load.split_whitespace()
+            .take(3)
+            .collect::<Vec<_>>()
+            .join(" ")
+    );
     let _ = std::fs::remove_dir_all(&root);
 }

@@ -612,3 +612,52 @@ fn bad_sweeps_fail_before_any_run_naming_the_axis() {
     }
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn a_diverging_run_is_recorded_as_failed_and_the_others_go_on() {
+    let d = tmpdir("diverge");
+    let base = repo().join("configs/paper_case1_loose.toml");
+    // A divergence limit of 1e-7 m is exceeded by the static sag at once.
+    let p = d.join("div.toml");
+    std::fs::write(
+        &p,
+        format!(
+            "[sweep]\nbase = \"{}\"\nsamples = 2\n[set]\n\"run.solver.duration\" = 0.05\n\
+             \"run.solver.run_in\" = 0.02\n[[axis]]\nname = \"limit\"\n\
+             key = \"run.solver.divergence_limit\"\nvalues = [0.05, 1e-7]\n",
+            base.display()
+        ),
+    )
+    .unwrap();
+    let out = d.join("out");
+    let run = |extra: &[&str]| {
+        let o = Command::new(BIN)
+            .args(["dataset", p.to_str().unwrap(), "-o", out.to_str().unwrap()])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    let text = run(&[]);
+    assert!(
+        text.contains("4 done now, 0 already done, 0 redone; 2 failed"),
+        "{text}"
+    );
+    let rows = read_csv(&out.join("manifest.csv"));
+    for r in &rows {
+        let diverging = r["param.limit"] == "1e-7";
+        assert_eq!(r["status"], if diverging { "failed" } else { "ok" });
+        if diverging {
+            assert!(r["error"].contains("diverged"), "{}", r["error"]);
+            assert_eq!((r["path"].as_str(), r["label"].as_str()), ("", ""));
+            assert!(!out.join(format!("runs/{}.mcap", r["run_id"])).exists());
+        } else {
+            assert!(out.join(&r["path"]).exists());
+        }
+    }
+    // Failed runs are deterministic: kept as failed, unless asked to retry.
+    assert!(run(&[]).contains("0 done now, 4 already done, 0 redone; 2 failed"));
+    assert!(run(&["--retry-failed"]).contains("2 done now, 2 already done, 2 redone; 2 failed"));
+    let _ = std::fs::remove_dir_all(&d);
+}

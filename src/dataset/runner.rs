@@ -18,7 +18,7 @@ use super::hash::{file_sha256, sha256_hex};
 use super::manifest::{self, Appender, Row, csv_f64, csv_field, sync_dir, write_atomic};
 use super::shard::Shard;
 use super::sweep::{PlannedRun, Sweep, value_text};
-use crate::pipeline::{PipelineOptions, simulate_to_mcap};
+use crate::pipeline::{PipelineError, PipelineOptions, simulate_to_mcap};
 use crate::recording::Recording;
 use crate::report::{AnalyzeOptions, analyze};
 use serde::{Deserialize, Serialize};
@@ -311,6 +311,9 @@ fn execute(sweep: &Sweep, p: &PlannedRun, dir: &Path, with_features: bool) -> Ro
     }));
     let s = match res {
         Ok(Ok(s)) => s,
+        // (the partial recording the pipeline keeps is removed with the
+        // temporary file)
+        Ok(Err(PipelineError::Run(e))) => return fail(row, e.to_string()),
         Ok(Err(e)) => return fail(row, e.to_string()),
         Err(pa) => return fail(row, format!("panic: {}", panic_text(pa.as_ref()))),
     };
