@@ -568,7 +568,9 @@ impl Sweep {
             })
             .collect();
         let points: usize = sizes.iter().product();
-        let mut out = Vec::with_capacity(points * self.samples as usize);
+        // (id, axis values, simulation seed)
+        type Draft = (String, Vec<(String, toml::Value)>, u64);
+        let mut drafts: Vec<Draft> = Vec::with_capacity(points * self.samples as usize);
         let mut seen = std::collections::HashMap::new();
         for p in 0..points {
             // Mixed-radix index, last axis fastest.
@@ -622,38 +624,51 @@ impl Sweep {
                     })
                     .collect();
                 let seed = u63(derive(self.seed, &id, "simulation"));
-                let loaded = self.build(&params, seed, &id).map_err(|e| {
-                    let culprit = self.axes.iter().zip(&params).find(|(a, v)| {
-                        self.build_with(&[*a], &[(a.name.clone(), v.1.clone())], seed, &id)
-                            .is_err()
-                    });
-                    let list: Vec<String> = params
-                        .iter()
-                        .map(|(n, v)| format!("{n} = {}", value_text(v)))
-                        .collect();
-                    let (line, who) = match culprit {
-                        Some((a, _)) => (a.line, format!("axis `{}`", a.name)),
-                        None => (None, "the combination of axis values".to_string()),
-                    };
-                    SweepError {
-                        file: self.file.clone(),
-                        line,
-                        message: format!(
-                            "run {id} ({}): {who} makes the config invalid: {e}",
-                            list.join(", ")
-                        ),
-                    }
-                })?;
-                out.push(PlannedRun {
-                    id,
-                    params,
-                    seed,
-                    config_sha256: config_sha256(&loaded),
-                    configured: Configured::of(&loaded.run),
-                    duration: loaded.run.solver.duration,
-                    run_in: loaded.run.solver.run_in,
-                });
+                drafts.push((id, params, seed));
             }
+        }
+        // Build and validate every run, in parallel (about 1 ms each).
+        let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let built = super::runner::par_map(&drafts, jobs, |(id, params, seed)| {
+            self.build(params, *seed, id).map(|loaded| PlannedRun {
+                id: id.clone(),
+                params: params.clone(),
+                seed: *seed,
+                config_sha256: config_sha256(&loaded),
+                configured: Configured::of(&loaded.run),
+                duration: loaded.run.solver.duration,
+                run_in: loaded.run.solver.run_in,
+            })
+        });
+        let mut out = Vec::with_capacity(built.len());
+        for (r, (id, params, seed)) in built.into_iter().zip(&drafts) {
+            let e = match r {
+                Ok(p) => {
+                    out.push(p);
+                    continue;
+                }
+                Err(e) => e,
+            };
+            let culprit = self.axes.iter().zip(params).find(|(a, v)| {
+                self.build_with(&[*a], &[(a.name.clone(), v.1.clone())], *seed, id)
+                    .is_err()
+            });
+            let list: Vec<String> = params
+                .iter()
+                .map(|(n, v)| format!("{n} = {}", value_text(v)))
+                .collect();
+            let (line, who) = match culprit {
+                Some((a, _)) => (a.line, format!("axis `{}`", a.name)),
+                None => (None, "the combination of axis values".to_string()),
+            };
+            return Err(SweepError {
+                file: self.file.clone(),
+                line,
+                message: format!(
+                    "run {id} ({}): {who} makes the config invalid: {e}",
+                    list.join(", ")
+                ),
+            });
         }
         Ok(out)
     }
