@@ -582,6 +582,11 @@ fn bad_sweeps_fail_before_any_run_naming_the_axis() {
             &["axis `unb`", "disks[0].unbalance"],
         ),
         (
+            "sample_rate_too_high",
+            "[[axis]]\nname = \"fs\"\nkey = \"run.daq.devices[0].sample_rate\"\nvalues = [10240, 40960.0]\n",
+            &["axis `fs` = 40960.0", "sample_rate <= 1 / (4 dt)"],
+        ),
+        (
             "reserved_seed",
             "[[axis]]\nname = \"s\"\nkey = \"run.seed\"\nvalues = [1]\n",
             &["axis `s`", "set by the sweep"],

@@ -745,6 +745,7 @@ impl Sweep {
             rig_source,
         };
         loaded.revalidate().map_err(|e| e.to_string())?;
+        check_acquisition(&loaded)?;
         Ok(loaded)
     }
 
@@ -760,6 +761,24 @@ pub fn config_sha256(loaded: &LoadedRun) -> String {
     b.push(0);
     b.extend_from_slice(loaded.rig_source.text.as_bytes());
     super::hash::sha256_hex(&b)
+}
+
+/// The checks `simulate` makes before stepping: the model builds and the
+/// acquisition setup fits it and the solver step (e.g. a sample rate above
+/// 1 / (4 dt)).
+fn check_acquisition(loaded: &LoadedRun) -> Result<(), String> {
+    let model = crate::model::Model::build(&loaded.rig, loaded.run.fault.as_ref())
+        .map_err(|e| e.to_string())?;
+    let speeds = crate::solver::SpeedProfile::from_run(&loaded.run, &model);
+    crate::daq::Acquisition::new(
+        &loaded.run.daq,
+        &model,
+        &speeds,
+        loaded.run.solver.dt,
+        loaded.run.seed,
+    )
+    .map(|_| ())
+    .map_err(|e| format!("{}: {e}", loaded.run_source.path.display()))
 }
 
 fn check_reserved(p: &KeyPath) -> Result<(), String> {
