@@ -20,6 +20,23 @@ fn cpu_seconds() -> f64 {
     tv(u.ru_utime) + tv(u.ru_stime)
 }
 
+/// A CPU-bound loop (no memory traffic, no locks), s of wall time.
+fn spin(threads: usize) -> f64 {
+    let t = Instant::now();
+    std::thread::scope(|sc| {
+        for k in 0..threads {
+            sc.spawn(move || {
+                let mut x = 1.0 + k as f64 * 1e-9;
+                for _ in 0..300_000_000u64 {
+                    x = x * 1.000_000_001 + 1e-12;
+                }
+                std::hint::black_box(x)
+            });
+        }
+    });
+    t.elapsed().as_secs_f64()
+}
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
@@ -90,7 +107,14 @@ to = 3e-3
     }
     println!("throughput 2 workers / 1 worker: {:.2}x", rate[1] / rate[0]);
     // On a shared machine the ratio is bounded by the cores the scheduler
-    // gives the process: compare with the `cores in use` figures.
+    // gives the process: compare with the `cores in use` figures and with
+    // the same ratio for a lock-free arithmetic loop, measured right after.
+    let (one, two) = (spin(1), spin(2));
+    println!(
+        "control, a CPU-bound loop: 1 thread {one:.2} s, 2 threads (twice the work) {two:.2} s: \
+         throughput ratio {:.2}x (the machine's ceiling now)",
+        2.0 * one / two
+    );
     let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
     println!(
         "load average (1, 5, 15 min): {}",
