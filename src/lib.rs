@@ -10,6 +10,7 @@ pub mod analysis;
 pub mod compare;
 pub mod config;
 pub mod daq;
+pub mod dataset;
 pub mod diagnosis;
 pub mod import;
 pub mod linalg;
