@@ -440,50 +440,28 @@ const BRITO: &str = concat!(
     "/../shared/real/mendeley_mechanical_faults_brito2023/"
 );
 
-/// A Brito CSV (timestamp + 4 accelerometer columns, 25 kHz) as an MCAP.
-/// To be replaced by `rotordaq import` with a `configs/import/` mapping.
+/// A Brito CSV imported by `rotordaq import` with its committed mapping
+/// (`configs/import/brito2023_*.toml`).
 fn brito_mcap(file: &str) -> PathBuf {
-    let text = std::fs::read_to_string(Path::new(BRITO).join(file)).unwrap();
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    assert_eq!(header[0], "timestamp");
-    let mut cols = vec![Vec::new(); header.len() - 1];
-    for l in lines.filter(|l| !l.trim().is_empty()) {
-        for (c, v) in cols.iter_mut().zip(l.split(',').skip(1)) {
-            c.push(v.trim().parse::<f64>().unwrap());
-        }
-    }
-    assert_eq!(cols[0].len(), 25_000);
+    let map = match file {
+        "real-healthy.csv" => "brito2023_healthy.toml",
+        _ => "brito2023_imbalance.toml",
+    };
     let path = tmp(&file.replace(".csv", ".mcap"));
-    let mut rec = Recorder::create(&path, RecorderOptions::new()).unwrap();
-    let list: Vec<Value> = header[1..]
-        .iter()
-        .map(|n| serde_json::json!({"name": n, "kind": "accelerometer"}))
-        .collect();
-    let mut daq = BTreeMap::new();
-    daq.insert("channels".to_string(), Value::Array(list).to_string());
-    rec.add_metadata("daq", daq).unwrap();
-    let scale = 1e-7;
-    for (n, x) in header[1..].iter().zip(&cols) {
-        let id = rec
-            .add_waveform_channel(&WaveformChannel {
-                topic: waveform_topic("real", n),
-                name: n.to_string(),
-                unit: "unknown".into(),
-                scale,
-                offset: 0.0,
-                format: SampleFormat::S32Le,
-                sample_rate: 25_000.0,
-            })
-            .unwrap();
-        let codes: Vec<i32> = x.iter().map(|v| (v / scale).round() as i32).collect();
-        for (b, c) in codes.chunks(5000).enumerate() {
-            let first = (b * 5000) as u64;
-            rec.write_block(id, first as f64 / 25e3, 1.0 / 25e3, first, c)
-                .unwrap();
-        }
-    }
-    rec.finish().unwrap();
+    let o = bin()
+        .arg("import")
+        .arg(Path::new(BRITO).join(file))
+        .arg("--map")
+        .arg(
+            Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("configs/import")
+                .join(map),
+        )
+        .arg("-o")
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     path
 }
 

@@ -75,7 +75,11 @@ pub fn run(args: Args) -> CliResult {
         .into());
     }
     let n = waves.iter().map(|w| w.values.len()).min().unwrap_or(0);
-    let tmp = args.out.with_extension("partial");
+    // `OUT.partial` next to OUT (the whole name kept: `x.csv` and `x.wav`
+    // exported side by side must not share one temporary file).
+    let mut tmp_name = args.out.clone().into_os_string();
+    tmp_name.push(".partial");
+    let tmp = std::path::PathBuf::from(tmp_name);
     match args.format {
         Format::Csv => write_csv(&tmp, &waves, n)?,
         Format::Wav => write_wav(&tmp, &rec, &waves, &names, n, args.wav_sample)?,
