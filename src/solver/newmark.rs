@@ -19,6 +19,12 @@ use crate::model::{Model, Regime, dot, pedestal};
 /// An edge is out of its regime's interval once beyond it by this much, m.
 pub const EVENT_TOL: f64 = 1e-12;
 
+/// Sub-steps split a step only at multiples of `dt / QUANTA`, so that every
+/// sub-step length has a factorization cached per contact state; the last
+/// stretch to an event (shorter than one quantum) is a second-order Taylor
+/// sliver on which the crossing is solved exactly.
+pub const QUANTA: usize = 64;
+
 /// Integration parameters (rapier-style: every field with unit and default).
 #[derive(Clone, Copy, Debug)]
 pub struct NewmarkParams {
@@ -104,7 +110,9 @@ struct ContactState {
     regimes: Vec<Regime>,
     k: BandMatrix,
     f_const: Vec<f64>,
-    lu: Option<BandLu>,
+    /// Effective-stiffness factors for sub-step lengths `m dt / QUANTA`,
+    /// index m (QUANTA is the whole step), built on first use.
+    lus: Vec<Option<BandLu>>,
 }
 
 /// The time integrator: state (t, u, v, a) and the machinery to advance it.
@@ -221,7 +229,7 @@ impl<'a> Integrator<'a> {
             regimes: regimes.to_vec(),
             k: band(&self.model.stiffness_in(regimes), b),
             f_const: self.model.edge_constant_force(regimes),
-            lu: None,
+            lus: (0..=QUANTA).map(|_| None).collect(),
         });
         self.states.len() - 1
     }
@@ -290,28 +298,152 @@ impl<'a> Integrator<'a> {
             self.accelerations_from_equilibrium(true);
             return Ok(());
         }
-        let lu_tmp;
-        let lu: &BandLu = if nominal {
-            if self.states[self.cur].lu.is_none() {
-                let lu = self
-                    .effective(&self.states[self.cur].k, h)
-                    .ok_or_else(|| SolverError::Singular("effective stiffness".into()))?;
-                self.stats.factorizations += 1;
-                self.states[self.cur].lu = Some(lu);
-            }
-            self.load(self.t + h);
-            self.states[self.cur]
-                .lu
-                .as_ref()
-                .ok_or_else(|| SolverError::Singular("effective stiffness".into()))?
-        } else {
-            lu_tmp = self
+        if nominal {
+            return self.trial_grid(QUANTA);
+        }
+        let lu = self
+            .effective(&self.states[self.cur].k, h)
+            .ok_or_else(|| SolverError::Singular("effective stiffness".into()))?;
+        self.stats.factorizations += 1;
+        self.load(self.t + h);
+        self.newmark_update(h, &lu, false);
+        Ok(())
+    }
+
+    /// Trial Newmark step of length `m dt / QUANTA` with the cached factors.
+    fn trial_grid(&mut self, m: usize) -> Result<(), SolverError> {
+        self.ensure_lu(m)?;
+        let h = m as f64 * self.quantum();
+        self.load(self.t + h);
+        let cur = self.cur;
+        if let Some(lu) = self.states[cur].lus[m].take() {
+            self.newmark_update(h, &lu, m == QUANTA);
+            self.states[cur].lus[m] = Some(lu);
+        }
+        Ok(())
+    }
+
+    /// Length of one quantum, s (exact: QUANTA is a power of two).
+    fn quantum(&self) -> f64 {
+        self.p.dt / QUANTA as f64
+    }
+
+    /// Factorizes the effective stiffness of the current state for the
+    /// sub-step `m dt / QUANTA` unless cached.
+    fn ensure_lu(&mut self, m: usize) -> Result<(), SolverError> {
+        if self.states[self.cur].lus[m].is_none() {
+            let h = m as f64 * self.quantum();
+            let lu = self
                 .effective(&self.states[self.cur].k, h)
                 .ok_or_else(|| SolverError::Singular("effective stiffness".into()))?;
             self.stats.factorizations += 1;
-            self.load(self.t + h);
-            &lu_tmp
-        };
+            self.states[self.cur].lus[m] = Some(lu);
+        }
+        Ok(())
+    }
+
+    /// Second-order Taylor sliver of length `s` (shorter than a quantum)
+    /// from (u, v, a) into (u1, v1, a1): `u1 = u + s v + s^2 a / 2` (the
+    /// displacement on which crossings are solved exactly), trapezoidal
+    /// velocity `v1 = v + s (a + a1) / 2`, and `a1` from equilibrium.
+    fn trial_taylor(&mut self, s: f64) {
+        self.load(self.t + s);
+        for i in 0..self.u.len() {
+            self.u1[i] = self.u[i] + s * self.v[i] + 0.5 * s * s * self.a[i];
+            self.v1[i] = self.v[i] + s * self.a[i];
+        }
+        self.accelerations_from_equilibrium(true);
+        for i in 0..self.u.len() {
+            self.v1[i] = self.v[i] + 0.5 * s * (self.a[i] + self.a1[i]);
+        }
+        self.accelerations_from_equilibrium(true);
+    }
+
+    /// The earliest crossing of an interval boundary on the Taylor path of
+    /// length `l` (see `trial_taylor`): (edge, upper?, s). An edge counts
+    /// when it ends the sliver beyond its interval by more than EVENT_TOL;
+    /// its crossing is the first root of `violation - EVENT_TOL / 2` of the
+    /// quadratic lift path, found by bisection to rounding.
+    fn taylor_event(&self, l: f64) -> Option<(usize, bool, f64)> {
+        let mut best: Option<(usize, bool, f64)> = None;
+        for (e, edge) in self.model.edges.iter().enumerate() {
+            let (d0, d1, d2) = (
+                dot(&edge.lift, &self.u),
+                dot(&edge.lift, &self.v),
+                0.5 * dot(&edge.lift, &self.a),
+            );
+            let (lo, hi) = edge.law.bounds(self.states[self.cur].regimes[e]);
+            for upper in [false, true] {
+                let bound = if upper { hi } else { lo };
+                if !bound.is_finite() {
+                    continue;
+                }
+                let sg = if upper { 1.0 } else { -1.0 };
+                let f = |s: f64| sg * (d0 + s * (d1 + s * d2) - bound) - 0.5 * EVENT_TOL;
+                if f(l) <= 0.5 * EVENT_TOL {
+                    continue;
+                }
+                let s = if f(0.0) >= 0.0 {
+                    0.0
+                } else {
+                    // first sign change: before the turning point if the
+                    // path is already outside there
+                    let turn = if d2 != 0.0 { -d1 / (2.0 * d2) } else { -1.0 };
+                    let mut hi_s = if turn > 0.0 && turn < l && f(turn) > 0.0 {
+                        turn
+                    } else {
+                        l
+                    };
+                    let mut lo_s = 0.0;
+                    for _ in 0..200 {
+                        let mid = 0.5 * (lo_s + hi_s);
+                        if mid <= lo_s || mid >= hi_s {
+                            break;
+                        }
+                        if f(mid) > 0.0 {
+                            hi_s = mid;
+                        } else {
+                            lo_s = mid;
+                        }
+                    }
+                    // land just inside the tolerance band beyond the boundary
+                    if f(hi_s).abs() <= f(lo_s).abs() {
+                        hi_s
+                    } else {
+                        lo_s
+                    }
+                };
+                if best.is_none_or(|b| s < b.2) {
+                    best = Some((e, upper, s));
+                }
+            }
+        }
+        best
+    }
+
+    /// Advances by the Taylor sliver `l`, stopping at (and handling) the
+    /// first crossing inside it. Returns whether an event happened.
+    fn advance_taylor(&mut self, l: f64) -> bool {
+        match self.taylor_event(l) {
+            Some((e, upper, s)) => {
+                self.trial_taylor(s);
+                self.stats.event_solves += 1;
+                self.commit(s);
+                self.handle_event(e, upper);
+                true
+            }
+            None => {
+                self.trial_taylor(l);
+                self.stats.event_solves += 1;
+                self.commit(l);
+                false
+            }
+        }
+    }
+
+    /// The Newmark update of length `h` with the factors `lu` of its
+    /// effective stiffness; the load at the end is already in `self.f`.
+    fn newmark_update(&mut self, h: f64, lu: &BandLu, nominal: bool) {
         let (g, bt) = (self.p.gamma, self.p.beta);
         let a0 = 1.0 / (bt * h * h);
         let a1 = g / (bt * h);
@@ -344,7 +476,6 @@ impl<'a> Integrator<'a> {
             // same a1 in exact arithmetic, without the cancellation.
             self.accelerations_from_equilibrium(true);
         }
-        Ok(())
     }
 
     fn commit(&mut self, h: f64) {
@@ -542,27 +673,74 @@ impl<'a> Integrator<'a> {
             self.update_speeds();
         }
         let t_end = self.t0 + (self.stats.steps + 1) as f64 * self.p.dt;
+        let q = self.quantum();
         let mut events = 0;
         loop {
             let h = t_end - self.t;
             if h <= 1e-9 * self.p.dt {
                 break;
             }
-            self.trial(h)?;
-            match self.find_violation(h) {
-                None => {
-                    self.commit(h);
-                    break;
-                }
-                Some((e, upper, guess)) => {
-                    let tau = self.locate(e, upper, h, guess)?;
-                    self.commit(tau * h);
-                    self.handle_event(e, upper);
+            // Off the quantum grid (after an event): a Taylor sliver back on it.
+            let m = ((h / q + 1e-6).floor() as usize).min(QUANTA);
+            let r = h - m as f64 * q;
+            if m == 0 || r > 1e-9 * self.p.dt {
+                if self.advance_taylor(if m == 0 { h } else { r }) {
                     events += 1;
-                    if events > 200 {
-                        return Err(SolverError::Chatter { t: self.t });
+                }
+            } else {
+                self.trial_grid(m)?;
+                match self.find_violation(m as f64 * q) {
+                    None => {
+                        self.commit(m as f64 * q);
+                        // land exactly on the step's end
+                        if m == QUANTA || t_end - self.t <= 1e-9 * self.p.dt {
+                            break;
+                        }
+                        continue;
+                    }
+                    Some((_, _, tau)) => {
+                        // Newmark (cached factors) to the last grid point
+                        // before the crossing, then locate it inside one
+                        // quantum on the Taylor path.
+                        let mut j = ((tau * m as f64).floor() as usize).min(m - 1);
+                        while j > 0 {
+                            self.trial_grid(j)?;
+                            self.stats.event_solves += 1;
+                            if self.find_violation(j as f64 * q).is_none() {
+                                self.commit(j as f64 * q);
+                                break;
+                            }
+                            j /= 2;
+                        }
+                        if let Some((e, upper, s)) = self.taylor_event(q) {
+                            self.trial_taylor(s);
+                            self.stats.event_solves += 1;
+                            self.commit(s);
+                            self.handle_event(e, upper);
+                        } else {
+                            // the Taylor path stays inside over this quantum:
+                            // locate on the Newmark path (refactorizes)
+                            self.trial_grid(1)?;
+                            self.stats.event_solves += 1;
+                            match self.find_violation(q) {
+                                None => {
+                                    self.commit(q);
+                                    continue;
+                                }
+                                Some((e, upper, guess)) => {
+                                    self.stats.locate_fallbacks += 1;
+                                    let tau = self.locate(e, upper, q, guess)?;
+                                    self.commit(tau * q);
+                                    self.handle_event(e, upper);
+                                }
+                            }
+                        }
                     }
                 }
+                events += 1;
+            }
+            if events > 200 {
+                return Err(SolverError::Chatter { t: self.t });
             }
         }
         self.t = t_end;
@@ -587,7 +765,7 @@ impl<'a> Integrator<'a> {
             self.c = band(&self.model.damping_at(&w), b);
             self.c_omegas = w;
             for s in &mut self.states {
-                s.lu = None;
+                s.lus.iter_mut().for_each(|l| *l = None);
             }
         }
     }
