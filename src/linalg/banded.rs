@@ -8,29 +8,6 @@
 
 use super::Dense;
 
-/// Dot product with four partial sums (lets the compiler use SIMD lanes;
-/// the summation order is fixed, so results are deterministic).
-#[inline(always)]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len().min(b.len());
-    let (a, b) = (&a[..n], &b[..n]);
-    let mut acc = [0.0f64; 4];
-    let ca = a.chunks_exact(4);
-    let cb = b.chunks_exact(4);
-    let (ra, rb) = (ca.remainder(), cb.remainder());
-    for (x, y) in ca.zip(cb) {
-        acc[0] += x[0] * y[0];
-        acc[1] += x[1] * y[1];
-        acc[2] += x[2] * y[2];
-        acc[3] += x[3] * y[3];
-    }
-    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-    for (x, y) in ra.iter().zip(rb) {
-        s += x * y;
-    }
-    s
-}
-
 /// A square band matrix with equal lower and upper half-bandwidth `b`.
 #[derive(Clone, Debug)]
 pub struct BandMatrix {
@@ -38,6 +15,9 @@ pub struct BandMatrix {
     b: usize,
     w: usize,
     data: Vec<f64>,
+    /// The band by diagonals: `diag[j n + i] = A[i, i - b + j]` (zero outside
+    /// the matrix), for products that sweep whole diagonals.
+    diag: Vec<f64>,
 }
 
 impl BandMatrix {
@@ -51,7 +31,24 @@ impl BandMatrix {
                 data[i * w + (j + b - i)] = a.get(i, j);
             }
         }
-        Self { n, b, w, data }
+        Self::from_rows(n, b, data)
+    }
+
+    fn from_rows(n: usize, b: usize, data: Vec<f64>) -> Self {
+        let w = 2 * b + 1;
+        let mut diag = vec![0.0; n * w];
+        for i in 0..n {
+            for j in 0..w {
+                diag[j * n + i] = data[i * w + j];
+            }
+        }
+        Self {
+            n,
+            b,
+            w,
+            data,
+            diag,
+        }
     }
 
     /// Order.
@@ -74,12 +71,7 @@ impl BandMatrix {
                 *d += s * v;
             }
         }
-        BandMatrix {
-            n: first.n,
-            b: first.b,
-            w: first.w,
-            data,
-        }
+        BandMatrix::from_rows(first.n, first.b, data)
     }
 
     /// `y = self * x`.
@@ -113,14 +105,24 @@ impl BandMatrix {
         Self::mul_vec2_padded_impl(a, xp, bm, zp, y)
     }
 
+    /// Diagonal sweeps: `y[i] += A_j[i] x[i + j] + B_j[i] z[i + j]` for each
+    /// diagonal j in turn; every inner loop is a plain vectorizable stream
+    /// (no horizontal sums), and the summation order is fixed.
     #[inline(always)]
     fn mul_vec2_padded_impl(a: &Self, xp: &[f64], bm: &Self, zp: &[f64], y: &mut [f64]) {
         debug_assert_eq!(a.b, bm.b);
         let (n, w) = (a.n, a.w);
         debug_assert!(xp.len() >= n + 2 * a.b && zp.len() >= n + 2 * a.b);
-        for i in 0..n {
-            let r = i * w..(i + 1) * w;
-            y[i] = dot(&a.data[r.clone()], &xp[i..i + w]) + dot(&bm.data[r], &zp[i..i + w]);
+        let y = &mut y[..n];
+        y.fill(0.0);
+        for j in 0..w {
+            let ad = &a.diag[j * n..(j + 1) * n];
+            let bd = &bm.diag[j * n..(j + 1) * n];
+            let xs = &xp[j..j + n];
+            let zs = &zp[j..j + n];
+            for i in 0..n {
+                y[i] += ad[i] * xs[i] + bd[i] * zs[i];
+            }
         }
     }
 
