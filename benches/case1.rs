@@ -20,18 +20,24 @@ fn bench(name: &str, runs: usize) -> f64 {
     let mut walls = Vec::new();
     let mut steps = 0;
     let mut events = 0;
+    let mut stats = rotordaq::solver::Stats::default();
     for _ in 0..runs {
         let t = Instant::now();
         let (_, s) = run(&loaded, |_, _| Ok(())).expect("run");
         walls.push(t.elapsed().as_secs_f64());
         steps = s.steps;
         events = s.stats.regime_changes + s.impacts;
+        stats = s.stats;
     }
     let m = median(walls.clone());
     println!(
         "{name:<26} {steps} steps, {events} contact events: median {m:.3} s wall ({:.3e} steps/s), runs {:?}",
         steps as f64 / m,
         walls.iter().map(|w| format!("{w:.3}")).collect::<Vec<_>>()
+    );
+    println!(
+        "{:<26} {} event sub-steps, {} factorizations, {} location fallbacks",
+        "", stats.event_solves, stats.factorizations, stats.locate_fallbacks
     );
     m
 }
