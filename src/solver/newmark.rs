@@ -3,12 +3,14 @@
 //!
 //! Within one contact state (the regime of every edge) the system is linear,
 //! so its effective stiffness `K + a0 M + a1 C` is factorized once per state
-//! and cached. After each trial step the edge lifts are checked against the
-//! state's intervals; when an edge has left its interval, the crossing is
-//! located inside the step (Illinois iteration on the Newmark sub-step
-//! length) and the step is split there: sub-step to the crossing in the old
-//! state, switch state (and apply the impact, eqs. (13)-(18)), finish the
-//! step in the new state. The contact state therefore never lags.
+//! and sub-step length and cached; sub-steps are whole multiples of
+//! `dt / QUANTA`. After each trial step the edge lifts are checked against
+//! the state's intervals; when an edge has left its interval, a Hermite
+//! estimate of the crossing picks the last grid point before it, a cached
+//! Newmark sub-step reaches that point and a Taylor sliver (on which the
+//! crossing is solved exactly) reaches the crossing; the state is switched
+//! (and the impact applied, eqs. (13)-(18)), a sliver returns to the grid and
+//! cached sub-steps finish the step. The contact state therefore never lags.
 
 use super::SolverError;
 use super::excitation::{SpeedProfile, add_unbalance};
