@@ -11,6 +11,8 @@ pub mod orbit;
 pub mod peaks;
 pub mod spectrum;
 pub mod speed;
+pub mod synchronous;
+pub mod waterfall;
 pub mod waveform;
 pub mod window;
 

@@ -681,7 +681,31 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
         }
     }
 
+    // Keyphasor-synchronous tests of 1/2 X and 1/3 X (period 2 and 3).
+    let t0_of = |name: &str| {
+        rec.waveforms
+            .iter()
+            .find(|w| w.name == name)
+            .map_or(0.0, |w| w.t_start)
+    };
+    let sync_channels: Vec<(&str, &[f64], f64, f64)> = analysed
+        .iter()
+        .map(|a| {
+            let n = a.report.name.as_str();
+            (n, a.values.as_slice(), a.fs, t0_of(n))
+        })
+        .collect();
+    let tol_hz = cfg.spectrum.label_tolerance_bins
+        * analysed
+            .first()
+            .map_or(0.0, |a| a.report.spectrum.resolution_hz);
+    let subharmonic_tests =
+        super::subharmonic::subharmonic_tests(rec, &shafts, &sync_channels, tol_hz);
+    let waterfall = super::waterfall::speed_variation(rec);
+
     Ok(Report {
+        subharmonic_tests,
+        waterfall,
         report_version: 1,
         file,
         truncated: rec.truncated,

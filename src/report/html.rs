@@ -454,7 +454,8 @@ svg{display:block;margin:6px 0;max-width:100%;height:auto}\
 .trace{fill:none;stroke:#1f5fbf;stroke-width:1}.trace2{fill:none;stroke:#d9480f;stroke-width:1.6}\
 .trace3{fill:none;stroke:#2b8a3e;stroke-width:1.6}.rev{fill:none;stroke:#d9480f;stroke-width:1}\
 .peak{fill:#b42318}.zero{stroke:#444;stroke-width:1}.legend{font-size:11px}\
-.pair{display:flex;flex-wrap:wrap;gap:12px}";
+.pair{display:flex;flex-wrap:wrap;gap:12px}\
+.order{fill:none;stroke:#fff;stroke-width:1.2;stroke-dasharray:5 3}.ol{font-size:11px;fill:#fff;font-weight:bold}";
 
 /// Renders the report and plots of `rec` as one self-contained HTML page.
 pub fn render_html(report: &Report, rec: &Recording) -> Result<String, String> {
@@ -568,6 +569,14 @@ pub fn render_html(report: &Report, rec: &Recording) -> Result<String, String> {
         let _ = write!(s, "<p>orders / 1X: {}</p>", escape(&ords.join(", ")));
     }
 
+    subharmonic_section(&mut s, report);
+    let fs_max = report
+        .channels
+        .iter()
+        .map(|c| c.sample_rate_hz)
+        .fold(0.0f64, f64::max);
+    super::waterfall::waterfall_section(&mut s, report, rec, fmax_of(report, fs_max))?;
+
     if !report.orbits.is_empty() {
         s.push_str("<h2>Orbits</h2>");
     }
@@ -580,6 +589,45 @@ pub fn render_html(report: &Report, rec: &Recording) -> Result<String, String> {
     }
     s.push_str("</body></html>\n");
     Ok(s)
+}
+
+/// The keyphasor-synchronous subharmonic tests, when there are any.
+fn subharmonic_section(s: &mut String, report: &Report) {
+    if report.subharmonic_tests.is_empty() {
+        return;
+    }
+    s.push_str(
+        "<h2>Subharmonic tests (keyphasor-synchronous)</h2><p>Each channel resampled to \
+         fixed points per revolution and averaged over blocks of 2 or 3 revolutions; the \
+         statistic is the 1/2 or 1/3 order amplitude of the average over the residual that \
+         asynchronous content leaves (docs/analysis.md).</p><table><tr><th>channel</th>\
+         <th>order</th><th>f (Hz)</th><th>averages</th><th>amplitude</th><th>statistic</th>\
+         <th>coincides with</th><th>verdict</th></tr>",
+    );
+    for t in &report.subharmonic_tests {
+        let _ = write!(
+            s,
+            "<tr><td>{}</td><td>{}</td><td class=\"n\">{:.3}</td><td class=\"n\">{}</td>\
+             <td class=\"n\">{}</td><td class=\"n\">{:.2}</td><td>{}</td><td>{}</td></tr>",
+            escape(&t.channel),
+            escape(&t.order),
+            t.frequency_hz,
+            t.averages,
+            num(t.amplitude),
+            t.statistic,
+            escape(&t.coincident.join(" = ")),
+            escape(&t.verdict)
+        );
+    }
+    s.push_str("</table><ul>");
+    for t in report
+        .subharmonic_tests
+        .iter()
+        .filter(|t| !t.coincident.is_empty() || !t.verdict.starts_with("no_"))
+    {
+        let _ = write!(s, "<li>{}</li>", escape(&t.text));
+    }
+    s.push_str("</ul>");
 }
 
 pub(crate) fn diagnosis_table(s: &mut String, report: &Report) {

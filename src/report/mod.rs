@@ -4,6 +4,8 @@
 
 pub mod build;
 pub mod html;
+pub mod subharmonic;
+pub mod waterfall;
 
 use crate::diagnosis::Finding;
 use serde::Serialize;
@@ -26,6 +28,12 @@ pub struct Report {
     pub diagnosis: Vec<Finding>,
     /// Baseline comparison (not implemented yet: always a note).
     pub baseline: Option<String>,
+    /// Keyphasor-synchronous tests of period 2 and 3 per shaft and channel
+    /// (empty without keyphasor events).
+    pub subharmonic_tests: Vec<subharmonic::SubharmonicTestReport>,
+    /// Speed variation seen in the keyphasor events; `Some` when it is
+    /// large enough for the HTML report to draw a waterfall.
+    pub waterfall: Option<waterfall::SpeedVariation>,
 }
 
 /// The shaft speeds the analysis used.
@@ -291,6 +299,24 @@ impl Report {
                         .unwrap_or_default()
                 );
             }
+        }
+        if !self.subharmonic_tests.is_empty() {
+            let _ = writeln!(s, "\nsubharmonic tests (keyphasor-synchronous)");
+            for t in &self.subharmonic_tests {
+                let _ = writeln!(s, "  {}", t.text);
+            }
+        }
+        if let Some(w) = &self.waterfall {
+            let r: Vec<String> = w
+                .shafts
+                .iter()
+                .map(|x| format!("{} {:.0}-{:.0} rpm", x.shaft, x.min_rpm, x.max_rpm))
+                .collect();
+            let _ = writeln!(
+                s,
+                "\nspeed varies ({}): the HTML report has a waterfall",
+                r.join(", ")
+            );
         }
         if let Some(b) = &self.baseline {
             let _ = writeln!(s, "\nbaseline: {b}");
