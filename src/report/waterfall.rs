@@ -154,21 +154,29 @@ pub fn waterfall_section(
             )
         })
         .collect();
+    // Up to 5X of the fastest shaft: the orders stay readable.
+    let fast = report
+        .speeds
+        .shafts
+        .iter()
+        .map(|s| s.hz)
+        .fold(0.0f64, f64::max);
+    let fast = if fast > 0.0 { fast } else { fmax };
     for c in report.channels.iter().take(MAX_CHANNELS) {
         let Some(info) = rec.waveforms.iter().find(|w| w.name == c.name) else {
             continue;
         };
         let fs = info.sample_rate();
         let total = c.samples;
-        // About 0.5 s slices (resolution near 2 Hz), at least 8 per record.
-        let slice_len = ((0.5 * fs) as usize)
+        // About 0.1 s slices (resolution near 6 Hz), at least 8 per record.
+        let slice_len = ((0.1 * fs) as usize)
             .next_power_of_two()
             .min((total / 8).max(8))
             .max(8);
         let o = WaterfallOptions {
             slice_len,
             max_slices: MAX_SLICES,
-            fmax_hz: fmax,
+            fmax_hz: fmax.min(5.0 * fast).max(1.0),
         };
         let mut st = WaterfallStream::new(fs, total, o).map_err(|e| e.to_string())?;
         rec.stream_waveforms(&[c.name.as_str()], |_, v| {
@@ -254,7 +262,7 @@ pub fn waterfall_section(
             s,
             &f,
             "time (s)",
-            &format!("frequency (Hz); colour: {} dB re max", c.unit),
+            &format!("frequency (Hz); colour: {} 0-pk, dB re max", c.unit),
         );
         for (label, hist) in &lines {
             for k in [1.0, 2.0] {
