@@ -598,7 +598,7 @@ fn subharmonic_section(s: &mut String, report: &Report) {
     }
     s.push_str(
         "<h2>Subharmonic tests (keyphasor-synchronous)</h2><p>Each channel resampled to \
-         fixed points per revolution and averaged over blocks of 2 or 3 revolutions; the \
+         fixed points per revolution and averaged over blocks of 12 revolutions; the \
          statistic is the 1/2 or 1/3 order amplitude of the average over the residual that \
          asynchronous content leaves (docs/analysis.md).</p><table><tr><th>channel</th>\
          <th>order</th><th>f (Hz)</th><th>averages</th><th>amplitude</th><th>statistic</th>\
