@@ -321,7 +321,7 @@ fn baseline_shows_the_growth_of_the_looseness_lines() {
             // (counted from the floor).
             assert_eq!(l["current"], l["baseline"]);
             if let Some(x) = l["ratio"].as_f64() {
-                assert!(x == 1.0 || x < 1.0, "{c} {l}");
+                assert!(x <= 1.0, "{c} {l}");
             }
         }
     }
