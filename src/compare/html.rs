@@ -12,7 +12,7 @@ use crate::recording::Recording;
 use crate::report::OrbitReport;
 use crate::report::html::{
     CSS, Frame, H, MB, ML, MR, MT, W, axes, decimate, diagnosis_table, escape, num, polyline,
-    svg_open,
+    spectrum_frame, svg_open,
 };
 use std::fmt::Write;
 
@@ -361,35 +361,7 @@ fn overlay_svg(
     ylabel: &str,
     log_y: bool,
 ) {
-    let top = va
-        .iter()
-        .chain(vb)
-        .copied()
-        .filter(|v| v.is_finite())
-        .fold(0.0f64, f64::max);
-    let (y0, y1) = if log_y {
-        let mut pos: Vec<f64> = va
-            .iter()
-            .chain(vb)
-            .copied()
-            .filter(|v| *v > 0.0 && v.is_finite())
-            .collect();
-        pos.sort_by(f64::total_cmp);
-        let lo = pos.get(pos.len() / 100).copied().unwrap_or(1e-12);
-        let hi = top.max(lo * 10.0);
-        (lo.log10().floor(), hi.log10() + 0.6)
-    } else {
-        (0.0, if top > 0.0 { top * 1.2 } else { 1.0 })
-    };
-    let f = Frame {
-        x0: 0.0,
-        x1: fmax,
-        y0,
-        y1,
-        w: W - ML - MR,
-        h: H - MT - MB,
-        log_y,
-    };
+    let f = spectrum_frame(va.iter().chain(vb).copied(), fmax, log_y, 1.2);
     svg_open(
         s,
         W,

@@ -336,6 +336,37 @@ fn spectrum_of(v: &[f64], fs: f64, segment_len: usize) -> Result<Spectrum, Strin
     welch_amplitude(v, fs, &o, Scaling::Peak).map_err(|e| e.to_string())
 }
 
+/// The plot frame of a spectrum over 0..`fmax` Hz: on a log axis from the
+/// 1st percentile of the positive values to 4x above the top, on a linear
+/// one from 0 to `headroom` times the top.
+pub(crate) fn spectrum_frame(
+    vals: impl Iterator<Item = f64>,
+    fmax: f64,
+    log_y: bool,
+    headroom: f64,
+) -> Frame {
+    let vals: Vec<f64> = vals.filter(|v| v.is_finite()).collect();
+    let top = vals.iter().copied().fold(0.0f64, f64::max);
+    let (y0, y1) = if log_y {
+        let mut pos: Vec<f64> = vals.iter().copied().filter(|v| *v > 0.0).collect();
+        pos.sort_by(f64::total_cmp);
+        let lo = pos.get(pos.len() / 100).copied().unwrap_or(1e-12);
+        let hi = top.max(lo * 10.0);
+        (lo.log10().floor(), hi.log10() + 0.6)
+    } else {
+        (0.0, if top > 0.0 { top * headroom } else { 1.0 })
+    };
+    Frame {
+        x0: 0.0,
+        x1: fmax,
+        y0,
+        y1,
+        w: W - ML - MR,
+        h: H - MT - MB,
+        log_y,
+    }
+}
+
 /// Amplitude spectrum up to `fmax` with the labelled peaks.
 fn spectrum_svg(
     s: &mut String,
@@ -351,25 +382,7 @@ fn spectrum_svg(
         .position(|f| *f > fmax)
         .unwrap_or(spec.freqs.len());
     let vals = &spec.values[..kmax];
-    let top = vals.iter().copied().fold(0.0f64, f64::max);
-    let (y0, y1) = if log_y {
-        let mut pos: Vec<f64> = vals.iter().copied().filter(|v| *v > 0.0).collect();
-        pos.sort_by(f64::total_cmp);
-        let lo = pos.get(pos.len() / 100).copied().unwrap_or(1e-12);
-        let hi = top.max(lo * 10.0);
-        (lo.log10().floor(), hi.log10() + 0.6)
-    } else {
-        (0.0, if top > 0.0 { top * 1.15 } else { 1.0 })
-    };
-    let f = Frame {
-        x0: 0.0,
-        x1: fmax,
-        y0,
-        y1,
-        w: W - ML - MR,
-        h: H - MT - MB,
-        log_y,
-    };
+    let f = spectrum_frame(vals.iter().copied(), fmax, log_y, 1.15);
     svg_open(
         s,
         W,
