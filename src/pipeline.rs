@@ -10,7 +10,7 @@ use crate::record::{
     TRUTH_CONTACTS, TRUTH_NODES, TRUTH_PEDESTAL, WaveformChannel, waveform_topic,
 };
 use crate::solver::transient::{RunError, RunObserver, RunSummary, run_model};
-use crate::solver::{Integrator, SpeedProfile};
+use crate::solver::{Integrator, SpeedProfile, Watch};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -184,6 +184,23 @@ impl Recording<'_> {
 }
 
 impl RunObserver for Recording<'_> {
+    fn dofs(&self) -> Option<Watch> {
+        let mut w = if self.acquire {
+            self.acq.state_dofs()
+        } else {
+            Watch::default()
+        };
+        if self.truth {
+            for &(_, n) in &self.nodes {
+                w.u.extend([n, n + 1]);
+            }
+            for p in &self.model.pedestals {
+                let g = p.geometry.dof;
+                w.u.extend(g..g + 3);
+            }
+        }
+        Some(w)
+    }
     fn step(&mut self, t: f64, it: &Integrator) -> Result<(), String> {
         if self.acquire {
             self.acq.push(t, &it.u, &it.v, &it.a);

@@ -1,7 +1,7 @@
 //! `rotordaq simulate`: run a transient and write the ground truth.
 
 use super::common::{CliResult, load};
-use rotordaq::config::LoadedRun;
+use rotordaq::config::{LoadedRun, Method};
 use rotordaq::model::Model;
 use rotordaq::pipeline::{PipelineOptions, simulate_to_mcap};
 use rotordaq::solver::transient::{RunSummary, Trace, run as transient_run};
@@ -23,6 +23,10 @@ pub struct Args {
     /// Time step, s (overrides solver.dt).
     #[arg(long)]
     dt: Option<f64>,
+    /// Integration method (overrides solver.method): `newmark`, or `modal`
+    /// (exact between contact events, about 5x faster; constant speeds).
+    #[arg(long, value_parser = parse_method)]
+    method: Option<Method>,
     /// Output file: an MCAP recording (every DAQ channel, keyphasors, ground
     /// truth, rig/daq/run metadata), or, for a `.csv` name, the ground truth
     /// alone (time, node x/y, pedestal Zx/Zy/theta, edge lifts and states).
@@ -39,6 +43,14 @@ pub struct Args {
     progress: bool,
 }
 
+fn parse_method(s: &str) -> Result<Method, String> {
+    match s {
+        "newmark" => Ok(Method::Newmark),
+        "modal" => Ok(Method::Modal),
+        _ => Err(format!("expected `newmark` or `modal`, found `{s}`")),
+    }
+}
+
 /// Runs `simulate`.
 pub fn run(args: Args) -> CliResult {
     let mut loaded = load(&args.config)?;
@@ -53,6 +65,9 @@ pub fn run(args: Args) -> CliResult {
     }
     if let Some(seed) = args.seed {
         loaded.run.seed = seed;
+    }
+    if let Some(m) = args.method {
+        loaded.run.solver.method = m;
     }
     loaded.revalidate()?;
     let is_csv = args
@@ -136,8 +151,14 @@ fn print_header(loaded: &LoadedRun, model: &Model) {
         model.half_bandwidth()
     );
     println!(
-        "  time          {} s run-in + {} s output, dt {:e} s",
-        s.run_in, s.duration, s.dt
+        "  time          {} s run-in + {} s output, dt {:e} s, {}",
+        s.run_in,
+        s.duration,
+        s.dt,
+        match s.method {
+            Method::Newmark => format!("Newmark (gamma {}, beta {})", s.gamma, s.beta),
+            Method::Modal => "piecewise-exact modal".to_string(),
+        }
     );
 }
 

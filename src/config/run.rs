@@ -114,7 +114,19 @@ pub enum StartMode {
     Rest,
 }
 
-/// Newmark-beta settings (eq. (12)); every field has a default.
+/// How eq. (12) is integrated.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// Newmark-beta with `gamma` and `beta`, events located inside the step.
+    #[default]
+    Newmark,
+    /// Piecewise-exact: in each contact state the closed-form solution in the
+    /// state's complex modes (constant shaft speeds only).
+    Modal,
+}
+
+/// Time-integration settings (eq. (12)); every field has a default.
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SolverConfig {
@@ -125,6 +137,9 @@ pub struct SolverConfig {
     pub duration: f64,
     /// Simulated time discarded before output, s (default 1).
     pub run_in: f64,
+    /// Integration method (default `newmark`; `modal` is exact between
+    /// contact events and several times faster, for constant speeds).
+    pub method: Method,
     /// Newmark gamma (default 1/2).
     pub gamma: f64,
     /// Newmark beta (default 1/4: average acceleration, no numerical damping).
@@ -144,6 +159,7 @@ impl Default for SolverConfig {
             dt: 1e-5,
             duration: 10.0,
             run_in: 1.0,
+            method: Method::Newmark,
             gamma: 0.5,
             beta: 0.25,
             start: StartMode::SteadyState,

@@ -471,6 +471,15 @@ pub(super) fn run(run: &RunConfig, rig: &RigConfig, src: &Source) -> R {
             ),
         ));
     }
+    if s.method == super::Method::Modal && !run.speed_ramps.is_empty() {
+        return Err(src.invalid(
+            "solver.method",
+            format!(
+                "\"newmark\" when the run has speed ramps (the modal method needs constant speeds; {} ramp(s) given)",
+                run.speed_ramps.len()
+            ),
+        ));
+    }
     if s.dt > 2e-5 && !rig.pedestals.is_empty() {
         return Err(src.invalid("solver.dt", format!("a time step of at most 2e-5 s: the seated pedestal's contact modes lie at 10 to 26 kHz and a longer step turns lift-off into numerical chatter, found {}", s.dt)));
     }

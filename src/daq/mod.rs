@@ -356,6 +356,20 @@ impl Acquisition {
         }
     }
 
+    /// The model DOFs the sensors read, by quantity.
+    pub fn state_dofs(&self) -> crate::solver::Watch {
+        let mut w = crate::solver::Watch::default();
+        for c in &self.channels {
+            let dst = match c.source {
+                Source::Displacement | Source::Pulse => &mut w.u,
+                Source::Velocity => &mut w.v,
+                Source::Acceleration => &mut w.a,
+            };
+            dst.extend(c.grad[..c.ngrad].iter().map(|&(i, _)| i));
+        }
+        w
+    }
+
     /// Completed blocks since the last call, and keyphasor events.
     pub fn drain(&mut self) -> (Vec<Block>, Vec<KeyphasorEvent>) {
         (

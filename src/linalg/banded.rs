@@ -294,6 +294,19 @@ impl BandLu {
 /// multiply and an add on its own), so results are bit-identical with and
 /// without AVX2 and files stay reproducible across machines.
 /// `ROTORDAQ_NO_SIMD=1` forces the baseline.
+/// Whether the AVX2 builds of the hot kernels run (x86-64 with AVX2 and no
+/// `ROTORDAQ_NO_SIMD`).
+pub fn avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        simd::avx2()
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
 #[cfg(target_arch = "x86_64")]
 mod simd {
     use super::{BandLu, BandMatrix};

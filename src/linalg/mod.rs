@@ -8,5 +8,5 @@
 mod banded;
 mod dense;
 
-pub use banded::{BandLu, BandMatrix};
+pub use banded::{BandLu, BandMatrix, avx2};
 pub use dense::Dense;

@@ -1,12 +1,14 @@
 //! Solvers: static equilibrium, Newmark-beta time stepping, harmonic
 //! (unbalance) response and complex modal analysis.
 
+mod exact;
 pub mod excitation;
 pub mod modal;
 pub mod newmark;
 pub mod statics;
 pub mod transient;
 
+pub use exact::Watch;
 pub use excitation::SpeedProfile;
 pub use newmark::{ImpactEvent, ImpactKind, Integrator, NewmarkParams, Stats};
 pub use statics::{Equilibrium, harmonic_response, static_equilibrium, unbalance_response};
@@ -40,6 +42,9 @@ pub enum SolverError {
         /// Time, s.
         t: f64,
     },
+    /// The run asks for something this solver cannot do.
+    #[error("{0}")]
+    Unsupported(String),
     /// Modal analysis failed.
     #[error(transparent)]
     Modal(#[from] modal::ModalError),

@@ -106,16 +106,7 @@ pub fn complex_modes(
         return Ok(Vec::new());
     }
 
-    // X = M^-1 [K | C].
-    let x = solve_mass(m, c, k)?;
-    let mut a = Mat::<f64>::zeros(2 * n, 2 * n);
-    for i in 0..n {
-        a[(i, n + i)] = 1.0;
-        for j in 0..n {
-            a[(n + i, j)] = -x[(i, j)];
-            a[(n + i, n + j)] = -x[(i, n + j)];
-        }
-    }
+    let mut a = state_matrix(m, c, k)?;
     // B = D^-1 A D; eigenvectors of A are D times those of B.
     let d = balance(&mut a);
 
@@ -274,6 +265,21 @@ pub fn track_modes(points: &mut [CampbellPoint], n_modes: usize) {
     }
 }
 
+/// The state matrix `A = [[0, I], [-M^-1 K, -M^-1 C]]` of `z = [q; q']`.
+pub(crate) fn state_matrix(m: &Dense, c: &Dense, k: &Dense) -> Result<Mat<f64>, ModalError> {
+    let n = m.n();
+    let x = solve_mass(m, c, k)?;
+    let mut a = Mat::<f64>::zeros(2 * n, 2 * n);
+    for i in 0..n {
+        a[(i, n + i)] = 1.0;
+        for j in 0..n {
+            a[(n + i, j)] = -x[(i, j)];
+            a[(n + i, n + j)] = -x[(i, n + j)];
+        }
+    }
+    Ok(a)
+}
+
 /// `M^-1 [K | C]` (n x 2n) by partial-pivoting LU of `M`.
 fn solve_mass(m: &Dense, c: &Dense, k: &Dense) -> Result<Mat<f64>, ModalError> {
     let n = m.n();
@@ -318,7 +324,7 @@ fn solve_mass(m: &Dense, c: &Dense, k: &Dense) -> Result<Mat<f64>, ModalError> {
 /// exact) such that off-diagonal row and column 1-norms are comparable, and returns `D`.
 /// The state matrix mixes `I` with `M^-1 K` (~ w^2) and rotational with translational DOFs,
 /// so without balancing the eigenvalue accuracy of the low modes would suffer.
-fn balance(a: &mut Mat<f64>) -> Vec<f64> {
+pub(crate) fn balance(a: &mut Mat<f64>) -> Vec<f64> {
     const RADIX: f64 = 2.0;
     const MAX_SWEEPS: usize = 100;
     let n = a.nrows();

@@ -13,8 +13,9 @@
 //! cached sub-steps finish the step. The contact state therefore never lags.
 
 use super::SolverError;
+use super::exact::ModalBasis;
 use super::excitation::{SpeedProfile, add_unbalance};
-use crate::config::Side;
+use crate::config::{Method, Side};
 use crate::linalg::{BandLu, BandMatrix, Dense};
 use crate::model::{Model, Regime, dot, pedestal};
 
@@ -42,6 +43,8 @@ pub struct NewmarkParams {
     pub impact_velocity_min: f64,
     /// |u| beyond this (m or rad) is divergence (default 0.05).
     pub divergence_limit: f64,
+    /// Newmark-beta, or piecewise-exact modal stepping (default Newmark).
+    pub method: Method,
 }
 
 impl Default for NewmarkParams {
@@ -52,6 +55,7 @@ impl Default for NewmarkParams {
             beta: 0.25,
             impact_velocity_min: 1e-4,
             divergence_limit: 0.05,
+            method: Method::Newmark,
         }
     }
 }
@@ -108,10 +112,12 @@ pub struct Stats {
     pub locate_fallbacks: u64,
 }
 
-struct ContactState {
-    regimes: Vec<Regime>,
+pub(super) struct ContactState {
+    pub(super) regimes: Vec<Regime>,
     k: BandMatrix,
     f_const: Vec<f64>,
+    /// Modes and particular solution (modal method), built on first use.
+    pub(super) modal: Option<Box<ModalBasis>>,
     /// Effective-stiffness factors for sub-step lengths `m dt / QUANTA`,
     /// index m (QUANTA is the whole step), built on first use.
     lus: Vec<Option<BandLu>>,
@@ -119,16 +125,16 @@ struct ContactState {
 
 /// The time integrator: state (t, u, v, a) and the machinery to advance it.
 pub struct Integrator<'a> {
-    model: &'a Model,
-    speeds: SpeedProfile,
-    p: NewmarkParams,
+    pub(super) model: &'a Model,
+    pub(super) speeds: SpeedProfile,
+    pub(super) p: NewmarkParams,
     m: BandMatrix,
     m_lu: BandLu,
     c: BandMatrix,
     c_omegas: Vec<f64>,
-    states: Vec<ContactState>,
-    cur: usize,
-    t0: f64,
+    pub(super) states: Vec<ContactState>,
+    pub(super) cur: usize,
+    pub(super) t0: f64,
     /// Time, s.
     pub t: f64,
     /// Displacements.
@@ -153,6 +159,8 @@ pub struct Integrator<'a> {
     pub max_lift: Vec<f64>,
     /// Whether each edge has ever left contact.
     pub lifted_off: Vec<bool>,
+    /// State of the modal method (None for Newmark).
+    pub(super) modal: Option<super::exact::ModalRun>,
 }
 
 fn band(a: &Dense, b: usize) -> BandMatrix {
@@ -205,10 +213,14 @@ impl<'a> Integrator<'a> {
             impacts: Vec::new(),
             max_lift: vec![f64::NEG_INFINITY; ne],
             lifted_off: vec![false; ne],
+            modal: None,
         };
         it.cur = it.state_index(&regimes);
         it.update_acceleration();
         it.check_finite()?;
+        if p.method == Method::Modal {
+            it.start_modal()?;
+        }
         Ok(it)
     }
 
@@ -232,6 +244,7 @@ impl<'a> Integrator<'a> {
             k: band(&self.model.stiffness_in(regimes), b),
             f_const: self.model.edge_constant_force(regimes),
             lus: (0..=QUANTA).map(|_| None).collect(),
+            modal: None,
         });
         self.states.len() - 1
     }
@@ -256,7 +269,7 @@ impl<'a> Integrator<'a> {
     }
 
     /// `a = M^-1 (f - C v - K u)` in the current state.
-    fn update_acceleration(&mut self) {
+    pub(super) fn update_acceleration(&mut self) {
         self.load(self.t);
         self.accelerations_from_equilibrium(false);
     }
@@ -592,7 +605,14 @@ impl<'a> Integrator<'a> {
 
     /// Edge `e` sits on the boundary of its regime (upper or lower): switch
     /// regime or bounce.
-    fn handle_event(&mut self, e: usize, upper: bool) {
+    pub(super) fn handle_event(&mut self, e: usize, upper: bool) {
+        self.apply_event(e, upper);
+        self.update_acceleration();
+    }
+
+    /// The regime switch or impact of `handle_event`, without recomputing
+    /// the accelerations (the modal method does not need them).
+    pub(super) fn apply_event(&mut self, e: usize, upper: bool) {
         let edge = &self.model.edges[e];
         let r = self.states[self.cur].regimes[e];
         let ddot = dot(&edge.lift, &self.v);
@@ -666,11 +686,13 @@ impl<'a> Integrator<'a> {
             }
             self.cur = self.state_index(&regs);
         }
-        self.update_acceleration();
     }
 
     /// Advances one time step (with any events inside it).
     pub fn step(&mut self) -> Result<(), SolverError> {
+        if self.modal.is_some() {
+            return self.step_modal();
+        }
         if !self.speeds.is_constant() {
             self.update_speeds();
         }
@@ -772,7 +794,7 @@ impl<'a> Integrator<'a> {
         }
     }
 
-    fn check_finite(&self) -> Result<(), SolverError> {
+    pub(super) fn check_finite(&self) -> Result<(), SolverError> {
         let lim = self.p.divergence_limit;
         for (i, &x) in self.u.iter().enumerate() {
             if !x.is_finite() || x.abs() > lim {

@@ -1,7 +1,8 @@
 //! A whole transient run: initial state, run-in, stepping and sampling.
 
 use super::{
-    Integrator, NewmarkParams, SolverError, SpeedProfile, static_equilibrium, unbalance_response,
+    Integrator, NewmarkParams, SolverError, SpeedProfile, Watch, static_equilibrium,
+    unbalance_response,
 };
 use crate::config::{LoadedRun, StartMode};
 use crate::model::{Model, ModelError, Regime};
@@ -95,6 +96,15 @@ pub trait RunObserver {
     fn sample(&mut self, _t: f64, _it: &Integrator) -> Result<(), String> {
         Ok(())
     }
+    /// The DOFs whose `u`, `v`, `a` this observer reads (`None`: any). The
+    /// modal method keeps only these up to date between events.
+    fn dofs(&self) -> Option<Watch> {
+        None
+    }
+    /// Whether `step` reads the state (false: only `sample` does).
+    fn observes_steps(&self) -> bool {
+        true
+    }
 }
 
 struct SampleFn<F>(F);
@@ -102,6 +112,9 @@ struct SampleFn<F>(F);
 impl<F: FnMut(f64, &Integrator) -> Result<(), String>> RunObserver for SampleFn<F> {
     fn sample(&mut self, t: f64, it: &Integrator) -> Result<(), String> {
         (self.0)(t, it)
+    }
+    fn observes_steps(&self) -> bool {
+        false
     }
 }
 
@@ -131,6 +144,7 @@ pub fn run_model(
         beta: s.beta,
         impact_velocity_min: s.impact_velocity_min,
         divergence_limit: s.divergence_limit,
+        method: s.method,
     };
     let run_in_steps = (s.run_in / s.dt).round() as u64;
     let t0 = -(run_in_steps as f64) * s.dt;
@@ -138,6 +152,8 @@ pub fn run_model(
     let out_steps = (s.duration / s.dt).round() as u64;
     let stride = ((loaded.run.output.interval / s.dt).round() as u64).max(1);
     let mut it = Integrator::new(model, speeds, params, t0, u, v, regimes)?;
+    it.watch(obs.dofs());
+    let steps_observed = obs.observes_steps();
     let start = Instant::now();
     for _ in 0..run_in_steps {
         it.step()?;
@@ -146,13 +162,18 @@ pub fn run_model(
     it.max_lift.iter_mut().for_each(|m| *m = f64::NEG_INFINITY);
     it.lifted_off.iter_mut().for_each(|l| *l = false);
     it.t = 0.0;
+    it.expand();
     obs.step(0.0, &it).map_err(RunError::Output)?;
     obs.sample(0.0, &it).map_err(RunError::Output)?;
     for k in 1..=out_steps {
         it.step()?;
         let t = k as f64 * s.dt;
-        obs.step(t, &it).map_err(RunError::Output)?;
+        if steps_observed {
+            it.expand();
+            obs.step(t, &it).map_err(RunError::Output)?;
+        }
         if k.is_multiple_of(stride) {
+            it.expand();
             obs.sample(t, &it).map_err(RunError::Output)?;
         }
     }
@@ -236,13 +257,47 @@ impl Trace {
     }
 }
 
+struct TraceObserver<'a> {
+    trace: Trace,
+    nodes: Vec<u32>,
+    model: &'a Model,
+}
+
+impl RunObserver for TraceObserver<'_> {
+    fn sample(&mut self, t: f64, it: &Integrator) -> Result<(), String> {
+        self.trace.push(t, it, &self.nodes);
+        Ok(())
+    }
+    fn dofs(&self) -> Option<Watch> {
+        let mut u = Vec::new();
+        for &n in &self.nodes {
+            if let Some(j) = self.model.node_dof(n) {
+                u.extend([j, j + 1]);
+            }
+        }
+        for p in &self.model.pedestals {
+            let g = p.geometry.dof;
+            u.extend(g..g + 3);
+        }
+        Some(Watch {
+            u,
+            ..Watch::default()
+        })
+    }
+    fn observes_steps(&self) -> bool {
+        false
+    }
+}
+
 /// Runs and collects the ground truth at the output nodes.
 pub fn run_trace(loaded: &LoadedRun) -> Result<(Model, RunSummary, Trace), RunError> {
-    let nodes = loaded.run.output.nodes.clone();
-    let mut trace = Trace::default();
-    let (model, summary) = run(loaded, |t, it| {
-        trace.push(t, it, &nodes);
-        Ok(())
-    })?;
+    let model = Model::build(&loaded.rig, loaded.run.fault.as_ref())?;
+    let mut obs = TraceObserver {
+        trace: Trace::default(),
+        nodes: loaded.run.output.nodes.clone(),
+        model: &model,
+    };
+    let summary = run_model(loaded, &model, &mut obs)?;
+    let trace = obs.trace;
     Ok((model, summary, trace))
 }

@@ -1,0 +1,1393 @@
+//! Piecewise-exact modal stepping (`solver.method = "modal"`).
+//!
+//! Within one contact state, at constant shaft speeds, eq. (12) is linear
+//! with constant coefficients and its load is gravity, the edges' constant
+//! forces and the two shafts' unbalance harmonics. Its solution is then known
+//! in closed form: `z(t) = z_p(t) + Re sum_k w_k c_k e^{lambda_k t} psi_k`,
+//! with `z = [u; u']`, the particular part `z_p` (static deflection plus the
+//! steady-state unbalance response of that state) and the complex modes
+//! `(lambda_k, psi_k)` of the state matrix `A = [[0, I], [-M^-1 K, -M^-1 C]]`
+//! (one of each conjugate pair, weight `w_k = 2`; real modes weight 1).
+//! A step multiplies each `c_k` by `e^{lambda_k dt}`: no truncation error,
+//! whatever the step, even for the seated pedestal's 10 to 26 kHz contact
+//! modes. Events (an edge leaving its interval) are located on the exact
+//! path; at an event the physical state is rebuilt, the regime switch or
+//! impact (eqs. (13)-(18)) applied as in the Newmark path, and the state
+//! projected on the next contact state's modes.
+//!
+//! Arrays are split into real and imaginary parts so that the hot loops
+//! (the modal update, the lifts of the edges, expansion and projection)
+//! are plain dot products and element-wise products the compiler vectorizes.
+
+use super::SolverError;
+use super::modal::{balance, state_matrix};
+use super::newmark::EVENT_TOL;
+use crate::model::{Model, Regime};
+use faer::linalg::solvers::Solve;
+use faer::{Mat, c64};
+
+/// Largest `|W^-1 W - I|` accepted for the eigenvector matrix `W`.
+const INVERSE_TOL: f64 = 1e-7;
+
+/// The modes and the particular solution of one contact state.
+pub(crate) struct ModalBasis {
+    /// Number of DOFs n.
+    n: usize,
+    /// Number of kept modes m (conjugate pairs counted once).
+    pub m: usize,
+    pub lam_re: Vec<f64>,
+    pub lam_im: Vec<f64>,
+    /// Eigenvectors, `2n` rows of `m` (row-major): `V[j, k]` for `z_j`.
+    v_re: Vec<f64>,
+    v_im: Vec<f64>,
+    /// Rows of `V^-1` for the kept modes, weighted by `w_k`: `m` rows of `2n`.
+    w_re: Vec<f64>,
+    w_im: Vec<f64>,
+    /// `e^{lambda_k dt}` for the nominal step, and for its scan interval.
+    pub edt_re: Vec<f64>,
+    pub edt_im: Vec<f64>,
+    e8_re: Vec<f64>,
+    e8_im: Vec<f64>,
+    /// Static deflection under gravity and the edges' constant forces.
+    u_static: Vec<f64>,
+    /// Unbalance response per shaft: `u = Re(U e^{i angle})`.
+    u_harm: Vec<Vec<(f64, f64)>>,
+    omegas: Vec<f64>,
+    /// Per edge: `g . psi_k` (m complex, split), `g . u_static`, `g . U_s`.
+    pub lift_re: Vec<Vec<f64>>,
+    pub lift_im: Vec<Vec<f64>>,
+    lift_static: Vec<f64>,
+    lift_harm: Vec<Vec<(f64, f64)>>,
+}
+
+/// `e^{i angle}` of each shaft at time t.
+pub(crate) fn phasors(speeds: &super::SpeedProfile, t: f64, out: &mut [(f64, f64)]) {
+    for (o, s) in out.iter_mut().zip(&speeds.shafts) {
+        let (_, _, ang) = s.at(t);
+        let (sn, cs) = ang.sin_cos();
+        *o = (cs, sn);
+    }
+}
+
+// The kernels below keep eight independent accumulators in a fixed order
+// and never fuse a multiply with an add, so the AVX2 build (four lanes, two
+// vectors) and the baseline give bit-identical results.
+
+#[inline(always)]
+fn lanes(x: &[f64]) -> &[f64; 8] {
+    x.try_into().expect("chunks_exact(8) gives 8")
+}
+
+#[inline(always)]
+fn re_dot_impl(ar: &[f64], ai: &[f64], br: &[f64], bi: &[f64]) -> f64 {
+    let n = ar.len();
+    let (ai, br, bi) = (&ai[..n], &br[..n], &bi[..n]);
+    let mut acc = [0.0f64; 8];
+    let it = ar
+        .chunks_exact(8)
+        .zip(ai.chunks_exact(8))
+        .zip(br.chunks_exact(8).zip(bi.chunks_exact(8)));
+    for ((a, b), (c, d)) in it {
+        let (a, b, c, d) = (lanes(a), lanes(b), lanes(c), lanes(d));
+        for l in 0..8 {
+            acc[l] += a[l] * c[l] - b[l] * d[l];
+        }
+    }
+    let mut s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
+    for k in n / 8 * 8..n {
+        s += ar[k] * br[k] - ai[k] * bi[k];
+    }
+    s
+}
+
+#[inline(always)]
+fn real_dot_impl(a: &[f64], x: &[f64]) -> f64 {
+    let n = a.len();
+    let x = &x[..n];
+    let mut acc = [0.0f64; 8];
+    for (p, q) in a.chunks_exact(8).zip(x.chunks_exact(8)) {
+        let (p, q) = (lanes(p), lanes(q));
+        for l in 0..8 {
+            acc[l] += p[l] * q[l];
+        }
+    }
+    let mut s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
+    for k in n / 8 * 8..n {
+        s += a[k] * x[k];
+    }
+    s
+}
+
+#[inline(always)]
+fn cmul_impl(cr: &[f64], ci: &[f64], er: &[f64], ei: &[f64], or: &mut [f64], oi: &mut [f64]) {
+    let n = cr.len();
+    let (ci, er, ei, or, oi) = (&ci[..n], &er[..n], &ei[..n], &mut or[..n], &mut oi[..n]);
+    for k in 0..n {
+        let (a, b) = (cr[k], ci[k]);
+        or[k] = a * er[k] - b * ei[k];
+        oi[k] = a * ei[k] + b * er[k];
+    }
+}
+
+/// AVX2 kernels with explicit intrinsics: lanes 0-3 and 4-7 of the eight
+/// accumulators in two vectors, reduced in the baseline's order, multiplies
+/// and adds kept separate: bit-identical to the `_impl` functions.
+#[cfg(target_arch = "x86_64")]
+mod simd {
+    use std::arch::x86_64::*;
+
+    #[target_feature(enable = "avx2")]
+    unsafe fn reduce(a: __m256d, b: __m256d) -> f64 {
+        let c = _mm256_add_pd(a, b); // acc[l] + acc[l + 4]
+        let mut v = [0.0f64; 4];
+        // SAFETY: v holds four f64.
+        unsafe { _mm256_storeu_pd(v.as_mut_ptr(), c) };
+        (v[0] + v[1]) + (v[2] + v[3])
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn re_dot(ar: &[f64], ai: &[f64], br: &[f64], bi: &[f64]) -> f64 {
+        let n = ar.len();
+        assert!(ai.len() >= n && br.len() >= n && bi.len() >= n);
+        let (mut a0, mut a1) = (_mm256_setzero_pd(), _mm256_setzero_pd());
+        let chunks = n / 8;
+        for c in 0..chunks {
+            let k = 8 * c;
+            // SAFETY: k + 8 <= n <= every length (asserted above).
+            unsafe {
+                let t0 = _mm256_mul_pd(
+                    _mm256_loadu_pd(ar.as_ptr().add(k)),
+                    _mm256_loadu_pd(br.as_ptr().add(k)),
+                );
+                let u0 = _mm256_mul_pd(
+                    _mm256_loadu_pd(ai.as_ptr().add(k)),
+                    _mm256_loadu_pd(bi.as_ptr().add(k)),
+                );
+                a0 = _mm256_add_pd(a0, _mm256_sub_pd(t0, u0));
+                let t1 = _mm256_mul_pd(
+                    _mm256_loadu_pd(ar.as_ptr().add(k + 4)),
+                    _mm256_loadu_pd(br.as_ptr().add(k + 4)),
+                );
+                let u1 = _mm256_mul_pd(
+                    _mm256_loadu_pd(ai.as_ptr().add(k + 4)),
+                    _mm256_loadu_pd(bi.as_ptr().add(k + 4)),
+                );
+                a1 = _mm256_add_pd(a1, _mm256_sub_pd(t1, u1));
+            }
+        }
+        // SAFETY: AVX2 is enabled in this function.
+        let mut s = unsafe { reduce(a0, a1) };
+        for k in 8 * chunks..n {
+            s += ar[k] * br[k] - ai[k] * bi[k];
+        }
+        s
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn real_dot(a: &[f64], x: &[f64]) -> f64 {
+        let n = a.len();
+        assert!(x.len() >= n);
+        let (mut a0, mut a1) = (_mm256_setzero_pd(), _mm256_setzero_pd());
+        let chunks = n / 8;
+        for c in 0..chunks {
+            let k = 8 * c;
+            // SAFETY: k + 8 <= n <= both lengths.
+            unsafe {
+                a0 = _mm256_add_pd(
+                    a0,
+                    _mm256_mul_pd(
+                        _mm256_loadu_pd(a.as_ptr().add(k)),
+                        _mm256_loadu_pd(x.as_ptr().add(k)),
+                    ),
+                );
+                a1 = _mm256_add_pd(
+                    a1,
+                    _mm256_mul_pd(
+                        _mm256_loadu_pd(a.as_ptr().add(k + 4)),
+                        _mm256_loadu_pd(x.as_ptr().add(k + 4)),
+                    ),
+                );
+            }
+        }
+        // SAFETY: AVX2 is enabled in this function.
+        let mut s = unsafe { reduce(a0, a1) };
+        for k in 8 * chunks..n {
+            s += a[k] * x[k];
+        }
+        s
+    }
+
+    /// Four `real_dot`s of consecutive rows (`rows` = 4 rows of length n)
+    /// with `x`, each row with its own accumulators as in `real_dot`.
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn real_dot4(rows: &[f64], n: usize, x: &[f64]) -> [f64; 4] {
+        assert!(rows.len() >= 4 * n && x.len() >= n);
+        let z = _mm256_setzero_pd();
+        let mut acc = [[z, z]; 4];
+        let chunks = n / 8;
+        for c in 0..chunks {
+            let k = 8 * c;
+            // SAFETY: r n + k + 8 <= 4 n <= rows.len() and k + 8 <= n <= x.len().
+            unsafe {
+                let x0 = _mm256_loadu_pd(x.as_ptr().add(k));
+                let x1 = _mm256_loadu_pd(x.as_ptr().add(k + 4));
+                for (r, a) in acc.iter_mut().enumerate() {
+                    let p = rows.as_ptr().add(r * n + k);
+                    a[0] = _mm256_add_pd(a[0], _mm256_mul_pd(_mm256_loadu_pd(p), x0));
+                    a[1] = _mm256_add_pd(a[1], _mm256_mul_pd(_mm256_loadu_pd(p.add(4)), x1));
+                }
+            }
+        }
+        let mut out = [0.0; 4];
+        for (r, a) in acc.iter().enumerate() {
+            // SAFETY: AVX2 is enabled in this function.
+            let mut s = unsafe { reduce(a[0], a[1]) };
+            for k in 8 * chunks..n {
+                s += rows[r * n + k] * x[k];
+            }
+            out[r] = s;
+        }
+        out
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn cmul(
+        cr: &[f64],
+        ci: &[f64],
+        er: &[f64],
+        ei: &[f64],
+        or: &mut [f64],
+        oi: &mut [f64],
+    ) {
+        let n = cr.len();
+        assert!(ci.len() >= n && er.len() >= n && ei.len() >= n && or.len() >= n && oi.len() >= n);
+        let chunks = n / 4;
+        for c in 0..chunks {
+            let k = 4 * c;
+            // SAFETY: k + 4 <= n <= every length.
+            unsafe {
+                let a = _mm256_loadu_pd(cr.as_ptr().add(k));
+                let b = _mm256_loadu_pd(ci.as_ptr().add(k));
+                let x = _mm256_loadu_pd(er.as_ptr().add(k));
+                let y = _mm256_loadu_pd(ei.as_ptr().add(k));
+                _mm256_storeu_pd(
+                    or.as_mut_ptr().add(k),
+                    _mm256_sub_pd(_mm256_mul_pd(a, x), _mm256_mul_pd(b, y)),
+                );
+                _mm256_storeu_pd(
+                    oi.as_mut_ptr().add(k),
+                    _mm256_add_pd(_mm256_mul_pd(a, y), _mm256_mul_pd(b, x)),
+                );
+            }
+        }
+        for k in 4 * chunks..n {
+            let (a, b) = (cr[k], ci[k]);
+            or[k] = a * er[k] - b * ei[k];
+            oi[k] = a * ei[k] + b * er[k];
+        }
+    }
+}
+
+/// `sum_k Re(a_k b_k)` over split complex vectors.
+#[inline]
+pub(crate) fn re_dot(ar: &[f64], ai: &[f64], br: &[f64], bi: &[f64]) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if crate::linalg::avx2() {
+        // SAFETY: AVX2 is present (checked at run time).
+        return unsafe { simd::re_dot(ar, ai, br, bi) };
+    }
+    re_dot_impl(ar, ai, br, bi)
+}
+
+/// `sum_j a_j x_j`.
+#[inline]
+fn real_dot(a: &[f64], x: &[f64]) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if crate::linalg::avx2() {
+        // SAFETY: AVX2 is present (checked at run time).
+        return unsafe { simd::real_dot(a, x) };
+    }
+    real_dot_impl(a, x)
+}
+
+/// `y_i = real_dot(row i of a, x)` for the `y.len()` rows of `a`
+/// (row-major, rows of `x.len()`).
+fn mat_vec(a: &[f64], x: &[f64], y: &mut [f64]) {
+    let n = x.len();
+    let rows = y.len();
+    let mut i = 0;
+    #[cfg(target_arch = "x86_64")]
+    if crate::linalg::avx2() {
+        while i + 4 <= rows {
+            // SAFETY: AVX2 is present (checked at run time).
+            let r = unsafe { simd::real_dot4(&a[i * n..(i + 4) * n], n, x) };
+            y[i..i + 4].copy_from_slice(&r);
+            i += 4;
+        }
+    }
+    for (k, yk) in y.iter_mut().enumerate().skip(i) {
+        *yk = real_dot(&a[k * n..(k + 1) * n], x);
+    }
+}
+
+/// Element-wise complex product `out = c * e` over split vectors.
+#[inline]
+fn cmul(cr: &[f64], ci: &[f64], er: &[f64], ei: &[f64], or: &mut [f64], oi: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::linalg::avx2() {
+        // SAFETY: AVX2 is present (checked at run time).
+        return unsafe { simd::cmul(cr, ci, er, ei, or, oi) };
+    }
+    cmul_impl(cr, ci, er, ei, or, oi)
+}
+
+impl ModalBasis {
+    /// Modes and particular solution of `model` in contact state `regimes`
+    /// at the constant shaft speeds `omegas` (rad/s), for steps of `dt`.
+    pub fn build(
+        model: &Model,
+        regimes: &[Regime],
+        omegas: &[f64],
+        dt: f64,
+    ) -> Result<Self, SolverError> {
+        let n = model.ndof;
+        let k = model.stiffness_in(regimes);
+        let c = model.damping_at(omegas);
+        let mut a = state_matrix(&model.mass, &c, &k)?;
+        let d = balance(&mut a);
+        let eig = a
+            .as_ref()
+            .eigen()
+            .map_err(|e| SolverError::Modal(super::modal::ModalError::Eigen(format!("{e:?}"))))?;
+        let s = eig.S().column_vector();
+        let u = eig.U();
+        let nn = 2 * n;
+        // kept: im > 0 (one of a pair) and real eigenvalues
+        let mut kept = Vec::new();
+        let (mut pos, mut neg) = (0, 0);
+        for j in 0..nn {
+            let im = s[j].im;
+            if !s[j].re.is_finite() || !im.is_finite() {
+                return Err(modal_error("a non-finite eigenvalue"));
+            }
+            if im > 0.0 {
+                pos += 1;
+                kept.push((j, 2.0));
+            } else if im < 0.0 {
+                neg += 1;
+            } else {
+                kept.push((j, 1.0));
+            }
+        }
+        if pos != neg {
+            return Err(modal_error(&format!(
+                "{pos} eigenvalues above the real axis but {neg} below: not conjugate pairs"
+            )));
+        }
+        // inverse of the eigenvector matrix of the balanced matrix
+        let mut wmat = Mat::<c64>::zeros(nn, nn);
+        for i in 0..nn {
+            for j in 0..nn {
+                wmat[(i, j)] = u[(i, j)];
+            }
+        }
+        let lu = wmat.as_ref().partial_piv_lu();
+        let mut inv = Mat::<c64>::identity(nn, nn);
+        lu.solve_in_place(inv.as_mut());
+        let prod = &inv * &wmat;
+        let mut err = 0.0f64;
+        for i in 0..nn {
+            for j in 0..nn {
+                let e = prod[(i, j)]
+                    - if i == j {
+                        c64::new(1.0, 0.0)
+                    } else {
+                        c64::new(0.0, 0.0)
+                    };
+                err = err.max(e.re.abs().max(e.im.abs()));
+            }
+        }
+        if !err.is_finite() || err > INVERSE_TOL {
+            return Err(modal_error(&format!(
+                "the eigenvector matrix is ill-conditioned (|W^-1 W - I| = {err:.1e}): a nearly defective contact state"
+            )));
+        }
+        let m = kept.len();
+        let mut b = ModalBasis {
+            n,
+            m,
+            lam_re: kept.iter().map(|&(j, _)| s[j].re).collect(),
+            lam_im: kept.iter().map(|&(j, _)| s[j].im).collect(),
+            v_re: vec![0.0; nn * m],
+            v_im: vec![0.0; nn * m],
+            w_re: vec![0.0; m * nn],
+            w_im: vec![0.0; m * nn],
+            edt_re: vec![0.0; m],
+            edt_im: vec![0.0; m],
+            e8_re: vec![0.0; m],
+            e8_im: vec![0.0; m],
+            u_static: Vec::new(),
+            u_harm: Vec::new(),
+            omegas: omegas.to_vec(),
+            lift_re: Vec::new(),
+            lift_im: Vec::new(),
+            lift_static: Vec::new(),
+            lift_harm: Vec::new(),
+        };
+        // V = D W, V^-1 = W^-1 D^-1
+        for (kk, &(j, w)) in kept.iter().enumerate() {
+            for i in 0..nn {
+                let z = u[(i, j)];
+                b.v_re[i * m + kk] = z.re * d[i];
+                b.v_im[i * m + kk] = z.im * d[i];
+                let y = inv[(j, i)];
+                b.w_re[kk * nn + i] = w * y.re / d[i];
+                b.w_im[kk * nn + i] = w * y.im / d[i];
+            }
+        }
+        let (mut er, mut ei) = (vec![0.0; m], vec![0.0; m]);
+        b.exps(dt, &mut er, &mut ei);
+        b.edt_re = er;
+        b.edt_im = ei;
+        let (mut er, mut ei) = (vec![0.0; m], vec![0.0; m]);
+        b.exps(dt / SCAN as f64, &mut er, &mut ei);
+        b.e8_re = er;
+        b.e8_im = ei;
+        // particular solution
+        let f: Vec<f64> = model
+            .gravity
+            .iter()
+            .zip(model.edge_constant_force(regimes))
+            .map(|(g, c)| g + c)
+            .collect();
+        b.u_static = k
+            .solve(&f)
+            .ok_or_else(|| SolverError::Singular("stiffness of a contact state".into()))?;
+        b.u_harm = super::unbalance_response(model, &k, omegas)?;
+        for edge in &model.edges {
+            let (mut lr, mut li) = (vec![0.0; m], vec![0.0; m]);
+            for &(j, g) in &edge.lift {
+                for kk in 0..m {
+                    lr[kk] += g * b.v_re[j * m + kk];
+                    li[kk] += g * b.v_im[j * m + kk];
+                }
+            }
+            b.lift_re.push(lr);
+            b.lift_im.push(li);
+            b.lift_static
+                .push(edge.lift.iter().map(|&(j, g)| g * b.u_static[j]).sum());
+            b.lift_harm.push(
+                b.u_harm
+                    .iter()
+                    .map(|uh| {
+                        edge.lift.iter().fold((0.0, 0.0), |(r, i), &(j, g)| {
+                            (r + g * uh[j].0, i + g * uh[j].1)
+                        })
+                    })
+                    .collect(),
+            );
+        }
+        Ok(b)
+    }
+
+    /// `e^{lambda_k tau}` into (re, im).
+    pub fn exps(&self, tau: f64, re: &mut [f64], im: &mut [f64]) {
+        for k in 0..self.m {
+            let mag = (self.lam_re[k] * tau).exp();
+            let (sn, cs) = (self.lam_im[k] * tau).sin_cos();
+            re[k] = mag * cs;
+            im[k] = mag * sn;
+        }
+    }
+
+    /// Particular solution of DOF row `j` of `z` (`j < n`: displacement,
+    /// else velocity) with the shafts' phasors `ph`.
+    fn particular(&self, j: usize, ph: &[(f64, f64)]) -> f64 {
+        if j < self.n {
+            let mut x = self.u_static[j];
+            for (uh, &(c, s)) in self.u_harm.iter().zip(ph) {
+                x += uh[j].0 * c - uh[j].1 * s;
+            }
+            x
+        } else {
+            let d = j - self.n;
+            let mut x = 0.0;
+            for ((uh, &(c, s)), w) in self.u_harm.iter().zip(ph).zip(&self.omegas) {
+                x -= w * (uh[d].0 * s + uh[d].1 * c);
+            }
+            x
+        }
+    }
+
+    /// Particular acceleration of DOF `d`.
+    fn particular_acc(&self, d: usize, ph: &[(f64, f64)]) -> f64 {
+        let mut x = 0.0;
+        for ((uh, &(c, s)), w) in self.u_harm.iter().zip(ph).zip(&self.omegas) {
+            x -= w * w * (uh[d].0 * c - uh[d].1 * s);
+        }
+        x
+    }
+
+    /// Lift of edge `e` and its rate for modal coefficients `c` (weighted)
+    /// and `lc = lambda c`, with phasors `ph`.
+    pub fn lift(&self, e: usize, c: (&[f64], &[f64]), ph: &[(f64, f64)]) -> f64 {
+        let mut d = self.lift_static[e];
+        for (&(hr, hi), &(cs, sn)) in self.lift_harm[e].iter().zip(ph) {
+            d += hr * cs - hi * sn;
+        }
+        d + re_dot(&self.lift_re[e], &self.lift_im[e], c.0, c.1)
+    }
+
+    /// Rate of the lift of edge `e`; `lc` holds `lambda_k c_k`.
+    pub fn lift_rate(&self, e: usize, lc: (&[f64], &[f64]), ph: &[(f64, f64)]) -> f64 {
+        let mut d = 0.0;
+        for ((&(hr, hi), &(cs, sn)), w) in self.lift_harm[e].iter().zip(ph).zip(&self.omegas) {
+            d -= w * (hr * sn + hi * cs);
+        }
+        d + re_dot(&self.lift_re[e], &self.lift_im[e], lc.0, lc.1)
+    }
+
+    /// Displacement of DOF `d` for coefficients `c`.
+    pub fn displacement(&self, d: usize, c: (&[f64], &[f64]), ph: &[(f64, f64)]) -> f64 {
+        let r = d * self.m..(d + 1) * self.m;
+        self.particular(d, ph) + re_dot(&self.v_re[r.clone()], &self.v_im[r], c.0, c.1)
+    }
+
+    /// Velocity of DOF `d` for coefficients `c`.
+    pub fn velocity(&self, d: usize, c: (&[f64], &[f64]), ph: &[(f64, f64)]) -> f64 {
+        let j = self.n + d;
+        let r = j * self.m..(j + 1) * self.m;
+        self.particular(j, ph) + re_dot(&self.v_re[r.clone()], &self.v_im[r], c.0, c.1)
+    }
+
+    /// Acceleration of DOF `d`, with `lc = lambda c`.
+    pub fn acceleration(&self, d: usize, lc: (&[f64], &[f64]), ph: &[(f64, f64)]) -> f64 {
+        let j = self.n + d;
+        let r = j * self.m..(j + 1) * self.m;
+        self.particular_acc(d, ph) + re_dot(&self.v_re[r.clone()], &self.v_im[r], lc.0, lc.1)
+    }
+
+    /// `c += W[:, n + d] dv`: a jump `dv` of the velocity of DOF `d`.
+    pub fn add_velocity_kick(&self, d: usize, dv: f64, c_re: &mut [f64], c_im: &mut [f64]) {
+        let nn = 2 * self.n;
+        let j = self.n + d;
+        for k in 0..self.m {
+            c_re[k] += self.w_re[k * nn + j] * dv;
+            c_im[k] += self.w_im[k * nn + j] * dv;
+        }
+    }
+
+    /// Projects the physical state (u, v) on the modes: `c = w V^-1 (z - z_p)`.
+    pub fn project(
+        &self,
+        u: &[f64],
+        v: &[f64],
+        ph: &[(f64, f64)],
+        zh: &mut Vec<f64>,
+        c_re: &mut [f64],
+        c_im: &mut [f64],
+    ) {
+        let n = self.n;
+        zh.clear();
+        zh.extend((0..n).map(|j| u[j] - self.particular(j, ph)));
+        zh.extend((0..n).map(|j| v[j] - self.particular(n + j, ph)));
+        mat_vec(&self.w_re, zh, &mut c_re[..self.m]);
+        mat_vec(&self.w_im, zh, &mut c_im[..self.m]);
+    }
+}
+
+fn modal_error(what: &str) -> SolverError {
+    SolverError::Unsupported(format!(
+        "solver.method = \"modal\": {what}; use solver.method = \"newmark\""
+    ))
+}
+
+/// Scan points per step when locating a crossing on the exact path.
+const SCAN: usize = 8;
+
+/// The DOFs an observer reads between events, by quantity.
+#[derive(Clone, Debug, Default)]
+pub struct Watch {
+    /// DOFs whose displacement is read.
+    pub u: Vec<usize>,
+    /// DOFs whose velocity is read.
+    pub v: Vec<usize>,
+    /// DOFs whose acceleration is read.
+    pub a: Vec<usize>,
+}
+
+/// Change of basis between two contact states at an event (the state `z`
+/// is continuous; its particular part changes).
+struct Transfer {
+    /// `[c_re; c_im]_to = T [c_re; c_im]_from`, `2 m_to x 2 m_from`, row-major.
+    t: Vec<f64>,
+    /// `W_to (z_p,from - z_p,to)`: static part, then per shaft the parts
+    /// multiplying `cos angle` and `-sin angle` (m_to complex each, split).
+    stat: (Vec<f64>, Vec<f64>),
+    harm: Vec<[Vec<f64>; 4]>,
+}
+
+impl Transfer {
+    fn build(from: &ModalBasis, to: &ModalBasis) -> Self {
+        let nn = 2 * from.n;
+        let (mf, mt) = (from.m, to.m);
+        // R = [Re V, -Im V] (nn x 2 mf), then T = [W_re; W_im] R
+        let mut r = vec![0.0; nn * 2 * mf];
+        for j in 0..nn {
+            for k in 0..mf {
+                r[j * 2 * mf + k] = from.v_re[j * mf + k];
+                r[j * 2 * mf + mf + k] = -from.v_im[j * mf + k];
+            }
+        }
+        let mut t = vec![0.0; 2 * mt * 2 * mf];
+        for (half, w) in [&to.w_re, &to.w_im].into_iter().enumerate() {
+            for k in 0..mt {
+                let row = &mut t[(half * mt + k) * 2 * mf..(half * mt + k + 1) * 2 * mf];
+                for j in 0..nn {
+                    let wkj = w[k * nn + j];
+                    if wkj != 0.0 {
+                        for (x, rr) in row.iter_mut().zip(&r[j * 2 * mf..(j + 1) * 2 * mf]) {
+                            *x += wkj * rr;
+                        }
+                    }
+                }
+            }
+        }
+        let apply = |x: &[f64]| -> (Vec<f64>, Vec<f64>) {
+            let re = (0..mt)
+                .map(|k| real_dot(&to.w_re[k * nn..(k + 1) * nn], x))
+                .collect();
+            let im = (0..mt)
+                .map(|k| real_dot(&to.w_im[k * nn..(k + 1) * nn], x))
+                .collect();
+            (re, im)
+        };
+        let n = from.n;
+        let mut ds = vec![0.0; nn];
+        for j in 0..n {
+            ds[j] = from.u_static[j] - to.u_static[j];
+        }
+        let stat = apply(&ds);
+        let mut harm = Vec::new();
+        for (s, w) in from.omegas.iter().enumerate() {
+            // dZ = [dU; i w dU]: real and imaginary parts
+            let (mut zr, mut zi) = (vec![0.0; nn], vec![0.0; nn]);
+            for j in 0..n {
+                let (ur, ui) = (
+                    from.u_harm[s][j].0 - to.u_harm[s][j].0,
+                    from.u_harm[s][j].1 - to.u_harm[s][j].1,
+                );
+                zr[j] = ur;
+                zi[j] = ui;
+                zr[n + j] = -w * ui;
+                zi[n + j] = w * ur;
+            }
+            let (a, b) = apply(&zr);
+            let (c, d) = apply(&zi);
+            harm.push([a, b, c, d]);
+        }
+        Transfer { t, stat, harm }
+    }
+}
+
+/// `e^{i angle}` of each shaft, cached for the last time asked.
+struct Phasors {
+    t: f64,
+    v: Vec<(f64, f64)>,
+}
+
+impl Phasors {
+    fn at(&mut self, speeds: &super::SpeedProfile, t: f64) {
+        if t != self.t {
+            phasors(speeds, t, &mut self.v);
+            self.t = t;
+        }
+    }
+}
+
+/// Working state of a modal run.
+pub(crate) struct ModalRun {
+    /// Weighted modal coefficients in the current contact state's basis.
+    c_re: Vec<f64>,
+    c_im: Vec<f64>,
+    /// Scratch: trial coefficients, exponentials, `lambda c`, products.
+    t_re: Vec<f64>,
+    t_im: Vec<f64>,
+    e_re: Vec<f64>,
+    e_im: Vec<f64>,
+    l_re: Vec<f64>,
+    l_im: Vec<f64>,
+    s_re: Vec<f64>,
+    s_im: Vec<f64>,
+    zh: Vec<f64>,
+    ph: Phasors,
+    /// Edge lifts at the end of the last trial.
+    lifts: Vec<f64>,
+    /// DOFs kept up to date in `u`, `v`, `a` between events (None: all).
+    watch: Option<Watch>,
+    /// Pedestal DOFs (read by the edges and the impact law).
+    pedestal_dofs: Vec<usize>,
+    /// Whether `u`, `v`, `a` hold the state at `t` (for the watched DOFs).
+    expanded: bool,
+    transfers: std::collections::HashMap<(usize, usize), Transfer>,
+}
+
+impl super::Integrator<'_> {
+    /// Switches this integrator to modal stepping from its current state.
+    pub(super) fn start_modal(&mut self) -> Result<(), SolverError> {
+        if !self.speeds.is_constant() {
+            return Err(SolverError::Unsupported(
+                "solver.method = \"modal\" needs constant shaft speeds (the run has a speed ramp); use solver.method = \"newmark\"".into(),
+            ));
+        }
+        let m_max = 2 * self.model.ndof;
+        let z = || vec![0.0; m_max];
+        let mut pedestal_dofs: Vec<usize> = self
+            .model
+            .pedestals
+            .iter()
+            .flat_map(|p| p.geometry.dof..p.geometry.dof + 3)
+            .collect();
+        for e in &self.model.edges {
+            pedestal_dofs.extend(e.lift.iter().map(|&(j, _)| j));
+        }
+        pedestal_dofs.sort_unstable();
+        pedestal_dofs.dedup();
+        let mut mr = ModalRun {
+            c_re: z(),
+            c_im: z(),
+            t_re: z(),
+            t_im: z(),
+            e_re: z(),
+            e_im: z(),
+            l_re: z(),
+            l_im: z(),
+            s_re: z(),
+            s_im: z(),
+            zh: Vec::with_capacity(m_max),
+            ph: Phasors {
+                t: f64::NAN,
+                v: vec![(1.0, 0.0); self.speeds.shafts.len()],
+            },
+            lifts: vec![0.0; self.model.edges.len()],
+            watch: None,
+            pedestal_dofs,
+            expanded: true,
+            transfers: Default::default(),
+        };
+        self.ensure_basis()?;
+        self.project(&mut mr);
+        self.modal = Some(mr);
+        Ok(())
+    }
+
+    /// Builds the current contact state's modal basis unless cached.
+    fn ensure_basis(&mut self) -> Result<(), SolverError> {
+        if self.states[self.cur].modal.is_none() {
+            let omegas = self.speeds.omegas(self.t0);
+            let b = ModalBasis::build(
+                self.model,
+                &self.states[self.cur].regimes,
+                &omegas,
+                self.p.dt,
+            )?;
+            self.stats.factorizations += 1;
+            self.states[self.cur].modal = Some(Box::new(b));
+        }
+        Ok(())
+    }
+
+    fn basis(&self) -> &ModalBasis {
+        self.states[self.cur]
+            .modal
+            .as_deref()
+            .expect("ensure_basis runs on every change of contact state")
+    }
+
+    /// `c` from the physical (u, v) at t.
+    fn project(&self, mr: &mut ModalRun) {
+        let b = self.basis();
+        mr.ph.at(&self.speeds, self.t);
+        let m = b.m;
+        b.project(
+            &self.u,
+            &self.v,
+            &mr.ph.v,
+            &mut mr.zh,
+            &mut mr.c_re[..m],
+            &mut mr.c_im[..m],
+        );
+    }
+
+    /// Restricts the DOFs that `u`, `v` and `a` follow between events
+    /// (`None`: all of them). Only the modal method uses this: expanding
+    /// the modal state is its main cost when every DOF is observed. The
+    /// displacements the edge lifts read are always followed.
+    pub fn watch(&mut self, dofs: Option<Watch>) {
+        let model = self.model;
+        if let Some(mr) = self.modal.as_mut() {
+            mr.watch = dofs.map(|mut w| {
+                for e in &model.edges {
+                    w.u.extend(e.lift.iter().map(|&(j, _)| j));
+                }
+                for d in [&mut w.u, &mut w.v, &mut w.a] {
+                    d.sort_unstable();
+                    d.dedup();
+                    d.retain(|&j| j < model.ndof);
+                }
+                w
+            });
+        }
+    }
+
+    /// Brings `u`, `v` and `a` up to date at `t` (modal method: the watched
+    /// DOFs; Newmark: always up to date).
+    pub fn expand(&mut self) {
+        let Some(mut mr) = self.modal.take() else {
+            return;
+        };
+        if !mr.expanded {
+            self.expand_into(&mut mr, false);
+            mr.expanded = true;
+        }
+        self.modal = Some(mr);
+    }
+
+    /// Expands the watched DOFs (`all`: every DOF) into `u`, `v`, `a`.
+    fn expand_into(&mut self, mr: &mut ModalRun, all: bool) {
+        let b = self.states[self.cur]
+            .modal
+            .as_deref()
+            .expect("basis of the current state");
+        let m = b.m;
+        mr.ph.at(&self.speeds, self.t);
+        cmul(
+            &mr.c_re[..m],
+            &mr.c_im[..m],
+            &b.lam_re,
+            &b.lam_im,
+            &mut mr.l_re[..m],
+            &mut mr.l_im[..m],
+        );
+        let c = (&mr.c_re[..m], &mr.c_im[..m]);
+        let lc = (&mr.l_re[..m], &mr.l_im[..m]);
+        match (&mr.watch, all) {
+            (Some(w), false) => {
+                for &d in &w.u {
+                    self.u[d] = b.displacement(d, c, &mr.ph.v);
+                }
+                for &d in &w.v {
+                    self.v[d] = b.velocity(d, c, &mr.ph.v);
+                }
+                for &d in &w.a {
+                    self.a[d] = b.acceleration(d, lc, &mr.ph.v);
+                }
+            }
+            _ => {
+                for d in 0..self.model.ndof {
+                    self.u[d] = b.displacement(d, c, &mr.ph.v);
+                    self.v[d] = b.velocity(d, c, &mr.ph.v);
+                    self.a[d] = b.acceleration(d, lc, &mr.ph.v);
+                }
+            }
+        }
+    }
+
+    /// Violation beyond the boundary minus half the tolerance of edge `e`
+    /// for coefficients `c` at time `t`, and (with `lc = lambda c`) its rate.
+    fn crossing_value(
+        &self,
+        e: usize,
+        upper: bool,
+        c: (&[f64], &[f64]),
+        lc: Option<(&[f64], &[f64])>,
+        ph: &[(f64, f64)],
+    ) -> (f64, f64) {
+        let b = self.basis();
+        let d = b.lift(e, c, ph);
+        let r = lc.map_or(0.0, |lc| b.lift_rate(e, lc, ph));
+        let (lo, hi) = self.model.edges[e]
+            .law
+            .bounds(self.states[self.cur].regimes[e]);
+        if upper {
+            (d - hi - 0.5 * EVENT_TOL, r)
+        } else {
+            (lo - d - 0.5 * EVENT_TOL, -r)
+        }
+    }
+
+    /// `crossing_value` on the exact path at `tau` after `t`.
+    fn crossing_at(&self, mr: &mut ModalRun, e: usize, upper: bool, tau: f64) -> (f64, f64) {
+        let b = self.basis();
+        let m = b.m;
+        b.exps(tau, &mut mr.e_re[..m], &mut mr.e_im[..m]);
+        cmul(
+            &mr.c_re[..m],
+            &mr.c_im[..m],
+            &mr.e_re[..m],
+            &mr.e_im[..m],
+            &mut mr.t_re[..m],
+            &mut mr.t_im[..m],
+        );
+        cmul(
+            &mr.t_re[..m],
+            &mr.t_im[..m],
+            &b.lam_re,
+            &b.lam_im,
+            &mut mr.l_re[..m],
+            &mut mr.l_im[..m],
+        );
+        mr.ph.at(&self.speeds, self.t + tau);
+        self.crossing_value(
+            e,
+            upper,
+            (&mr.t_re[..m], &mr.t_im[..m]),
+            Some((&mr.l_re[..m], &mr.l_im[..m])),
+            &mr.ph.v,
+        )
+    }
+
+    /// Edges out of their interval for the trial coefficients (t_re, t_im)
+    /// at time t1; the lifts go to `mr.lifts`.
+    fn violations(&self, mr: &mut ModalRun, t1: f64, out: &mut Vec<(usize, bool)>) {
+        out.clear();
+        let b = self.basis();
+        let m = b.m;
+        mr.ph.at(&self.speeds, t1);
+        for (e, edge) in self.model.edges.iter().enumerate() {
+            let d = b.lift(e, (&mr.t_re[..m], &mr.t_im[..m]), &mr.ph.v);
+            mr.lifts[e] = d;
+            let (lo, hi) = edge.law.bounds(self.states[self.cur].regimes[e]);
+            if d - hi > EVENT_TOL {
+                out.push((e, true));
+            } else if lo - d > EVENT_TOL {
+                out.push((e, false));
+            }
+        }
+    }
+
+    /// The earliest crossing in [0, h] of the violated edges `cands`: a scan
+    /// on a grid of h / SCAN (by repeated multiplication with
+    /// `e^{lambda h / SCAN}`), then Newton on the exact path inside the
+    /// first bracket (regula falsi, Illinois, when Newton would leave it).
+    fn locate_exact(
+        &mut self,
+        mr: &mut ModalRun,
+        cands: &[(usize, bool)],
+        h: f64,
+    ) -> (usize, bool, f64, bool) {
+        let m = self.basis().m;
+        let step = h / SCAN as f64;
+        let mut last_eval = f64::NAN;
+        // f at 0
+        mr.ph.at(&self.speeds, self.t);
+        let mut fprev: Vec<f64> = cands
+            .iter()
+            .map(|&(e, up)| {
+                self.crossing_value(e, up, (&mr.c_re[..m], &mr.c_im[..m]), None, &mr.ph.v)
+                    .0
+            })
+            .collect();
+        if let Some(i) = fprev.iter().position(|&f| f > 0.0) {
+            return (cands[i].0, cands[i].1, 0.0, false);
+        }
+        {
+            let b = self.basis();
+            if (h - self.p.dt).abs() <= 1e-9 * self.p.dt {
+                mr.e_re[..m].copy_from_slice(&b.e8_re);
+                mr.e_im[..m].copy_from_slice(&b.e8_im);
+            } else {
+                b.exps(step, &mut mr.e_re[..m], &mut mr.e_im[..m]);
+            }
+        }
+        mr.s_re[..m].copy_from_slice(&mr.c_re[..m]);
+        mr.s_im[..m].copy_from_slice(&mr.c_im[..m]);
+        let mut brackets: Vec<(usize, f64, f64, f64, f64)> = Vec::new();
+        for j in 1..=SCAN {
+            cmul(
+                &mr.s_re[..m],
+                &mr.s_im[..m],
+                &mr.e_re[..m],
+                &mr.e_im[..m],
+                &mut mr.t_re[..m],
+                &mut mr.t_im[..m],
+            );
+            std::mem::swap(&mut mr.s_re, &mut mr.t_re);
+            std::mem::swap(&mut mr.s_im, &mut mr.t_im);
+            let tb = if j == SCAN { h } else { j as f64 * step };
+            let ta = (j - 1) as f64 * step;
+            mr.ph.at(&self.speeds, self.t + tb);
+            self.stats.event_solves += 1;
+            for (i, &(e, up)) in cands.iter().enumerate() {
+                let fb = self
+                    .crossing_value(e, up, (&mr.s_re[..m], &mr.s_im[..m]), None, &mr.ph.v)
+                    .0;
+                if fb > 0.0 {
+                    brackets.push((i, ta, fprev[i], tb, fb));
+                }
+                fprev[i] = fb;
+            }
+            if !brackets.is_empty() {
+                break;
+            }
+        }
+        let mut best: Option<(usize, bool, f64)> = None;
+        for &(i, ta0, fa0, tb0, fb0) in &brackets {
+            let (e, upper) = cands[i];
+            let (mut ta, mut fa, mut tb, mut fb) = (ta0, fa0, tb0, fb0);
+            let mut tau = ta - fa * (tb - ta) / (fb - fa);
+            let mut side = 0i8;
+            let mut found = None;
+            let mut closest = (tb, fb);
+            for _ in 0..60 {
+                let (ft, slope) = self.crossing_at(mr, e, upper, tau);
+                last_eval = tau;
+                self.stats.event_solves += 1;
+                if ft.abs() < 0.4 * EVENT_TOL {
+                    found = Some(tau);
+                    break;
+                }
+                if ft.abs() < closest.1.abs() {
+                    closest = (tau, ft);
+                }
+                if ft > 0.0 {
+                    tb = tau;
+                    fb = ft;
+                    if side == 1 {
+                        fa *= 0.5;
+                    }
+                    side = 1;
+                } else {
+                    ta = tau;
+                    fa = ft;
+                    if side == -1 {
+                        fb *= 0.5;
+                    }
+                    side = -1;
+                }
+                if tb - ta < 1e-15 * self.p.dt {
+                    break;
+                }
+                let newton = tau - ft / slope;
+                tau = if slope > 0.0 && newton > ta && newton < tb {
+                    newton
+                } else {
+                    (ta * fb - tb * fa) / (fb - fa)
+                };
+                if !(tau > ta && tau < tb) {
+                    tau = 0.5 * (ta + tb);
+                }
+            }
+            let tau = found.unwrap_or_else(|| {
+                self.stats.locate_fallbacks += 1;
+                if closest.1 <= 0.5 * EVENT_TOL {
+                    closest.0
+                } else {
+                    ta
+                }
+            });
+            if best.is_none_or(|b| tau < b.2) {
+                best = Some((e, upper, tau));
+            }
+        }
+        // no bracket: the scan missed the crossing between grid points
+        // (not possible when the end is violated, kept for safety)
+        match best {
+            // t_re, t_im hold c(tau) when tau was the last point evaluated
+            Some((e, up, tau)) => (e, up, tau, tau == last_eval),
+            None => (cands[0].0, cands[0].1, h, false),
+        }
+    }
+
+    /// One step of the modal method, with every event inside it.
+    pub(super) fn step_modal(&mut self) -> Result<(), SolverError> {
+        let mut mr = self.modal.take().expect("modal run");
+        let r = self.step_modal_with(&mut mr);
+        self.modal = Some(mr);
+        r
+    }
+
+    /// Applies the event of edge `e` at `t`: the impact law or regime switch
+    /// on the pedestal DOFs, then the change of basis.
+    fn modal_event(&mut self, mr: &mut ModalRun, e: usize, upper: bool) -> Result<(), SolverError> {
+        {
+            let b = self.states[self.cur].modal.as_deref().expect("basis");
+            let m = b.m;
+            mr.ph.at(&self.speeds, self.t);
+            let c = (&mr.c_re[..m], &mr.c_im[..m]);
+            for &d in &mr.pedestal_dofs {
+                self.u[d] = b.displacement(d, c, &mr.ph.v);
+                self.v[d] = b.velocity(d, c, &mr.ph.v);
+            }
+        }
+        let before: Vec<f64> = mr.pedestal_dofs.iter().map(|&d| self.v[d]).collect();
+        let old = self.cur;
+        self.apply_event(e, upper);
+        // an impact changes pedestal velocities: c += W[:, n + d] dv
+        {
+            let b = self.states[old].modal.as_deref().expect("basis");
+            for (&d, v0) in mr.pedestal_dofs.iter().zip(&before) {
+                let dv = self.v[d] - v0;
+                if dv != 0.0 {
+                    b.add_velocity_kick(d, dv, &mut mr.c_re, &mut mr.c_im);
+                }
+            }
+        }
+        if self.cur != old {
+            self.ensure_basis()?;
+            let new = self.cur;
+            let from = self.states[old].modal.as_deref().expect("basis");
+            let to = self.states[new].modal.as_deref().expect("basis");
+            let tr = mr
+                .transfers
+                .entry((old, new))
+                .or_insert_with(|| Transfer::build(from, to));
+            let (mf, mt) = (from.m, to.m);
+            mr.zh.clear();
+            mr.zh.extend_from_slice(&mr.c_re[..mf]);
+            mr.zh.extend_from_slice(&mr.c_im[..mf]);
+            mr.s_re.resize(2 * mt.max(mf), 0.0);
+            mat_vec(&tr.t, &mr.zh, &mut mr.s_re[..2 * mt]);
+            mr.c_re[..mt].copy_from_slice(&mr.s_re[..mt]);
+            mr.c_im[..mt].copy_from_slice(&mr.s_re[mt..2 * mt]);
+            for k in 0..mt {
+                mr.c_re[k] += tr.stat.0[k];
+                mr.c_im[k] += tr.stat.1[k];
+            }
+            for (hs, &(cs, sn)) in tr.harm.iter().zip(&mr.ph.v) {
+                // W Re(dZ e^{i angle}) = W Re(dZ) cos - W Im(dZ) sin
+                for k in 0..mt {
+                    mr.c_re[k] += hs[0][k] * cs - hs[2][k] * sn;
+                    mr.c_im[k] += hs[1][k] * cs - hs[3][k] * sn;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn step_modal_with(&mut self, mr: &mut ModalRun) -> Result<(), SolverError> {
+        let dt = self.p.dt;
+        let t_end = self.t0 + (self.stats.steps + 1) as f64 * dt;
+        let mut events = 0;
+        let mut cands = Vec::new();
+        let mut lifts_fresh = false;
+        loop {
+            let h = t_end - self.t;
+            if h <= 1e-9 * dt {
+                break;
+            }
+            {
+                let b = self.basis();
+                let m = b.m;
+                if (h - dt).abs() <= 1e-9 * dt {
+                    cmul(
+                        &mr.c_re[..m],
+                        &mr.c_im[..m],
+                        &b.edt_re,
+                        &b.edt_im,
+                        &mut mr.t_re[..m],
+                        &mut mr.t_im[..m],
+                    );
+                } else {
+                    b.exps(h, &mut mr.e_re[..m], &mut mr.e_im[..m]);
+                    cmul(
+                        &mr.c_re[..m],
+                        &mr.c_im[..m],
+                        &mr.e_re[..m],
+                        &mr.e_im[..m],
+                        &mut mr.t_re[..m],
+                        &mut mr.t_im[..m],
+                    );
+                }
+            }
+            self.violations(mr, t_end, &mut cands);
+            if cands.is_empty() {
+                std::mem::swap(&mut mr.c_re, &mut mr.t_re);
+                std::mem::swap(&mut mr.c_im, &mut mr.t_im);
+                self.t = t_end;
+                lifts_fresh = true;
+                break;
+            }
+            let (e, upper, tau, held) = self.locate_exact(mr, &cands, h);
+            // advance to the crossing
+            if !held {
+                let b = self.basis();
+                let m = b.m;
+                b.exps(tau, &mut mr.e_re[..m], &mut mr.e_im[..m]);
+                cmul(
+                    &mr.c_re[..m],
+                    &mr.c_im[..m],
+                    &mr.e_re[..m],
+                    &mr.e_im[..m],
+                    &mut mr.t_re[..m],
+                    &mut mr.t_im[..m],
+                );
+            }
+            std::mem::swap(&mut mr.c_re, &mut mr.t_re);
+            std::mem::swap(&mut mr.c_im, &mut mr.t_im);
+            self.t += tau;
+            self.modal_event(mr, e, upper)?;
+            events += 1;
+            if events > 200 {
+                return Err(SolverError::Chatter { t: self.t });
+            }
+        }
+        self.t = t_end;
+        self.stats.steps += 1;
+        mr.expanded = false;
+        if !lifts_fresh {
+            let b = self.basis();
+            let m = b.m;
+            mr.ph.at(&self.speeds, self.t);
+            for e in 0..self.model.edges.len() {
+                mr.lifts[e] = b.lift(e, (&mr.c_re[..m], &mr.c_im[..m]), &mr.ph.v);
+            }
+        }
+        let mut finite = true;
+        for (e, &d) in mr.lifts.iter().enumerate() {
+            finite &= d.is_finite();
+            if d > self.max_lift[e] {
+                self.max_lift[e] = d;
+            }
+        }
+        if !finite || self.stats.steps.is_multiple_of(1024) {
+            self.expand_into(mr, true);
+            mr.expanded = true;
+            self.check_finite()?;
+        }
+        Ok(())
+    }
+}
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The cached change of basis between two contact states equals
+    /// expanding the state in the first and projecting it on the second.
+    #[test]
+    fn transfer_equals_expand_and_project() {
+        let loaded = crate::config::LoadedRun::embedded("paper_case1_loose.toml").unwrap();
+        let model = Model::build(&loaded.rig, loaded.run.fault.as_ref()).unwrap();
+        let contact: Vec<Regime> = model.edges.iter().map(|e| e.law.regime_of(0.0)).collect();
+        let mut lifted = contact.clone();
+        let e = lifted.len() - 1;
+        lifted[e] = Regime::Lifted;
+        assert_ne!(contact, lifted);
+        let speeds = crate::solver::SpeedProfile::from_run(&loaded.run, &model);
+        let w = speeds.omegas(0.0);
+        let from = ModalBasis::build(&model, &contact, &w, 1e-5).unwrap();
+        let to = ModalBasis::build(&model, &lifted, &w, 1e-5).unwrap();
+        let tr = Transfer::build(&from, &to);
+        // a physical state: static + harmonic + some free motion
+        let n = model.ndof;
+        let ph = [(0.3f64.cos(), 0.3f64.sin()), (1.1f64.cos(), 1.1f64.sin())];
+        let u: Vec<f64> = (0..n)
+            .map(|j| from.particular(j, &ph) + 1e-6 * (j as f64 * 0.7).sin())
+            .collect();
+        let v: Vec<f64> = (0..n)
+            .map(|j| from.particular(n + j, &ph) + 1e-3 * (j as f64 * 1.3).cos())
+            .collect();
+        let (mut cr, mut ci) = (vec![0.0; from.m], vec![0.0; from.m]);
+        let mut zh = Vec::new();
+        from.project(&u, &v, &ph, &mut zh, &mut cr, &mut ci);
+        // the projection reproduces the state
+        for j in 0..n {
+            let x = from.displacement(j, (&cr, &ci), &ph);
+            assert!(
+                (x - u[j]).abs() < 1e-9 * 1e-6 + 1e-12 * u[j].abs().max(1e-6),
+                "dof {j}: {x:e} vs {:e}",
+                u[j]
+            );
+        }
+        let (mut dr, mut di) = (vec![0.0; to.m], vec![0.0; to.m]);
+        to.project(&u, &v, &ph, &mut zh, &mut dr, &mut di);
+        let x: Vec<f64> = cr.iter().chain(&ci).copied().collect();
+        let mut y = vec![0.0; 2 * to.m];
+        mat_vec(&tr.t, &x, &mut y);
+        let scale = dr.iter().chain(&di).fold(0.0f64, |m, c| m.max(c.abs()));
+        for k in 0..to.m {
+            let mut re = y[k] + tr.stat.0[k];
+            let mut im = y[to.m + k] + tr.stat.1[k];
+            for (hs, &(cs, sn)) in tr.harm.iter().zip(&ph) {
+                re += hs[0][k] * cs - hs[2][k] * sn;
+                im += hs[1][k] * cs - hs[3][k] * sn;
+            }
+            assert!(
+                (re - dr[k]).abs() < 1e-8 * scale,
+                "mode {k}: {re:e} vs {:e}",
+                dr[k]
+            );
+            assert!(
+                (im - di[k]).abs() < 1e-8 * scale,
+                "mode {k}: {im:e} vs {:e}",
+                di[k]
+            );
+        }
+    }
+}
+
+#[cfg(test)]
+mod kernels {
+    #[test]
+    fn kernels_match_baseline_bitwise() {
+        let n = 91;
+        let v = |k: f64| -> Vec<f64> {
+            (0..n)
+                .map(|i| ((i as f64 + k) * 0.731).sin() * 1e-3)
+                .collect()
+        };
+        let (a, b, c, d) = (v(0.1), v(1.7), v(2.3), v(3.9));
+        for len in [0, 3, 8, 17, 84, 91] {
+            let x = super::re_dot(&a[..len], &b, &c, &d);
+            let y = super::re_dot_impl(&a[..len], &b, &c, &d);
+            assert_eq!(x.to_bits(), y.to_bits(), "re_dot, length {len}");
+            let x = super::real_dot(&a[..len], &c);
+            let y = super::real_dot_impl(&a[..len], &c);
+            assert_eq!(x.to_bits(), y.to_bits(), "real_dot, length {len}");
+            let rows: Vec<f64> = (0..7 * len).map(|i| (i as f64 * 0.37).cos()).collect();
+            let mut y = vec![0.0; 7];
+            super::mat_vec(&rows, &c[..len], &mut y);
+            for (r, yr) in y.iter().enumerate() {
+                let z = super::real_dot_impl(&rows[r * len..(r + 1) * len], &c[..len]);
+                assert_eq!(yr.to_bits(), z.to_bits(), "mat_vec row {r}, length {len}");
+            }
+            let (mut o1, mut o2, mut o3, mut o4) = (
+                vec![0.0; len],
+                vec![0.0; len],
+                vec![0.0; len],
+                vec![0.0; len],
+            );
+            super::cmul(&a[..len], &b, &c, &d, &mut o1, &mut o2);
+            super::cmul_impl(&a[..len], &b, &c, &d, &mut o3, &mut o4);
+            assert_eq!(o1, o3);
+            assert_eq!(o2, o4);
+        }
+    }
+
+    #[test]
+    #[ignore]
+    fn re_dot_speed() {
+        let n = 84;
+        let a: Vec<f64> = (0..n).map(|i| i as f64 * 0.1).collect();
+        let b: Vec<f64> = (0..n).map(|i| 1.0 / (1.0 + i as f64)).collect();
+        let t = std::time::Instant::now();
+        let mut s = 0.0;
+        for i in 0..1_000_000 {
+            let a = std::hint::black_box(&a);
+            s += super::re_dot(a, &b, &b, a) * (i as f64);
+        }
+        eprintln!(
+            "re_dot: {:.1} ns per call ({s})",
+            t.elapsed().as_nanos() as f64 / 1e6
+        );
+        let t = std::time::Instant::now();
+        for i in 0..1_000_000 {
+            let a = std::hint::black_box(&a);
+            s += super::re_dot_impl(a, &b, &b, a) * (i as f64);
+        }
+        eprintln!(
+            "re_dot_impl: {:.1} ns per call ({s})",
+            t.elapsed().as_nanos() as f64 / 1e6
+        );
+    }
+}
