@@ -1,6 +1,7 @@
-//! Dataset throughput with 1 and 2 worker threads on a small sweep (8 runs
+//! Dataset throughput with 1 and 2 worker threads on a small sweep (32 runs
 //! of the reference rig, 0.05 s run-in + 0.2 s output, loose and normal,
-//! each to its own MCAP), and the ratio. Prints medians of several repeats,
+//! each to its own MCAP; `ROTORDAQ_BENCH_SAMPLES` sets the draws per state),
+//! and the ratio. Prints medians of several repeats,
 //! the CPU time per run and the cores the process actually got (CPU / wall):
 //! on a loaded machine the ratio is bounded by those.
 //!
@@ -49,13 +50,17 @@ fn main() {
         .unwrap_or(3);
     let root = std::env::temp_dir().join(format!("rotordaq-bench-dataset-{}", std::process::id()));
     std::fs::create_dir_all(&root).expect("temp dir");
+    let samples: usize = std::env::var("ROTORDAQ_BENCH_SAMPLES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(16);
     let base = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("configs/paper_case1_loose.toml");
     let text = format!(
         r#"[sweep]
 name = "bench"
 base = "{}"
 seed = 5
-samples = 4
+samples = {samples}
 [set]
 "run.solver.duration" = 0.2
 "run.solver.run_in" = 0.05
@@ -75,6 +80,16 @@ to = 3e-3
     let path = root.join("bench.toml");
     std::fs::write(&path, &text).expect("sweep file");
     let sweep = Sweep::load(&path).expect("sweep");
+    // child mode (see below): one single-worker sweep, then exit
+    if let Some(out) = std::env::var_os("ROTORDAQ_BENCH_CHILD") {
+        let opts = DatasetOptions {
+            jobs: 1,
+            ..DatasetOptions::default()
+        };
+        run_sweep(&sweep, std::path::Path::new(&out), &opts).expect("sweep run");
+        let _ = std::fs::remove_dir_all(&root);
+        return;
+    }
     let runs = sweep.run_count();
     let mut rate = Vec::new();
     for jobs in [1usize, 2] {
@@ -114,6 +129,39 @@ to = 3e-3
         "control, a CPU-bound loop: 1 thread {one:.2} s, 2 threads (twice the work) {two:.2} s: \
          throughput ratio {:.2}x (the machine's ceiling now)",
         2.0 * one / two
+    );
+    // Second control: the same single-worker sweep in one process, then in
+    // two processes at once (nothing shared but the machine). If two
+    // processes scale no better than two workers, the ceiling is the
+    // hardware (e.g. vCPUs that are hyperthreads of one core), not rotordaq.
+    let exe = std::env::current_exe().expect("bench executable");
+    let child = |k: usize| {
+        std::process::Command::new(&exe)
+            .arg("--bench")
+            .env("ROTORDAQ_BENCH_CHILD", root.join(format!("child{k}")))
+            .env("ROTORDAQ_BENCH_SAMPLES", samples.to_string())
+            .spawn()
+            .expect("child process")
+    };
+    let mut solo = Vec::new();
+    let mut pair = Vec::new();
+    for _ in 0..repeats {
+        let t = Instant::now();
+        assert!(child(0).wait().expect("child").success());
+        solo.push(t.elapsed().as_secs_f64());
+        let t = Instant::now();
+        let (mut a, mut b) = (child(1), child(2));
+        assert!(a.wait().expect("child").success() && b.wait().expect("child").success());
+        pair.push(t.elapsed().as_secs_f64());
+        for k in 0..3 {
+            let _ = std::fs::remove_dir_all(root.join(format!("child{k}")));
+        }
+    }
+    let (s1, s2) = (median(solo), median(pair));
+    println!(
+        "control, two processes: one single-worker sweep {s1:.3} s, two at once {s2:.3} s: \
+         throughput ratio {:.2}x (the ceiling for this workload without any sharing)",
+        2.0 * s1 / s2
     );
     let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
     println!(

@@ -455,6 +455,26 @@ fn io(p: &Path) -> impl Fn(std::io::Error) -> String + '_ {
     move |e| format!("{}: {e}", p.display())
 }
 
+/// Keeps freed memory in the process (glibc): every run allocates and frees
+/// megabytes (compressor workspaces, sample blocks, matrices); by default
+/// glibc returns such blocks to the kernel at once (mmap threshold 128 kB,
+/// trim threshold 128 kB), so each run page-faults them back in, and in a
+/// multi-threaded process every unmap also interrupts the other cores (TLB
+/// shootdown). Raising both thresholds lets the workers reuse their memory.
+/// `ROTORDAQ_NO_MALLOPT=1` keeps glibc's defaults (to measure the effect).
+fn keep_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    if std::env::var_os("ROTORDAQ_NO_MALLOPT").is_none() {
+        // SAFETY: mallopt only changes allocator parameters; called before
+        // the workers start. 32 MiB is glibc's largest mmap threshold.
+        unsafe {
+            libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
+            libc::mallopt(libc::M_TRIM_THRESHOLD, 256 << 20);
+            libc::mallopt(libc::M_TOP_PAD, 16 << 20);
+        }
+    }
+}
+
 /// Runs (this shard of) a sweep into `dir`, resuming what is there.
 ///
 /// Every run is planned and validated before the first starts. Runs whose
@@ -469,6 +489,7 @@ pub fn run_sweep(
     opts: &DatasetOptions,
 ) -> Result<DatasetSummary, String> {
     let t0 = Instant::now();
+    keep_freed_memory();
     let plan = sweep.plan().map_err(|e| e.to_string())?;
     let mine: Vec<&PlannedRun> = plan
         .iter()
