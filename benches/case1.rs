@@ -14,6 +14,16 @@ use rotordaq::pipeline::{PipelineOptions, simulate_to_mcap};
 use rotordaq::solver::transient::run_trace;
 use std::time::Instant;
 
+/// CPU time (user + system) of the calling thread, s: on a shared machine
+/// the wall time includes the time other processes held the core.
+fn thread_cpu() -> f64 {
+    // SAFETY: getrusage fills the struct we pass; nothing else is touched.
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    unsafe { libc::getrusage(libc::RUSAGE_THREAD, &mut u) };
+    let tv = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    tv(u.ru_utime) + tv(u.ru_stime)
+}
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
@@ -23,13 +33,15 @@ fn bench(name: &str, method: Method, runs: usize) -> f64 {
     let mut loaded = LoadedRun::embedded(name).expect("embedded config");
     loaded.run.solver.method = method;
     let mut walls = Vec::new();
+    let mut cpus = Vec::new();
     let mut steps = 0;
     let mut events = 0;
     let mut stats = rotordaq::solver::Stats::default();
     for _ in 0..runs {
-        let t = Instant::now();
+        let (t, c) = (Instant::now(), thread_cpu());
         let (_, s, _) = run_trace(&loaded).expect("run");
         walls.push(t.elapsed().as_secs_f64());
+        cpus.push(thread_cpu() - c);
         steps = s.steps;
         events = s.stats.regime_changes + s.impacts;
         stats = s.stats;
@@ -37,8 +49,9 @@ fn bench(name: &str, method: Method, runs: usize) -> f64 {
     let m = median(walls.clone());
     let name = format!("{name} {method:?}");
     println!(
-        "{name:<34} {steps} steps, {events} contact events: median {m:.3} s wall ({:.3e} steps/s), runs {:?}",
+        "{name:<34} {steps} steps, {events} contact events: median {m:.3} s wall ({:.3e} steps/s), {:.3} s CPU, runs {:?}",
         steps as f64 / m,
+        median(cpus),
         walls.iter().map(|w| format!("{w:.3}")).collect::<Vec<_>>()
     );
     println!(
@@ -55,19 +68,22 @@ fn bench_recorded(name: &str, method: Method, runs: usize) -> f64 {
     loaded.run.solver.method = method;
     let out = std::env::temp_dir().join(format!("rotordaq-bench-{}.mcap", std::process::id()));
     let mut walls = Vec::new();
+    let mut cpus = Vec::new();
     let mut bytes = 0;
     for _ in 0..runs {
-        let t = Instant::now();
+        let (t, c) = (Instant::now(), thread_cpu());
         let s = simulate_to_mcap(&loaded, &out, &PipelineOptions::default()).expect("recorded run");
         walls.push(t.elapsed().as_secs_f64());
+        cpus.push(thread_cpu() - c);
         bytes = s.record.bytes;
     }
     let _ = std::fs::remove_file(&out);
     let m = median(walls.clone());
     println!(
-        "{:<34} recorded to MCAP ({:.1} MB): median {m:.3} s wall, runs {:?}",
+        "{:<34} recorded to MCAP ({:.1} MB): median {m:.3} s wall, {:.3} s CPU, runs {:?}",
         format!("{name} {method:?}"),
         bytes as f64 / 1e6,
+        median(cpus),
         walls.iter().map(|w| format!("{w:.3}")).collect::<Vec<_>>()
     );
     m
