@@ -22,7 +22,7 @@ pub use orbit::{
 };
 pub use peaks::{Interpolation, Label, Peak, PeakOptions, find_peaks, label_peak};
 pub use spectrum::{
-    Average, Detrend, Scaling, Spectrum, WelchOptions, WelchOutput, WelchStream,
+    Average, Detrend, FftPrecision, Scaling, Spectrum, WelchOptions, WelchOutput, WelchStream,
     amplitude_spectrum, welch_amplitude, welch_psd,
 };
 pub use waveform::{WaveformFeatures, WaveformStream, waveform_features};

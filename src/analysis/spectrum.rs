@@ -14,11 +14,17 @@ use std::sync::Arc;
 
 thread_local! {
     static PLANNER: RefCell<FftPlanner<f64>> = RefCell::new(FftPlanner::new());
+    static PLANNER32: RefCell<FftPlanner<f32>> = RefCell::new(FftPlanner::new());
 }
 
 /// Forward FFT plan of length `n` from the thread's cached planner.
 pub(crate) fn plan(n: usize) -> Arc<dyn Fft<f64>> {
     PLANNER.with(|p| p.borrow_mut().plan_fft_forward(n))
+}
+
+/// Forward f32 FFT plan of length `n` (see [`FftPrecision::F32`]).
+fn plan32(n: usize) -> Arc<dyn Fft<f32>> {
+    PLANNER32.with(|p| p.borrow_mut().plan_fft_forward(n))
 }
 
 /// Amplitude scaling of a one-sided spectrum. With `S = sum(w)`, a bin other
@@ -234,55 +240,6 @@ fn check_options(o: &WelchOptions) -> Result<(), AnalysisError> {
     Ok(())
 }
 
-/// Combine per-segment bin values (`power` = squared quantity) per `average`.
-struct Accumulator {
-    acc: Vec<f64>,
-    count: usize,
-    average: Average,
-}
-
-impl Accumulator {
-    fn new(len: usize, average: Average) -> Self {
-        Accumulator {
-            acc: vec![0.0; len],
-            count: 0,
-            average,
-        }
-    }
-
-    /// Add one segment; `v` is the per-bin quantity, `sq` whether `Rms`
-    /// should square it (amplitudes) or not (powers).
-    fn add(&mut self, v: impl Iterator<Item = f64>, sq: bool) {
-        if self.average == Average::Linear || (self.average == Average::Rms && !sq) {
-            for (a, v) in self.acc.iter_mut().zip(v) {
-                *a += v;
-            }
-            self.count += 1;
-            return;
-        }
-        for (a, v) in self.acc.iter_mut().zip(v) {
-            match self.average {
-                Average::PeakHold => *a = a.max(v),
-                Average::Rms if sq => *a += v * v,
-                _ => *a += v,
-            }
-        }
-        self.count += 1;
-    }
-
-    fn finish(mut self, sq: bool) -> Vec<f64> {
-        let c = self.count.max(1) as f64;
-        for a in &mut self.acc {
-            match self.average {
-                Average::PeakHold => {}
-                Average::Rms if sq => *a = (*a / c).sqrt(),
-                _ => *a /= c,
-            }
-        }
-        self.acc
-    }
-}
-
 /// What a [`WelchStream`] accumulates per segment.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum WelchOutput {
@@ -292,14 +249,167 @@ pub enum WelchOutput {
     Amplitude(Scaling),
 }
 
+/// Floating-point type of the FFT inside a [`WelchStream`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FftPrecision {
+    /// f64 throughout (what [`welch_psd`] and [`welch_amplitude`] use).
+    #[default]
+    F64,
+    /// The detrended, windowed segment (computed in f64) is rounded to f32
+    /// for the FFT and the per-bin magnitude; segment means, the window,
+    /// the accumulation over segments and the scaling stay f64. About twice
+    /// as fast. Each bin then carries an extra error of about
+    /// `1e-7 sqrt(log2 N)` times the segment's RMS spectral level, so a
+    /// peak moves by about 1e-7 relative and a noise floor 70 dB below it
+    /// by about 1e-5 relative per segment (less after averaging; tested
+    /// against f64 to 1e-4 in `tests/analyze_speed_paths.rs`).
+    F32,
+}
+
+/// Float types the paired FFT runs in.
+trait Real: rustfft::FftNum + rustfft::num_traits::Float {
+    fn of(x: f64) -> Self;
+    fn f64(self) -> f64;
+}
+
+impl Real for f64 {
+    fn of(x: f64) -> Self {
+        x
+    }
+    fn f64(self) -> f64 {
+        self
+    }
+}
+
+impl Real for f32 {
+    fn of(x: f64) -> Self {
+        x as f32
+    }
+    fn f64(self) -> f64 {
+        self as f64
+    }
+}
+
+/// Per-bin quantity a [`WelchStream`] sums (raw, before scaling): the
+/// magnitude `|X_k|` (amplitude, linear mean), its square (PSD, or the
+/// amplitude's RMS mean), or a running maximum (peak hold).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Accum {
+    SumMag,
+    SumPow,
+    MaxMag,
+    MaxPow,
+}
+
+/// One complex FFT of two real segments `z = a + i b` and the one-sided
+/// bins of each: `A_k = (Z_k + conj Z_{N-k}) / 2`,
+/// `B_k = (Z_k - conj Z_{N-k}) / 2i`, so that
+/// `|2 A_k|^2 = (re_k + re_m)^2 + (im_k - im_m)^2` and
+/// `|2 B_k|^2 = (im_k + im_m)^2 + (re_k - re_m)^2` with `m = N - k`.
+struct PairFft<T: Real> {
+    fft: Arc<dyn Fft<T>>,
+    buf: Vec<Complex<T>>,
+    scratch: Vec<Complex<T>>,
+}
+
+impl<T: Real> PairFft<T> {
+    fn new(fft: Arc<dyn Fft<T>>) -> Self {
+        let n = fft.len();
+        let scratch = vec![Complex::new(T::zero(), T::zero()); fft.get_inplace_scratch_len()];
+        PairFft {
+            fft,
+            buf: vec![Complex::new(T::zero(), T::zero()); n],
+            scratch,
+        }
+    }
+
+    /// Writes `(x[i] - mean) * win[i]` (the segment, in two pieces) into
+    /// the real part (`im == false`, imaginary part zeroed) or the
+    /// imaginary part of the buffer.
+    fn load(&mut self, parts: [&[f64]; 2], mean: f64, win: &[f64], im: bool) {
+        let (w0, w1) = win.split_at(parts[0].len());
+        let (b0, b1) = self.buf.split_at_mut(parts[0].len());
+        for (x, w, b) in [(parts[0], w0, b0), (parts[1], w1, b1)] {
+            if im {
+                for ((z, &v), &w) in b.iter_mut().zip(x).zip(w) {
+                    z.im = T::of((v - mean) * w);
+                }
+            } else {
+                for ((z, &v), &w) in b.iter_mut().zip(x).zip(w) {
+                    *z = Complex::new(T::of((v - mean) * w), T::zero());
+                }
+            }
+        }
+    }
+
+    /// Transforms the buffer and adds the raw bins `|2 A_k|` (and
+    /// `|2 B_k|` when `pair`) into `acc` per `how`.
+    fn accumulate(&mut self, acc: &mut [f64], how: Accum, pair: bool) {
+        self.fft
+            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        let n = self.buf.len();
+        let half = n / 2 + 1;
+        let z = &self.buf;
+        let two = T::of(2.0);
+        // k = 0: m = 0.
+        let (sa0, sb0) = ((two * z[0].re).powi(2), (two * z[0].im).powi(2));
+        let lo = &z[1..half];
+        let hi = z[n + 1 - half..].iter().rev();
+        let (acc0, rest) = acc.split_at_mut(1);
+        let bins = lo.iter().zip(hi).zip(&mut rest[..half - 1]);
+        let both = |p: &Complex<T>, q: &Complex<T>| {
+            let (sr, dr) = (p.re + q.re, p.re - q.re);
+            let (si, di) = (p.im + q.im, p.im - q.im);
+            (sr * sr + di * di, si * si + dr * dr)
+        };
+        let one = |s: T, a: &mut f64, sb: T| match how {
+            Accum::SumMag => *a += if pair { s.sqrt() + sb.sqrt() } else { s.sqrt() }.f64(),
+            Accum::SumPow => *a += if pair { s + sb } else { s }.f64(),
+            Accum::MaxMag => {
+                *a = a.max(s.sqrt().f64());
+                if pair {
+                    *a = a.max(sb.sqrt().f64());
+                }
+            }
+            Accum::MaxPow => {
+                *a = a.max(s.f64());
+                if pair {
+                    *a = a.max(sb.f64());
+                }
+            }
+        };
+        one(sa0, &mut acc0[0], sb0);
+        // The hot case gets its own loop so that it vectorizes.
+        match (how, pair) {
+            (Accum::SumMag, true) => {
+                for ((p, q), a) in bins {
+                    let (s, sb) = both(p, q);
+                    *a += (s.sqrt() + sb.sqrt()).f64();
+                }
+            }
+            _ => {
+                for ((p, q), a) in bins {
+                    let (s, sb) = both(p, q);
+                    one(s, a, sb);
+                }
+            }
+        }
+    }
+}
+
+enum Core {
+    F64(PairFft<f64>),
+    F32(PairFft<f32>),
+}
+
 /// Welch averaging fed in pieces of any size, so that an hour-long channel
-/// is analysed without holding it: memory is two segments plus the
-/// accumulator, whatever the record length. The segments are exactly those
-/// of the batch functions (start at `0, step, 2 step, ...`, whole segments
-/// only). Two consecutive real segments share one complex FFT
-/// (`z = a + i b`, `A_k = (Z_k + conj Z_{N-k}) / 2`,
-/// `B_k = (Z_k - conj Z_{N-k}) / 2i`), which halves the FFT work; the
-/// results differ from one FFT per segment only by rounding.
+/// is analysed without holding it: memory is one segment (a ring buffer),
+/// one FFT buffer and the accumulator, whatever the record length. The
+/// segments are exactly those of the batch functions (start at `0, step,
+/// 2 step, ...`, whole segments only). Two consecutive real segments share
+/// one complex FFT ([`PairFft`]), which halves the FFT work; the results
+/// differ from one FFT per segment only by rounding. Scaling (window sum,
+/// one-sided doubling, `fs`) is applied once in [`WelchStream::finish`].
 pub struct WelchStream {
     n: usize,
     step: usize,
@@ -310,21 +420,20 @@ pub struct WelchStream {
     window: Window,
     /// Bin scale: `1/(fs sum w^2)` (PSD) or `factor/sum w` (amplitude).
     scale: f64,
-    fft: Arc<dyn Fft<f64>>,
-    /// Samples not yet consumed; `pending[0]` is the next segment's start
-    /// when `skip == 0`.
-    pending: Vec<f64>,
-    /// Samples still to drop before the next segment starts (step > n
-    /// is not allowed, so this only happens transiently).
+    core: Core,
+    /// The next segment's samples: `ring[head..]` then `ring[..head]`,
+    /// `filled` of them so far.
+    ring: Vec<f64>,
+    head: usize,
+    filled: usize,
+    /// Samples still to drop before the next segment starts (step > n).
     skip: usize,
-    /// Windowed, detrended segment waiting for its FFT partner.
-    first: Option<Vec<f64>>,
-    buf: Vec<Complex<f64>>,
-    scratch: Vec<Complex<f64>>,
-    /// Per-bin values of the two segments of one FFT.
-    va: Vec<f64>,
-    vb: Vec<f64>,
-    acc: Accumulator,
+    /// Whether a segment sits in the FFT buffer waiting for its partner.
+    waiting: bool,
+    how: Accum,
+    acc: Vec<f64>,
+    /// Segments accumulated.
+    count: usize,
     samples: usize,
 }
 
@@ -343,8 +452,19 @@ fn lane_sum(x: &[f64]) -> f64 {
 }
 
 impl WelchStream {
-    /// A stream with the segmentation of `o` for a signal sampled at `fs`.
+    /// A stream with the segmentation of `o` for a signal sampled at `fs`
+    /// (f64 FFT).
     pub fn new(fs: f64, o: &WelchOptions, output: WelchOutput) -> Result<Self, AnalysisError> {
+        Self::with_precision(fs, o, output, FftPrecision::F64)
+    }
+
+    /// [`new`](Self::new) with the FFT in the given precision.
+    pub fn with_precision(
+        fs: f64,
+        o: &WelchOptions,
+        output: WelchOutput,
+        precision: FftPrecision,
+    ) -> Result<Self, AnalysisError> {
         check_fs(fs)?;
         check_options(o)?;
         let n = o.segment_len;
@@ -353,8 +473,17 @@ impl WelchStream {
             WelchOutput::Psd => 1.0 / (fs * win.iter().map(|w| w * w).sum::<f64>()),
             WelchOutput::Amplitude(s) => s.factor() / win.iter().sum::<f64>(),
         };
-        let fft = plan(n);
-        let scratch = vec![Complex::new(0.0, 0.0); fft.get_inplace_scratch_len()];
+        let how = match (output, o.average) {
+            (WelchOutput::Psd, Average::PeakHold) => Accum::MaxPow,
+            (WelchOutput::Psd, _) => Accum::SumPow,
+            (WelchOutput::Amplitude(_), Average::Linear) => Accum::SumMag,
+            (WelchOutput::Amplitude(_), Average::Rms) => Accum::SumPow,
+            (WelchOutput::Amplitude(_), Average::PeakHold) => Accum::MaxMag,
+        };
+        let core = match precision {
+            FftPrecision::F64 => Core::F64(PairFft::new(plan(n))),
+            FftPrecision::F32 => Core::F32(PairFft::new(plan32(n))),
+        };
         Ok(WelchStream {
             n,
             step: n - o.overlap,
@@ -364,15 +493,15 @@ impl WelchStream {
             fs,
             window: o.window,
             scale,
-            fft,
-            pending: Vec::with_capacity(2 * n),
+            core,
+            ring: vec![0.0; n],
+            head: 0,
+            filled: 0,
             skip: 0,
-            first: None,
-            buf: vec![Complex::new(0.0, 0.0); n],
-            scratch,
-            va: Vec::new(),
-            vb: Vec::new(),
-            acc: Accumulator::new(n / 2 + 1, o.average),
+            waiting: false,
+            how,
+            acc: vec![0.0; n / 2 + 1],
+            count: 0,
             samples: 0,
         })
     }
@@ -380,6 +509,7 @@ impl WelchStream {
     /// Feeds the next samples.
     pub fn push(&mut self, mut x: &[f64]) {
         self.samples += x.len();
+        let n = self.n;
         while !x.is_empty() {
             if self.skip > 0 {
                 let k = self.skip.min(x.len());
@@ -387,18 +517,23 @@ impl WelchStream {
                 x = &x[k..];
                 continue;
             }
-            let want = self.n - self.pending.len();
-            let k = want.min(x.len());
-            self.pending.extend_from_slice(&x[..k]);
+            // Free space in ring order: from the write position to the end
+            // of the buffer, then from its start.
+            let at = (self.head + self.filled) % n;
+            let room = (n - self.filled).min(n - at);
+            let k = room.min(x.len());
+            self.ring[at..at + k].copy_from_slice(&x[..k]);
+            self.filled += k;
             x = &x[k..];
-            if self.pending.len() == self.n {
+            if self.filled == n {
                 self.segment();
-                // Keep the overlap for the next segment.
-                if self.step >= self.n {
-                    self.skip = self.step - self.n;
-                    self.pending.clear();
+                if self.step >= n {
+                    self.skip = self.step - n;
+                    self.filled = 0;
+                    self.head = 0;
                 } else {
-                    self.pending.drain(..self.step);
+                    self.head = (self.head + self.step) % n;
+                    self.filled -= self.step;
                 }
             }
         }
@@ -416,108 +551,80 @@ impl WelchStream {
 
     /// Segments completed so far.
     pub fn segments(&self) -> usize {
-        self.acc.count + usize::from(self.first.is_some())
+        self.count + usize::from(self.waiting)
     }
 
-    fn prepared(&self) -> Vec<f64> {
-        let seg = &self.pending;
+    /// The whole ring holds the next segment: detrend, window, and load it
+    /// as the real or the imaginary half of the paired FFT.
+    fn segment(&mut self) {
+        let (b, a) = self.ring.split_at(self.head);
         let mean = match self.detrend {
             Detrend::None => 0.0,
-            Detrend::Constant => lane_sum(seg) / self.n as f64,
+            Detrend::Constant => (lane_sum(a) + lane_sum(b)) / self.n as f64,
         };
-        seg.iter()
-            .zip(&self.win)
-            .map(|(&v, &w)| (v - mean) * w)
-            .collect()
+        let im = self.waiting;
+        match &mut self.core {
+            Core::F64(c) => c.load([a, b], mean, &self.win, im),
+            Core::F32(c) => c.load([a, b], mean, &self.win, im),
+        }
+        if im {
+            self.transform(true);
+        } else {
+            self.waiting = true;
+        }
     }
 
-    fn segment(&mut self) {
-        let seg = self.prepared();
-        match self.first.take() {
-            None => self.first = Some(seg),
-            Some(a) => self.transform(&a, Some(&seg)),
+    fn transform(&mut self, pair: bool) {
+        match &mut self.core {
+            Core::F64(c) => c.accumulate(&mut self.acc, self.how, pair),
+            Core::F32(c) => c.accumulate(&mut self.acc, self.how, pair),
         }
-    }
-
-    /// FFT of `a + i b` and the one-sided bins of each.
-    fn transform(&mut self, a: &[f64], b: Option<&[f64]>) {
-        let n = self.n;
-        match b {
-            Some(b) => {
-                for ((z, &x), &y) in self.buf.iter_mut().zip(a).zip(b) {
-                    *z = Complex::new(x, y);
-                }
-            }
-            None => {
-                for (z, &x) in self.buf.iter_mut().zip(a) {
-                    *z = Complex::new(x, 0.0);
-                }
-            }
-        }
-        self.fft
-            .process_with_scratch(&mut self.buf, &mut self.scratch);
-        let half = n / 2 + 1;
-        let psd = matches!(self.output, WelchOutput::Psd);
-        // Per-bin value of the segment(s) into va / vb: |X|^2 scale (PSD)
-        // or |X| scale (amplitude), doubled but for DC and Nyquist.
-        let (va, vb) = (&mut self.va, &mut self.vb);
-        va.resize(half, 0.0);
-        vb.resize(half, 0.0);
-        let z = &self.buf;
-        let scale = self.scale;
-        if b.is_none() {
-            for k in 0..half {
-                va[k] = z[k].norm_sqr();
-            }
-        } else {
-            // A_k = (Z_k + conj Z_{N-k}) / 2, B_k = (Z_k - conj Z_{N-k}) / 2i:
-            // |A_k|^2 = ((re_k + re_m)^2 + (im_k - im_m)^2) / 4 and
-            // |B_k|^2 = ((im_k + im_m)^2 + (re_k - re_m)^2) / 4, m = N - k.
-            for k in 0..half {
-                let m = if k == 0 { 0 } else { n - k };
-                let (p, q) = (z[k], z[m]);
-                let (sr, dr) = (p.re + q.re, p.re - q.re);
-                let (si, di) = (p.im + q.im, p.im - q.im);
-                va[k] = 0.25 * (sr * sr + di * di);
-                vb[k] = 0.25 * (si * si + dr * dr);
-            }
-        }
-        let parts: &mut [&mut Vec<f64>] = if b.is_none() {
-            &mut [va]
-        } else {
-            &mut [va, vb]
-        };
-        for v in parts.iter_mut() {
-            if psd {
-                v.iter_mut().for_each(|x| *x *= 2.0 * scale);
-            } else {
-                // sqrt of the square sum: hypot's overflow guard is not
-                // needed for any real signal and costs 3x.
-                v.iter_mut().for_each(|x| *x = 2.0 * scale * x.sqrt());
-            }
-            v[0] *= 0.5;
-            if n.is_multiple_of(2) {
-                v[half - 1] *= 0.5;
-            }
-            self.acc.add(v.iter().copied(), !psd);
-        }
+        self.count += 1 + usize::from(pair);
+        self.waiting = false;
     }
 
     /// The averaged spectrum. Errors if not one whole segment was fed.
     pub fn finish(mut self) -> Result<Spectrum, AnalysisError> {
-        if let Some(a) = self.first.take() {
-            self.transform(&a, None);
+        if self.waiting {
+            self.transform(false);
         }
-        if self.acc.count == 0 {
+        if self.count == 0 {
             return Err(AnalysisError::TooShort {
                 needed: self.n,
                 got: self.samples,
             });
         }
-        let sq = matches!(self.output, WelchOutput::Amplitude(_));
+        let n = self.n;
+        let c = self.count as f64;
+        // The bins hold |2 X_k| or |2 X_k|^2.
+        let k = match self.how {
+            Accum::SumMag | Accum::MaxMag => 0.5,
+            Accum::SumPow | Accum::MaxPow => 0.25,
+        };
+        let sum = matches!(self.how, Accum::SumMag | Accum::SumPow);
+        let rms = matches!(
+            (self.how, self.output),
+            (Accum::SumPow, WelchOutput::Amplitude(_))
+        );
+        let values = self
+            .acc
+            .iter()
+            .enumerate()
+            .map(|(i, &a)| {
+                let d = if doubled(i, n) { 2.0 } else { 1.0 };
+                let v = if rms {
+                    (k * a / c).sqrt()
+                } else if sum {
+                    k * a / c
+                } else {
+                    k * a
+                };
+                d * self.scale * v
+            })
+            .collect();
         Ok(Spectrum {
-            freqs: one_sided_freqs(self.n, self.fs),
-            values: self.acc.finish(sq),
+            freqs: one_sided_freqs(n, self.fs),
+            values,
             unit_suffix: match self.output {
                 WelchOutput::Psd => "^2/Hz",
                 WelchOutput::Amplitude(s) => s.suffix(),
@@ -587,31 +694,69 @@ mod tests {
             };
             let win = o.window.periodic(n);
             let s: f64 = win.iter().sum();
-            let mut acc = Accumulator::new(n / 2 + 1, o.average);
-            for_each_segment(&x[..len], &win, n - overlap, o.detrend, |bins| {
-                acc.add(
-                    bins.iter()
-                        .enumerate()
-                        .map(|(k, c)| (if doubled(k, n) { 2.0 } else { 1.0 }) * c.norm() / s),
-                    true,
-                )
-            });
-            let want = acc.finish(true);
-            let mut w = WelchStream::new(fs, &o, WelchOutput::Amplitude(Scaling::Peak)).unwrap();
-            let mut at = 0;
-            let mut piece = 1;
-            while at < len {
-                let e = (at + piece).min(len);
-                w.push(&x[at..e]);
-                at = e;
-                piece = piece * 3 % 997 + 1;
+            let s2: f64 = win.iter().map(|w| w * w).sum();
+            for average in [Average::Linear, Average::Rms, Average::PeakHold] {
+                for psd in [false, true] {
+                    let mut segs: Vec<Vec<f64>> = Vec::new();
+                    for_each_segment(&x[..len], &win, n - overlap, o.detrend, |bins| {
+                        segs.push(
+                            bins.iter()
+                                .enumerate()
+                                .map(|(k, c)| {
+                                    let d = if doubled(k, n) { 2.0 } else { 1.0 };
+                                    if psd {
+                                        d * c.norm_sqr() / (fs * s2)
+                                    } else {
+                                        d * c.norm() / s
+                                    }
+                                })
+                                .collect(),
+                        )
+                    });
+                    let c = segs.len() as f64;
+                    let want: Vec<f64> = (0..n / 2 + 1)
+                        .map(|k| {
+                            let v = segs.iter().map(|g| g[k]);
+                            match average {
+                                Average::Linear => v.sum::<f64>() / c,
+                                Average::Rms if psd => v.sum::<f64>() / c,
+                                Average::Rms => (v.map(|a| a * a).sum::<f64>() / c).sqrt(),
+                                Average::PeakHold => v.fold(0.0, f64::max),
+                            }
+                        })
+                        .collect();
+                    let output = if psd {
+                        WelchOutput::Psd
+                    } else {
+                        WelchOutput::Amplitude(Scaling::Peak)
+                    };
+                    let o = WelchOptions { average, ..o };
+                    let top = want.iter().cloned().fold(0.0, f64::max);
+                    for (precision, tol) in [(FftPrecision::F64, 1e-12), (FftPrecision::F32, 2e-6)]
+                    {
+                        let mut w = WelchStream::with_precision(fs, &o, output, precision).unwrap();
+                        let mut at = 0;
+                        let mut piece = 1;
+                        while at < len {
+                            let e = (at + piece).min(len);
+                            w.push(&x[at..e]);
+                            at = e;
+                            piece = piece * 3 % 997 + 1;
+                        }
+                        assert_eq!(w.segments(), segs.len());
+                        let got = w.finish().unwrap();
+                        for (a, b) in got.values.iter().zip(&want) {
+                            assert!(
+                                (a - b).abs() <= tol * top,
+                                "n {n} {average:?} psd {psd} {precision:?}: {a} vs {b}"
+                            );
+                        }
+                    }
+                    if !psd {
+                        assert!((top - 3.0).abs() < 0.5, "{top}");
+                    }
+                }
             }
-            let got = w.finish().unwrap();
-            let top = want.iter().cloned().fold(0.0, f64::max);
-            for (a, b) in got.values.iter().zip(&want) {
-                assert!((a - b).abs() <= 1e-12 * top, "n {n}: {a} vs {b}");
-            }
-            assert!((top - 3.0).abs() < 0.5, "{top}");
         }
     }
 

@@ -104,6 +104,115 @@ pub struct WaveformStream {
     hist: Vec<u64>,
     /// Samples equal to the first value while `width == 0`.
     held: u64,
+    /// 16-bit codes fed through [`WaveformStream::push_codes`], counted
+    /// exactly (while nothing else was fed).
+    codes: Option<CodeHist>,
+}
+
+/// Exact counts of the 16-bit codes of a channel with one `(scale, offset)`:
+/// index `code + 32768`. 512 kB, of which only the codes that occur are
+/// ever touched.
+#[derive(Debug, Clone)]
+struct CodeHist {
+    scale: f64,
+    offset: f64,
+    n: u64,
+    hist: Vec<u64>,
+}
+
+impl CodeHist {
+    /// The engineering value of bin `i`, computed as the recording's
+    /// decoder does (`offset + scale * code`), so bit-identical to it.
+    fn value(&self, i: usize) -> f64 {
+        self.offset + self.scale * f64::from(i as i32 - 32768)
+    }
+
+    fn features(&self, adc: Option<(f64, f64)>) -> WaveformFeatures {
+        let n = self.n as f64;
+        let used = || self.hist.iter().enumerate().filter(|(_, k)| **k > 0);
+        let (mut lo, mut hi) = (usize::MAX, 0);
+        let mut s1: i128 = 0;
+        for (i, &k) in used() {
+            lo = lo.min(i);
+            hi = hi.max(i);
+            s1 += k as i128 * (i as i128 - 32768);
+        }
+        // The mean code is exact up to one rounding; the central sums are
+        // then taken over the distinct codes, as the batch function does
+        // over the samples.
+        let mean_code = s1 as f64 / n;
+        let (mut m2, mut m3, mut m4) = (0.0, 0.0, 0.0);
+        for (i, &k) in used() {
+            let d = self.scale * (f64::from(i as i32 - 32768) - mean_code);
+            let (k, d2) = (k as f64, d * d);
+            m2 += k * d2;
+            m3 += k * d2 * d;
+            m4 += k * d2 * d2;
+        }
+        let (a, b) = (self.value(lo), self.value(hi));
+        let (max, min) = (a.max(b), a.min(b));
+        let band = 0.05 * (max - min);
+        let count = |pred: &dyn Fn(f64) -> bool| {
+            used()
+                .filter(|(i, _)| pred(self.value(*i)))
+                .map(|(_, k)| *k)
+                .sum::<u64>() as f64
+                / n
+        };
+        let moments = Moments {
+            mean: self.offset + self.scale * mean_code,
+            m2: m2 / n,
+            m3: m3 / n,
+            m4: m4 / n,
+            max,
+            min,
+        };
+        moments.features(
+            count(&|v| v <= min + band),
+            count(&|v| v >= max - band),
+            adc.map_or(0.0, |(lo, hi)| count(&|v| v <= lo || v >= hi)),
+        )
+    }
+}
+
+/// Central moments and extremes of a record, the common part of every way
+/// the features are computed.
+struct Moments {
+    mean: f64,
+    m2: f64,
+    m3: f64,
+    m4: f64,
+    max: f64,
+    min: f64,
+}
+
+impl Moments {
+    fn features(&self, low: f64, high: f64, clipped: f64) -> WaveformFeatures {
+        let Moments {
+            mean,
+            m2,
+            m3,
+            m4,
+            max,
+            min,
+        } = *self;
+        let rms = m2.sqrt();
+        let nan_if_flat = |v: f64| if rms > 0.0 { v } else { f64::NAN };
+        WaveformFeatures {
+            mean,
+            rms,
+            peak_to_peak: max - min,
+            crest_factor: nan_if_flat((max - mean).abs().max((mean - min).abs()) / rms),
+            skewness: nan_if_flat(m3 / (m2 * rms)),
+            kurtosis: nan_if_flat(m4 / (m2 * m2)),
+            positive_peak: max,
+            negative_peak: min,
+            peak_asymmetry: nan_if_flat((max - mean) / (mean - min)),
+            plateau_share_low: low,
+            plateau_share_high: high,
+            clipped_share: clipped,
+        }
+    }
 }
 
 impl WaveformStream {
@@ -121,6 +230,65 @@ impl WaveformStream {
             width: 0.0,
             hist: Vec::new(),
             held: 0,
+            codes: None,
+        }
+    }
+
+    /// Feeds the next samples as signed 16-bit ADC codes with their
+    /// `(scale, offset)` (value = `offset + scale * code`). While every
+    /// sample comes this way with the same scale and offset, the stream
+    /// keeps exact counts per code (one increment per sample) and
+    /// [`finish`](Self::finish) gives the features exactly as
+    /// [`waveform_features`] gives them on the values (moments to rounding,
+    /// extremes, plateau and clipped shares exact). Otherwise the codes
+    /// are converted and fed to [`push`](Self::push).
+    pub fn push_codes(&mut self, codes: &[i16], scale: f64, offset: f64) {
+        if codes.is_empty() {
+            return;
+        }
+        if self.codes.is_none() && self.n == 0 && scale.is_finite() && offset.is_finite() {
+            self.codes = Some(CodeHist {
+                scale,
+                offset,
+                n: 0,
+                hist: vec![0; 1 << 16],
+            });
+        }
+        match &mut self.codes {
+            Some(h)
+                if h.scale.to_bits() == scale.to_bits()
+                    && h.offset.to_bits() == offset.to_bits() =>
+            {
+                for &c in codes {
+                    h.hist[usize::from(c as u16 ^ 0x8000)] += 1;
+                }
+                h.n += codes.len() as u64;
+            }
+            _ => {
+                let v: Vec<f64> = codes
+                    .iter()
+                    .map(|&c| offset + scale * f64::from(c))
+                    .collect();
+                self.push(&v);
+            }
+        }
+    }
+
+    /// Moves exact code counts into the general (value) path, in code
+    /// order, when other samples arrive.
+    fn flush_codes(&mut self) {
+        let Some(h) = self.codes.take() else { return };
+        let mut buf = Vec::with_capacity(4096);
+        for (i, &k) in h.hist.iter().enumerate() {
+            let v = h.value(i);
+            let mut left = k;
+            while left > 0 {
+                let m = left.min(4096);
+                buf.clear();
+                buf.resize(m as usize, v);
+                self.push(&buf);
+                left -= m;
+            }
         }
     }
 
@@ -128,6 +296,9 @@ impl WaveformStream {
     pub fn push(&mut self, x: &[f64]) {
         if x.is_empty() {
             return;
+        }
+        if self.codes.is_some() {
+            self.flush_codes();
         }
         if self.n == 0 {
             self.shift = x[0];
@@ -265,11 +436,14 @@ impl WaveformStream {
 
     /// Samples fed so far.
     pub fn samples(&self) -> u64 {
-        self.n
+        self.n + self.codes.as_ref().map_or(0, |h| h.n)
     }
 
     /// The features; errors if nothing was fed.
     pub fn finish(&self) -> Result<WaveformFeatures, AnalysisError> {
+        if let Some(h) = &self.codes {
+            return Ok(h.features(self.adc));
+        }
         if self.n == 0 {
             return Err(AnalysisError::TooShort { needed: 1, got: 0 });
         }

@@ -247,10 +247,28 @@ pub(super) fn attachment(body: &[u8]) -> Result<(String, String, &[u8]), String>
 }
 
 /// Decompresses a chunk record's body and checks its CRC: the records it
-/// holds, as one buffer. Allocation is bounded by the bytes actually
-/// produced and by the header's uncompressed size, itself capped at
-/// [`CHUNK_LIMIT`].
+/// holds, as one buffer. Allocation is bounded by the header's uncompressed
+/// size up to [`BULK_LIMIT`], beyond it by the bytes actually produced (and
+/// the header's size, itself capped at [`CHUNK_LIMIT`]).
 pub(super) fn chunk(body: &[u8]) -> Result<Vec<u8>, String> {
+    let mut out = Vec::new();
+    chunk_into(body, &mut out, &mut Zstd::default())?;
+    Ok(out)
+}
+
+/// Chunks up to this uncompressed size are decompressed in one call into a
+/// buffer reserved from the header's size (the recorder writes 4 MiB).
+const BULK_LIMIT: u64 = 64 << 20;
+
+/// A zstd decompression context kept across chunks (created on first use).
+#[derive(Default)]
+pub(super) struct Zstd(Option<zstd::bulk::Decompressor<'static>>);
+
+/// [`chunk`] into a reused buffer with a reused zstd context: the data is
+/// decompressed in one call straight into `out`, whose capacity is the
+/// header's size, so a frame that decodes to more is an error, not a
+/// reallocation.
+pub(super) fn chunk_into(body: &[u8], out: &mut Vec<u8>, z: &mut Zstd) -> Result<(), String> {
     let mut c = Cur::new(body);
     let _start = c.u64()?;
     let _end = c.u64()?;
@@ -264,39 +282,63 @@ pub(super) fn chunk(body: &[u8]) -> Result<Vec<u8>, String> {
             "uncompressed size {size} bytes is beyond the {CHUNK_LIMIT}-byte limit"
         ));
     }
-    let out = match compression.as_str() {
+    out.clear();
+    match compression.as_str() {
         "" => {
             if csize != size {
                 return Err(format!(
                     "uncompressed chunk: {csize} bytes of data, header says {size}"
                 ));
             }
-            data.to_vec()
+            out.extend_from_slice(data);
         }
         "zstd" => {
-            let dec =
-                zstd::stream::read::Decoder::new(data).map_err(|e| format!("zstd decoder: {e}"))?;
-            let mut out = Vec::new();
-            dec.take(size + 1)
-                .read_to_end(&mut out)
-                .map_err(|e| format!("zstd data does not decode: {e}"))?;
+            // The frame's own content size, when it states one, must fit the
+            // header's (checked before any allocation).
+            if let Ok(Some(n)) = zstd::zstd_safe::get_frame_content_size(data)
+                && n > size
+            {
+                return Err(format!(
+                    "zstd data decodes to {n} bytes, header says {size}"
+                ));
+            }
+            if size <= BULK_LIMIT {
+                let d = match &mut z.0 {
+                    Some(d) => d,
+                    None => z.0.insert(
+                        zstd::bulk::Decompressor::new()
+                            .map_err(|e| format!("zstd decoder: {e}"))?,
+                    ),
+                };
+                out.reserve_exact(size as usize);
+                d.decompress_to_buffer(data, out).map_err(|e| {
+                    format!("zstd data does not decode (to at most {size} bytes): {e}")
+                })?;
+            } else {
+                // Larger than any chunk rotordaq writes: stream, so that
+                // memory grows only with the bytes actually produced.
+                let dec = zstd::stream::read::Decoder::new(data)
+                    .map_err(|e| format!("zstd decoder: {e}"))?;
+                dec.take(size + 1)
+                    .read_to_end(out)
+                    .map_err(|e| format!("zstd data does not decode: {e}"))?;
+            }
             if out.len() as u64 != size {
                 return Err(format!(
                     "zstd data decodes to {} bytes, header says {size}",
                     out.len()
                 ));
             }
-            out
         }
         other => return Err(format!("unsupported compression `{other}`")),
-    };
+    }
     if crc != 0 {
-        let calc = crc32fast::hash(&out);
+        let calc = crc32fast::hash(out);
         if calc != crc {
             return Err(format!(
                 "CRC of the uncompressed records {calc:08x}, header says {crc:08x}"
             ));
         }
     }
-    Ok(out)
+    Ok(())
 }

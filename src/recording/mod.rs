@@ -138,6 +138,19 @@ pub struct Waveform {
     pub values: Vec<f64>,
 }
 
+/// One waveform block handed over by [`Recording::stream_blocks`].
+#[derive(Clone, Copy, Debug)]
+pub struct Block<'a> {
+    /// Engineering values `offset + scale * sample`.
+    pub values: &'a [f64],
+    /// The raw codes when the block is `s16le`.
+    pub codes: Option<&'a [i16]>,
+    /// The block's scale.
+    pub scale: f64,
+    /// The block's offset.
+    pub offset: f64,
+}
+
 /// Offset meaning "not in a chunk" in a [`BlockRef`].
 const NO_CHUNK: u64 = u64::MAX;
 
@@ -634,6 +647,17 @@ impl Recording {
         names: &[&str],
         mut each: impl FnMut(usize, &[f64]) -> bool,
     ) -> Result<(), RecordingError> {
+        self.stream_blocks(names, |i, b| each(i, b.values))
+    }
+
+    /// [`stream_waveforms`](Self::stream_waveforms) with each block's raw
+    /// 16-bit codes and scale as well ([`Block`]), for consumers that work
+    /// on codes (exact histograms and moments).
+    pub fn stream_blocks(
+        &self,
+        names: &[&str],
+        mut each: impl FnMut(usize, Block<'_>) -> bool,
+    ) -> Result<(), RecordingError> {
         let mut refs: Vec<(BlockRef, usize)> = Vec::new();
         let mut topics = Vec::with_capacity(names.len());
         for (i, name) in names.iter().enumerate() {
@@ -653,8 +677,9 @@ impl Recording {
             path: self.path.clone(),
             source,
         })?;
-        let mut cache: Option<(u64, Vec<u8>)> = None;
+        let mut cache = ChunkCache::default();
         let mut values = Vec::new();
+        let mut codes = Vec::new();
         for (r, i) in refs {
             let block = load_block(&mut input, &mut cache, r).map_err(|message| {
                 RecordingError::BadMessage {
@@ -665,8 +690,28 @@ impl Recording {
                 }
             })?;
             values.clear();
-            block.values_into(&mut values);
-            if !each(i, &values) {
+            codes.clear();
+            let s16 = block.format == "s16le" && block.codes.len().is_multiple_of(2);
+            if s16 {
+                let (scale, offset) = (block.scale, block.offset);
+                codes.extend(
+                    block
+                        .codes
+                        .chunks_exact(2)
+                        .map(|c| i16::from_le_bytes([c[0], c[1]])),
+                );
+                // The same expression as `WaveformBlock::values_into`.
+                values.extend(codes.iter().map(|&c| offset + scale * f64::from(c)));
+            } else {
+                block.values_into(&mut values);
+            }
+            let b = Block {
+                values: &values,
+                codes: s16.then_some(codes.as_slice()),
+                scale: block.scale,
+                offset: block.offset,
+            };
+            if !each(i, b) {
                 break;
             }
         }
@@ -691,10 +736,19 @@ impl Recording {
     }
 }
 
+/// The last decompressed chunk (file offset, records) and the buffers
+/// reused for the next one.
+#[derive(Default)]
+struct ChunkCache {
+    at: Option<u64>,
+    data: Vec<u8>,
+    zstd: framing::Zstd,
+}
+
 /// Reads back one waveform block (the last decompressed chunk is cached).
 fn load_block(
     input: &mut Input<'_>,
-    cache: &mut Option<(u64, Vec<u8>)>,
+    cache: &mut ChunkCache,
     r: BlockRef,
 ) -> Result<WaveformBlock, String> {
     let decode = |body: &[u8]| -> Result<WaveformBlock, String> {
@@ -708,16 +762,17 @@ fn load_block(
         }
         return decode(&body);
     }
-    if cache.as_ref().map(|c| c.0) != Some(r.chunk) {
+    if cache.at != Some(r.chunk) {
+        cache.at = None;
         let (op, body) = read_record(input, r.chunk)?;
         if op != framing::OP_CHUNK {
             return Err(format!("no chunk at offset {} any more", r.chunk));
         }
-        let data = framing::chunk(&body).map_err(|e| format!("chunk at {}: {e}", r.chunk))?;
-        *cache = Some((r.chunk, data));
+        framing::chunk_into(&body, &mut cache.data, &mut cache.zstd)
+            .map_err(|e| format!("chunk at {}: {e}", r.chunk))?;
+        cache.at = Some(r.chunk);
     }
-    let data = &cache.as_ref().expect("just filled").1;
     let at = usize::try_from(r.at).map_err(|e| e.to_string())?;
-    let (_, body, _) = framing::frame(data, at)?;
+    let (_, body, _) = framing::frame(&cache.data, at)?;
     decode(body)
 }

@@ -4,9 +4,9 @@
 use super::*;
 use crate::analysis::speed::estimate_shaft_speed_multi;
 use crate::analysis::{
-    Average, Detrend, PeakOptions, ProbePair, Scaling, Spectrum, WaveformStream, WelchOptions,
-    WelchOutput, WelchStream, Window, filtered_orbit, find_peaks, label_peak, orbit_stats,
-    waveform_features,
+    Average, Detrend, FftPrecision, PeakOptions, ProbePair, Scaling, Spectrum, WaveformStream,
+    WelchOptions, WelchOutput, WelchStream, Window, filtered_orbit, find_peaks, label_peak,
+    orbit_stats, waveform_features,
 };
 use crate::diagnosis::{ChannelOrders, DiagnosisConfig, LocationInput, diagnose};
 use crate::recording::Recording;
@@ -179,7 +179,15 @@ fn welch_stream(fs: f64, len: usize, cfg: &DiagnosisConfig) -> Result<WelchStrea
         detrend: Detrend::Constant,
         average: Average::Linear,
     };
-    WelchStream::new(fs, &o, WelchOutput::Amplitude(Scaling::Peak)).map_err(|e| e.to_string())
+    // f32 FFT: twice as fast, within 1e-4 of the f64 spectrum (see
+    // `FftPrecision::F32`).
+    WelchStream::with_precision(
+        fs,
+        &o,
+        WelchOutput::Amplitude(Scaling::Peak),
+        FftPrecision::F32,
+    )
+    .map_err(|e| e.to_string())
 }
 
 /// Samples per channel kept in memory for the time-domain analyses
@@ -308,10 +316,15 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
         });
     }
     let names: Vec<&str> = selected.iter().map(|(w, _)| w.name.as_str()).collect();
-    rec.stream_waveforms(&names, |i, v| {
+    rec.stream_blocks(&names, |i, b| {
         let s = &mut streams[i];
+        let v = b.values;
         s.welch.push(v);
-        s.shape.push(v);
+        // 16-bit codes: exact code counts instead of the value histogram.
+        match b.codes {
+            Some(c) => s.shape.push_codes(c, b.scale, b.offset),
+            None => s.shape.push(v),
+        }
         let k = v.len().min(TIME_DOMAIN_SAMPLES - s.head.len());
         s.head.extend_from_slice(&v[..k]);
         true
@@ -497,7 +510,8 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
             }
         }
         // Exact features when the whole record is in memory, else the
-        // streamed ones (exact moments, histogram plateau shares).
+        // streamed ones (exact moments; plateau shares exact for 16-bit
+        // codes, from the value histogram otherwise).
         let wfx = if head.len() == total {
             waveform_features(&head, None)
         } else {
