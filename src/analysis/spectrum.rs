@@ -308,6 +308,8 @@ enum Accum {
 /// `|2 B_k|^2 = (im_k + im_m)^2 + (re_k - re_m)^2` with `m = N - k`.
 struct PairFft<T: Real> {
     fft: Arc<dyn Fft<T>>,
+    /// The first segment of a pair, windowed.
+    held: Vec<T>,
     buf: Vec<Complex<T>>,
     scratch: Vec<Complex<T>>,
 }
@@ -318,27 +320,61 @@ impl<T: Real> PairFft<T> {
         let scratch = vec![Complex::new(T::zero(), T::zero()); fft.get_inplace_scratch_len()];
         PairFft {
             fft,
+            held: vec![T::zero(); n],
             buf: vec![Complex::new(T::zero(), T::zero()); n],
             scratch,
         }
     }
 
-    /// Writes `(x[i] - mean) * win[i]` (the segment, in two pieces) into
-    /// the real part (`im == false`, imaginary part zeroed) or the
-    /// imaginary part of the buffer.
-    fn load(&mut self, parts: [&[f64]; 2], mean: f64, win: &[f64], im: bool) {
+    /// Takes `(x[i] - mean) * win[i]` (the segment, in two pieces; `mean`
+    /// 0 unless `detrend`): held as the real part (`second == false`), or
+    /// paired with the held one into the FFT buffer.
+    fn load(&mut self, parts: [&[f64]; 2], detrend: bool, win: &[f64], second: bool) {
+        #[cfg(target_arch = "x86_64")]
+        if simd::avx2() {
+            // SAFETY: AVX2 is present (checked at run time).
+            return unsafe { self.load_avx2(parts, detrend, win, second) };
+        }
+        self.load_impl(parts, detrend, win, second)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn load_avx2(&mut self, parts: [&[f64]; 2], detrend: bool, win: &[f64], second: bool) {
+        self.load_impl(parts, detrend, win, second)
+    }
+
+    #[inline(always)]
+    fn load_impl(&mut self, parts: [&[f64]; 2], detrend: bool, win: &[f64], second: bool) {
+        let mean = if detrend {
+            (lane_sum(parts[0]) + lane_sum(parts[1])) / win.len() as f64
+        } else {
+            0.0
+        };
         let (w0, w1) = win.split_at(parts[0].len());
-        let (b0, b1) = self.buf.split_at_mut(parts[0].len());
-        for (x, w, b) in [(parts[0], w0, b0), (parts[1], w1, b1)] {
-            if im {
-                for ((z, &v), &w) in b.iter_mut().zip(x).zip(w) {
-                    z.im = T::of((v - mean) * w);
-                }
-            } else {
-                for ((z, &v), &w) in b.iter_mut().zip(x).zip(w) {
-                    *z = Complex::new(T::of((v - mean) * w), T::zero());
+        if !second {
+            let (h0, h1) = self.held.split_at_mut(parts[0].len());
+            for (x, w, h) in [(parts[0], w0, h0), (parts[1], w1, h1)] {
+                for ((h, &v), &w) in h.iter_mut().zip(x).zip(w) {
+                    *h = T::of((v - mean) * w);
                 }
             }
+            return;
+        }
+        let (b0, b1) = self.buf.split_at_mut(parts[0].len());
+        let (h0, h1) = self.held.split_at(parts[0].len());
+        for (x, w, b, h) in [(parts[0], w0, b0, h0), (parts[1], w1, b1, h1)] {
+            for (((z, &v), &w), &h) in b.iter_mut().zip(x).zip(w).zip(h) {
+                *z = Complex::new(h, T::of((v - mean) * w));
+            }
+        }
+    }
+
+    /// The held segment alone (no partner): into the FFT buffer as a real
+    /// signal.
+    fn load_single(&mut self) {
+        for (z, &h) in self.buf.iter_mut().zip(&self.held) {
+            *z = Complex::new(h, T::zero());
         }
     }
 
@@ -347,6 +383,22 @@ impl<T: Real> PairFft<T> {
     fn accumulate(&mut self, acc: &mut [f64], how: Accum, pair: bool) {
         self.fft
             .process_with_scratch(&mut self.buf, &mut self.scratch);
+        #[cfg(target_arch = "x86_64")]
+        if simd::avx2() {
+            // SAFETY: AVX2 is present (checked at run time).
+            return unsafe { self.bins_avx2(acc, how, pair) };
+        }
+        self.bins(acc, how, pair)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn bins_avx2(&self, acc: &mut [f64], how: Accum, pair: bool) {
+        self.bins(acc, how, pair)
+    }
+
+    #[inline(always)]
+    fn bins(&self, acc: &mut [f64], how: Accum, pair: bool) {
         let n = self.buf.len();
         let half = n / 2 + 1;
         let z = &self.buf;
@@ -437,8 +489,26 @@ pub struct WelchStream {
     samples: usize,
 }
 
+/// AVX2 builds of the per-sample loops of [`WelchStream`]: the same
+/// operations in the same order as the baseline (no FMA contraction: Rust
+/// never fuses a multiply and an add on its own), so results are
+/// bit-identical with and without AVX2. `ROTORDAQ_NO_SIMD=1` forces the
+/// baseline.
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod simd {
+    use std::sync::OnceLock;
+
+    pub(crate) fn avx2() -> bool {
+        static ON: OnceLock<bool> = OnceLock::new();
+        *ON.get_or_init(|| {
+            std::env::var_os("ROTORDAQ_NO_SIMD").is_none() && is_x86_feature_detected!("avx2")
+        })
+    }
+}
+
 /// Sum in eight independent lanes (vectorizes; the order of a plain fold
 /// would serialize on the add latency).
+#[inline(always)]
 fn lane_sum(x: &[f64]) -> f64 {
     let mut l = [0.0f64; 8];
     let mut it = x.chunks_exact(8);
@@ -558,14 +628,11 @@ impl WelchStream {
     /// as the real or the imaginary half of the paired FFT.
     fn segment(&mut self) {
         let (b, a) = self.ring.split_at(self.head);
-        let mean = match self.detrend {
-            Detrend::None => 0.0,
-            Detrend::Constant => (lane_sum(a) + lane_sum(b)) / self.n as f64,
-        };
+        let detrend = self.detrend == Detrend::Constant;
         let im = self.waiting;
         match &mut self.core {
-            Core::F64(c) => c.load([a, b], mean, &self.win, im),
-            Core::F32(c) => c.load([a, b], mean, &self.win, im),
+            Core::F64(c) => c.load([a, b], detrend, &self.win, im),
+            Core::F32(c) => c.load([a, b], detrend, &self.win, im),
         }
         if im {
             self.transform(true);
@@ -575,6 +642,12 @@ impl WelchStream {
     }
 
     fn transform(&mut self, pair: bool) {
+        if !pair {
+            match &mut self.core {
+                Core::F64(c) => c.load_single(),
+                Core::F32(c) => c.load_single(),
+            }
+        }
         match &mut self.core {
             Core::F64(c) => c.accumulate(&mut self.acc, self.how, pair),
             Core::F32(c) => c.accumulate(&mut self.acc, self.how, pair),

@@ -17,6 +17,8 @@ pub(super) const OP_SCHEMA: u8 = 0x03;
 pub(super) const OP_CHANNEL: u8 = 0x04;
 pub(super) const OP_MESSAGE: u8 = 0x05;
 pub(super) const OP_CHUNK: u8 = 0x06;
+pub(super) const OP_MESSAGE_INDEX: u8 = 0x07;
+pub(super) const OP_CHUNK_INDEX: u8 = 0x08;
 pub(super) const OP_ATTACHMENT: u8 = 0x09;
 pub(super) const OP_METADATA: u8 = 0x0C;
 pub(super) const OP_DATA_END: u8 = 0x0F;
@@ -216,6 +218,62 @@ pub(super) fn message(body: &[u8]) -> Result<(u16, u64, &[u8]), String> {
     let log_time = c.u64()?;
     let _publish_time = c.u64()?;
     Ok((channel_id, log_time, c.rest()))
+}
+
+/// Footer record: (summary start, summary offset start, summary CRC).
+pub(super) fn footer(body: &[u8]) -> Result<(u64, u64, u32), String> {
+    let mut c = Cur::new(body);
+    Ok((c.u64()?, c.u64()?, c.u32()?))
+}
+
+/// The parts of a Chunk Index record the reader uses.
+pub(super) struct ChunkIndex {
+    /// File offset of the chunk record.
+    pub start: u64,
+    /// Channel id -> file offset of its Message Index record.
+    pub indexes: Vec<(u16, u64)>,
+}
+
+pub(super) fn chunk_index(body: &[u8]) -> Result<ChunkIndex, String> {
+    let mut c = Cur::new(body);
+    let _start_time = c.u64()?;
+    let _end_time = c.u64()?;
+    let start = c.u64()?;
+    let _length = c.u64()?;
+    let n = c.u32()?;
+    let mut m = Cur::new(c.take(n as u64)?);
+    let mut indexes = Vec::new();
+    while m.left() > 0 {
+        indexes.push((m.u16()?, m.u64()?));
+    }
+    Ok(ChunkIndex { start, indexes })
+}
+
+/// Message Index record: (channel id, (log time, offset in the chunk's
+/// records) of each message).
+pub(super) fn message_index(body: &[u8]) -> Result<(u16, Vec<(u64, u64)>), String> {
+    let mut c = Cur::new(body);
+    let channel = c.u16()?;
+    let n = c.u32()?;
+    if n % 16 != 0 {
+        return Err(format!(
+            "message index of {n} bytes, not whole 16-byte entries"
+        ));
+    }
+    let mut e = Cur::new(c.take(n as u64)?);
+    let mut out = Vec::with_capacity(n as usize / 16);
+    while e.left() > 0 {
+        out.push((e.u64()?, e.u64()?));
+    }
+    Ok((channel, out))
+}
+
+/// Chunk record header: uncompressed size of its records.
+pub(super) fn chunk_size(head: &[u8]) -> Result<u64, String> {
+    let mut c = Cur::new(head);
+    let _start = c.u64()?;
+    let _end = c.u64()?;
+    c.u64()
 }
 
 /// Metadata record: (name, entries).

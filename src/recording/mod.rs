@@ -169,6 +169,17 @@ struct WaveIndex {
     refs: Vec<BlockRef>,
     /// (scale, offset) of the first block.
     scale: (f64, f64),
+    /// `first_index` of the first block decoded, and one past the last
+    /// sample of the last block decoded.
+    first_index: u64,
+    end_index: u64,
+    /// Samples of the first decoded block; decoded blocks of another
+    /// length, and whether the last decoded one is of another length.
+    block_len: u64,
+    odd_blocks: u64,
+    last_odd: bool,
+    /// Blocks registered from message indexes without being decoded.
+    lazy: u64,
 }
 
 /// Where the log's bytes are, to decode waveforms on demand.
@@ -225,6 +236,10 @@ pub struct Recording {
     /// Whether the file has no footer: unfinished (the recording process
     /// stopped early) or cut.
     pub truncated: bool,
+    /// Chunks indexed from the summary and their message indexes without
+    /// being decompressed during the scan (0 for a linear scan); damage
+    /// inside them shows only when their blocks are read.
+    pub summary_indexed_chunks: u64,
     blocks: BTreeMap<String, WaveIndex>,
     source: Source,
 }
@@ -250,6 +265,69 @@ fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
     } else {
         "panic".into()
     }
+}
+
+/// From a finished file's summary: the chunks that may be indexed without
+/// decompressing them (file offset -> message index offsets by channel).
+/// The first and the last chunk holding each channel are left out, so that
+/// each channel's first and last blocks are decoded. `None` when there is
+/// no footer, no summary, its CRC does not match, or a record in it does
+/// not read: the scan then decompresses every chunk.
+fn summary_plan(input: &mut Input<'_>, len: u64) -> Option<BTreeMap<u64, Vec<(u16, u64)>>> {
+    let footer_at = len.checked_sub(8 + framing::FRAME + 20)?;
+    if &input.read_at(len - 8, 8).ok()?[..] != mcap::MAGIC {
+        return None;
+    }
+    let (op, body) = read_record(input, footer_at).ok()?;
+    if op != framing::OP_FOOTER {
+        return None;
+    }
+    let (start, offsets, crc) = framing::footer(&body).ok()?;
+    if start < 8 || start >= footer_at || (offsets != 0 && !(start..=footer_at).contains(&offsets))
+    {
+        return None;
+    }
+    if crc != 0 {
+        // From the summary start through the footer's summary_offset_start.
+        let covered = input
+            .read_at(start, footer_at + framing::FRAME + 16 - start)
+            .ok()?;
+        if crc32fast::hash(&covered) != crc {
+            return None;
+        }
+    }
+    let end = if offsets == 0 { footer_at } else { offsets };
+    let summary = input.read_at(start, end - start).ok()?;
+    let mut chunks = Vec::new();
+    let mut p = 0;
+    while p < summary.len() {
+        let (op, b, next) = framing::frame(&summary, p).ok()?;
+        if op == framing::OP_CHUNK_INDEX {
+            chunks.push(framing::chunk_index(b).ok()?);
+        }
+        p = next;
+    }
+    chunks.sort_by_key(|c| c.start);
+    let mut edge: BTreeMap<u16, (u64, u64)> = BTreeMap::new();
+    for c in &chunks {
+        for &(ch, _) in &c.indexes {
+            let e = edge.entry(ch).or_insert((c.start, c.start));
+            e.1 = c.start;
+        }
+    }
+    Some(
+        chunks
+            .into_iter()
+            .filter(|c| {
+                !c.indexes.is_empty()
+                    && c.indexes.iter().all(|(ch, _)| {
+                        edge.get(ch)
+                            .is_some_and(|&(a, b)| a != c.start && b != c.start)
+                    })
+            })
+            .map(|c| (c.start, c.indexes))
+            .collect(),
+    )
 }
 
 /// Reads one whole record at `off`: (opcode, body).
@@ -302,7 +380,64 @@ impl Recording {
         )
     }
 
-    fn scan(path: &Path, mut input: Input<'_>, source: Source) -> Result<Self, RecordingError> {
+    /// [`open`](Self::open) without the summary: every chunk is
+    /// decompressed during the scan (what `open` falls back to for a file
+    /// without a usable summary). For checks and diagnostics.
+    pub fn open_linear(path: &Path) -> Result<Self, RecordingError> {
+        let f = std::fs::File::open(path).map_err(|source| RecordingError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::scan_with(
+            path,
+            Input::File(f),
+            Source::File(path.to_path_buf()),
+            false,
+        )
+    }
+
+    fn scan(path: &Path, input: Input<'_>, source: Source) -> Result<Self, RecordingError> {
+        let again = source.clone();
+        let rec = Self::scan_with(path, input, source, true)?;
+        if rec.consistent() {
+            return Ok(rec);
+        }
+        // Blocks skipped through the summary whose sample count cannot be
+        // inferred (blocks of uneven length): read every chunk.
+        let input = again.input().map_err(|source| RecordingError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::scan_with(path, input, again.clone(), false)
+    }
+
+    /// The same log scanned again without the summary, every chunk
+    /// decompressed and checked (damaged ones skipped with a warning): for
+    /// when reading a chunk that was indexed from the summary fails.
+    pub fn rescan_linear(&self) -> Result<Self, RecordingError> {
+        let input = self.source.input().map_err(|source| RecordingError::Io {
+            path: self.path.clone(),
+            source,
+        })?;
+        Self::scan_with(&self.path, input, self.source.clone(), false)
+    }
+
+    /// Whether every channel with lazily indexed blocks has its sample
+    /// count settled (see [`Recording::lazy_chunk`]).
+    fn consistent(&self) -> bool {
+        self.waveforms.iter().all(|w| {
+            self.blocks
+                .get(&w.topic)
+                .is_none_or(|ix| ix.lazy == 0 || w.samples != u64::MAX)
+        })
+    }
+
+    fn scan_with(
+        path: &Path,
+        mut input: Input<'_>,
+        source: Source,
+        use_summary: bool,
+    ) -> Result<Self, RecordingError> {
         let io = |source| RecordingError::Io {
             path: path.to_path_buf(),
             source,
@@ -322,6 +457,11 @@ impl Recording {
             ..Default::default()
         };
         let mut st = Scan::default();
+        let plan = if use_summary {
+            summary_plan(&mut input, len).unwrap_or_default()
+        } else {
+            BTreeMap::new()
+        };
         let mut pos = 8u64;
         let mut first = true;
         let mut in_summary = false;
@@ -375,6 +515,17 @@ impl Recording {
                 | framing::OP_METADATA => !in_summary,
                 _ => false,
             };
+            if op == framing::OP_CHUNK
+                && !in_summary
+                && plan
+                    .get(&pos)
+                    .is_some_and(|ix| rec.lazy_chunk(&mut input, pos, ix, &st))
+            {
+                first = false;
+                pos = next;
+                rec.recovered_bytes = pos;
+                continue;
+            }
             if wanted {
                 match op {
                     framing::OP_FOOTER => {
@@ -408,6 +559,19 @@ impl Recording {
         for w in &mut rec.waveforms {
             if let Some(b) = rec.blocks.get(&w.topic) {
                 w.blocks = b.refs.len() as u64;
+                if b.lazy > 0 {
+                    // Blocks are contiguous (`first_index`), so the count is
+                    // the span from the first to the last block, provided
+                    // the skipped blocks are of the one length of the
+                    // decoded ones (all but a shorter or longer last block).
+                    let span = b.end_index.saturating_sub(b.first_index);
+                    let uniform = b.odd_blocks == 0 || (b.odd_blocks == 1 && b.last_odd);
+                    w.samples = if uniform && w.samples + b.lazy * b.block_len == span {
+                        span
+                    } else {
+                        u64::MAX
+                    };
+                }
             }
         }
         rec.truncated = !saw_footer;
@@ -422,6 +586,71 @@ impl Recording {
             });
         }
         Ok(rec)
+    }
+
+    /// Indexes the chunk record at `pos` from its Message Index records
+    /// instead of decompressing it, when the summary says every message in
+    /// it is on a waveform channel whose first block was already decoded:
+    /// the blocks are registered where they are (their samples are counted
+    /// once the scan ends, from `first_index`). Returns false, having
+    /// changed nothing, when that does not hold or any index record does
+    /// not read; the chunk is then decompressed as usual.
+    fn lazy_chunk(
+        &mut self,
+        input: &mut Input<'_>,
+        pos: u64,
+        indexes: &[(u16, u64)],
+        st: &Scan,
+    ) -> bool {
+        let Ok(head) = input.read_at(pos + framing::FRAME, 24) else {
+            return false;
+        };
+        let Ok(size) = framing::chunk_size(&head) else {
+            return false;
+        };
+        let mut entries: Vec<(u64, u64, usize)> = Vec::new();
+        for &(channel, off) in indexes {
+            let Some(&ti) = st.channels.get(&channel) else {
+                return false;
+            };
+            let topic = &self.topics[ti];
+            if topic.schema != crate::record::WAVEFORM_SCHEMA_NAME
+                || !self.blocks.contains_key(&topic.topic)
+            {
+                return false;
+            }
+            let Ok((framing::OP_MESSAGE_INDEX, body)) = read_record(input, off) else {
+                return false;
+            };
+            let Ok((id, list)) = framing::message_index(&body) else {
+                return false;
+            };
+            if id != channel
+                || list
+                    .iter()
+                    .any(|&(_, at)| at.checked_add(framing::FRAME).is_none_or(|e| e > size))
+            {
+                return false;
+            }
+            entries.extend(list.into_iter().map(|(t, at)| (at, t, ti)));
+        }
+        // In file order, as a decompressing scan meets them.
+        entries.sort_unstable();
+        for (at, log_time, ti) in entries {
+            let t = ns_to_s(log_time);
+            let topic = &mut self.topics[ti];
+            topic.messages += 1;
+            if topic.first_time.is_nan() {
+                topic.first_time = t;
+            }
+            topic.last_time = t;
+            if let Some(ix) = self.blocks.get_mut(&topic.topic) {
+                ix.refs.push(BlockRef { chunk: pos, at });
+                ix.lazy += 1;
+            }
+        }
+        self.summary_indexed_chunks += 1;
+        true
     }
 
     /// "recovered 4.98 s of 7 waveform channels from the first 812345 of
@@ -565,14 +794,16 @@ impl Recording {
                                 .unwrap_or(t),
                         }),
                     }
-                    self.blocks
-                        .entry(name)
-                        .or_insert_with(|| WaveIndex {
-                            refs: Vec::new(),
-                            scale: (block.scale, block.offset),
-                        })
-                        .refs
-                        .push(at);
+                    let ix = self.blocks.entry(name).or_insert_with(|| WaveIndex {
+                        scale: (block.scale, block.offset),
+                        first_index: block.first_index,
+                        block_len: n as u64,
+                        ..WaveIndex::default()
+                    });
+                    ix.refs.push(at);
+                    ix.end_index = block.first_index.saturating_add(n as u64);
+                    ix.last_odd = n as u64 != ix.block_len;
+                    ix.odd_blocks += u64::from(ix.last_odd);
                 } else if topic.encoding == "json" {
                     let name = topic.topic.clone();
                     match serde_json::from_slice(data) {
@@ -694,14 +925,10 @@ impl Recording {
             let s16 = block.format == "s16le" && block.codes.len().is_multiple_of(2);
             if s16 {
                 let (scale, offset) = (block.scale, block.offset);
-                codes.extend(
-                    block
-                        .codes
-                        .chunks_exact(2)
-                        .map(|c| i16::from_le_bytes([c[0], c[1]])),
-                );
-                // The same expression as `WaveformBlock::values_into`.
-                values.extend(codes.iter().map(|&c| offset + scale * f64::from(c)));
+                let n = block.codes.len() / 2;
+                codes.resize(n, 0i16);
+                values.resize(n, 0.0);
+                decode_s16(&block.codes, &mut codes, &mut values, scale, offset);
             } else {
                 block.values_into(&mut values);
             }
@@ -734,6 +961,33 @@ impl Recording {
             .get("simulated")
             .map(|s| s == "true")
     }
+}
+
+/// Little-endian s16 `bytes` to codes and to values `offset + scale * code`
+/// (the expression of `WaveformBlock::values_into`, so bit-identical to
+/// it), with AVX2 when present (`crate::analysis::spectrum::simd`).
+fn decode_s16(bytes: &[u8], codes: &mut [i16], values: &mut [f64], scale: f64, offset: f64) {
+    #[inline(always)]
+    fn run(bytes: &[u8], codes: &mut [i16], values: &mut [f64], scale: f64, offset: f64) {
+        // Index loops over presized buffers (they vectorize).
+        for (c, b) in codes.iter_mut().zip(bytes.chunks_exact(2)) {
+            *c = i16::from_le_bytes([b[0], b[1]]);
+        }
+        for (v, &c) in values.iter_mut().zip(codes.iter()) {
+            *v = offset + scale * f64::from(c);
+        }
+    }
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn run_avx2(bytes: &[u8], codes: &mut [i16], values: &mut [f64], s: f64, o: f64) {
+        run(bytes, codes, values, s, o)
+    }
+    #[cfg(target_arch = "x86_64")]
+    if crate::analysis::spectrum::simd::avx2() {
+        // SAFETY: AVX2 is present (checked at run time).
+        return unsafe { run_avx2(bytes, codes, values, scale, offset) };
+    }
+    run(bytes, codes, values, scale, offset)
 }
 
 /// The last decompressed chunk (file offset, records) and the buffers

@@ -316,7 +316,7 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
         });
     }
     let names: Vec<&str> = selected.iter().map(|(w, _)| w.name.as_str()).collect();
-    rec.stream_blocks(&names, |i, b| {
+    let streamed = rec.stream_blocks(&names, |i, b| {
         let s = &mut streams[i];
         let v = b.values;
         s.welch.push(v);
@@ -328,8 +328,17 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
         let k = v.len().min(TIME_DOMAIN_SAMPLES - s.head.len());
         s.head.extend_from_slice(&v[..k]);
         true
-    })
-    .map_err(|e| e.to_string())?;
+    });
+    if let Err(e) = streamed {
+        // A chunk indexed from the summary without being checked is
+        // damaged: read the log again chunk by chunk, which skips it with
+        // a warning, and analyse what is left.
+        if rec.summary_indexed_chunks > 0 {
+            let again = rec.rescan_linear().map_err(|e| e.to_string())?;
+            return analyze(&again, opts);
+        }
+        return Err(e.to_string());
+    }
     let mut loaded = Vec::new();
     for ((w, meta), s) in selected.into_iter().zip(streams) {
         if s.welch.samples() < 64 {
