@@ -358,3 +358,56 @@ fn damaged_indexed_chunk_is_found_when_read() {
     let lost = good.waveforms[0].samples - report.channels[0].samples as u64;
     assert!(lost > 0 && lost < good.waveforms[0].samples / 10, "{lost}");
 }
+
+/// Welch segments held as 16-bit codes (`push_codes`) against the values
+/// pushed as f64, with and without detrending, and a stream that switches
+/// from codes to values midway (a block of another scale).
+#[test]
+fn welch_on_codes_equals_welch_on_values() {
+    let mut rng = Rng(5);
+    let (scale, offset) = (2.5e-7, 1.5e-3);
+    let codes: Vec<i16> = (0..40_000)
+        .map(|k| (9000.0 * (k as f64 * 0.0123).sin() + 2000.0 + 50.0 * rng.tri()).round() as i16)
+        .collect();
+    let values: Vec<f64> = codes
+        .iter()
+        .map(|&c| offset + scale * f64::from(c))
+        .collect();
+    for detrend in [Detrend::Constant, Detrend::None] {
+        let o = WelchOptions {
+            segment_len: 4096,
+            overlap: 2048,
+            detrend,
+            ..WelchOptions::default()
+        };
+        let out = WelchOutput::Amplitude(Scaling::Peak);
+        let mut a = WelchStream::new(1000.0, &o, out).unwrap();
+        let mut b = WelchStream::new(1000.0, &o, out).unwrap();
+        let mut m = WelchStream::new(1000.0, &o, out).unwrap();
+        for (k, (c, v)) in codes.chunks(777).zip(values.chunks(777)).enumerate() {
+            a.push_codes(c, scale, offset);
+            b.push(v);
+            if k == 30 {
+                // the same values through another scale: the switch path
+                let half: Vec<i16> = c.iter().map(|&x| x / 2).collect();
+                if c.iter().all(|x| x % 2 == 0) {
+                    m.push_codes(&half, 2.0 * scale, offset);
+                } else {
+                    m.push(v);
+                }
+            } else {
+                m.push_codes(c, scale, offset);
+            }
+        }
+        let (a, b, m) = (
+            a.finish().unwrap().values,
+            b.finish().unwrap().values,
+            m.finish().unwrap().values,
+        );
+        let top = b.iter().cloned().fold(0.0, f64::max);
+        for k in 0..b.len() {
+            assert!((a[k] - b[k]).abs() <= 1e-12 * top, "{detrend:?} bin {k}");
+            assert!((m[k] - b[k]).abs() <= 1e-12 * top, "{detrend:?} bin {k}");
+        }
+    }
+}

@@ -370,6 +370,76 @@ impl<T: Real> PairFft<T> {
         }
     }
 
+    /// [`load`](Self::load) of 16-bit codes with their `(scale, offset)`:
+    /// the mean is an exact integer sum, the sample `scale (code - mean)`
+    /// (or `offset + scale code` without detrending).
+    fn load_codes(
+        &mut self,
+        parts: [&[i16]; 2],
+        sc: (f64, f64),
+        detrend: bool,
+        win: &[f64],
+        second: bool,
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if simd::avx2() {
+            // SAFETY: AVX2 is present (checked at run time).
+            return unsafe { self.load_codes_avx2(parts, sc, detrend, win, second) };
+        }
+        self.load_codes_impl(parts, sc, detrend, win, second)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn load_codes_avx2(
+        &mut self,
+        parts: [&[i16]; 2],
+        sc: (f64, f64),
+        detrend: bool,
+        win: &[f64],
+        second: bool,
+    ) {
+        self.load_codes_impl(parts, sc, detrend, win, second)
+    }
+
+    #[inline(always)]
+    fn load_codes_impl(
+        &mut self,
+        parts: [&[i16]; 2],
+        (scale, offset): (f64, f64),
+        detrend: bool,
+        win: &[f64],
+        second: bool,
+    ) {
+        // (a, b) with sample = a + b code.
+        let (a, b) = if detrend {
+            let sum: i64 = parts
+                .iter()
+                .map(|p| p.iter().map(|&c| i64::from(c)).sum::<i64>())
+                .sum();
+            (-scale * (sum as f64 / win.len() as f64), scale)
+        } else {
+            (offset, scale)
+        };
+        let (w0, w1) = win.split_at(parts[0].len());
+        if !second {
+            let (h0, h1) = self.held.split_at_mut(parts[0].len());
+            for (x, w, h) in [(parts[0], w0, h0), (parts[1], w1, h1)] {
+                for ((h, &c), &w) in h.iter_mut().zip(x).zip(w) {
+                    *h = T::of((a + b * f64::from(c)) * w);
+                }
+            }
+            return;
+        }
+        let (b0, b1) = self.buf.split_at_mut(parts[0].len());
+        let (h0, h1) = self.held.split_at(parts[0].len());
+        for (x, w, z, h) in [(parts[0], w0, b0, h0), (parts[1], w1, b1, h1)] {
+            for (((z, &c), &w), &h) in z.iter_mut().zip(x).zip(w).zip(h) {
+                *z = Complex::new(h, T::of((a + b * f64::from(c)) * w));
+            }
+        }
+    }
+
     /// The held segment alone (no partner): into the FFT buffer as a real
     /// signal.
     fn load_single(&mut self) {
@@ -476,6 +546,10 @@ pub struct WelchStream {
     /// The next segment's samples: `ring[head..]` then `ring[..head]`,
     /// `filled` of them so far.
     ring: Vec<f64>,
+    /// The same ring as 16-bit codes while `codes` holds their (scale,
+    /// offset) ([`WelchStream::push_codes`]).
+    cring: Vec<i16>,
+    codes: Option<(f64, f64)>,
     head: usize,
     filled: usize,
     /// Samples still to drop before the next segment starts (step > n).
@@ -565,6 +639,8 @@ impl WelchStream {
             scale,
             core,
             ring: vec![0.0; n],
+            cring: Vec::new(),
+            codes: None,
             head: 0,
             filled: 0,
             skip: 0,
@@ -577,24 +653,72 @@ impl WelchStream {
     }
 
     /// Feeds the next samples.
-    pub fn push(&mut self, mut x: &[f64]) {
+    pub fn push(&mut self, x: &[f64]) {
+        if self.codes.is_some() {
+            self.codes_to_values();
+        }
         self.samples += x.len();
+        self.feed(x.len(), |me, from, at, k| {
+            me.ring[at..at + k].copy_from_slice(&x[from..from + k])
+        });
+    }
+
+    /// Feeds the next samples as signed 16-bit codes of value `offset +
+    /// scale * code`. While every sample comes this way with one scale and
+    /// offset, the segment buffer holds the codes (a quarter of the bytes)
+    /// and the segment mean is an exact integer sum; the result equals
+    /// [`push`](Self::push) of the values to rounding. Otherwise the codes
+    /// are converted and pushed as values.
+    pub fn push_codes(&mut self, c: &[i16], scale: f64, offset: f64) {
+        if self.samples == 0 && self.codes.is_none() && scale.is_finite() && offset.is_finite() {
+            self.codes = Some((scale, offset));
+            self.cring = vec![0; self.n];
+        }
+        match self.codes {
+            Some((s, o)) if s.to_bits() == scale.to_bits() && o.to_bits() == offset.to_bits() => {
+                self.samples += c.len();
+                self.feed(c.len(), |me, from, at, k| {
+                    me.cring[at..at + k].copy_from_slice(&c[from..from + k])
+                });
+            }
+            _ => {
+                let v: Vec<f64> = c.iter().map(|&c| offset + scale * f64::from(c)).collect();
+                self.push(&v);
+            }
+        }
+    }
+
+    /// Turns the codes held into values (the value path from here on).
+    fn codes_to_values(&mut self) {
+        let Some((scale, offset)) = self.codes.take() else {
+            return;
+        };
+        for (v, &c) in self.ring.iter_mut().zip(&self.cring) {
+            *v = offset + scale * f64::from(c);
+        }
+        self.cring = Vec::new();
+    }
+
+    /// Advances the ring over `len` new samples; `copy(self, from, at, k)`
+    /// puts samples `from..from + k` of the input at ring position `at`.
+    fn feed(&mut self, len: usize, mut copy: impl FnMut(&mut Self, usize, usize, usize)) {
         let n = self.n;
-        while !x.is_empty() {
+        let mut from = 0;
+        while from < len {
             if self.skip > 0 {
-                let k = self.skip.min(x.len());
+                let k = self.skip.min(len - from);
                 self.skip -= k;
-                x = &x[k..];
+                from += k;
                 continue;
             }
             // Free space in ring order: from the write position to the end
             // of the buffer, then from its start.
             let at = (self.head + self.filled) % n;
             let room = (n - self.filled).min(n - at);
-            let k = room.min(x.len());
-            self.ring[at..at + k].copy_from_slice(&x[..k]);
+            let k = room.min(len - from);
+            copy(self, from, at, k);
             self.filled += k;
-            x = &x[k..];
+            from += k;
             if self.filled == n {
                 self.segment();
                 if self.step >= n {
@@ -627,12 +751,20 @@ impl WelchStream {
     /// The whole ring holds the next segment: detrend, window, and load it
     /// as the real or the imaginary half of the paired FFT.
     fn segment(&mut self) {
-        let (b, a) = self.ring.split_at(self.head);
         let detrend = self.detrend == Detrend::Constant;
         let im = self.waiting;
-        match &mut self.core {
-            Core::F64(c) => c.load([a, b], detrend, &self.win, im),
-            Core::F32(c) => c.load([a, b], detrend, &self.win, im),
+        if let Some(sc) = self.codes {
+            let (b, a) = self.cring.split_at(self.head);
+            match &mut self.core {
+                Core::F64(c) => c.load_codes([a, b], sc, detrend, &self.win, im),
+                Core::F32(c) => c.load_codes([a, b], sc, detrend, &self.win, im),
+            }
+        } else {
+            let (b, a) = self.ring.split_at(self.head);
+            match &mut self.core {
+                Core::F64(c) => c.load([a, b], detrend, &self.win, im),
+                Core::F32(c) => c.load([a, b], detrend, &self.win, im),
+            }
         }
         if im {
             self.transform(true);

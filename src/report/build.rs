@@ -319,11 +319,17 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
     let streamed = rec.stream_blocks(&names, |i, b| {
         let s = &mut streams[i];
         let v = b.values;
-        s.welch.push(v);
-        // 16-bit codes: exact code counts instead of the value histogram.
+        // 16-bit codes: exact code counts instead of the value histogram,
+        // and a code ring (a quarter of the bytes) for the Welch segments.
         match b.codes {
-            Some(c) => s.shape.push_codes(c, b.scale, b.offset),
-            None => s.shape.push(v),
+            Some(c) => {
+                s.welch.push_codes(c, b.scale, b.offset);
+                s.shape.push_codes(c, b.scale, b.offset);
+            }
+            None => {
+                s.welch.push(v);
+                s.shape.push(v);
+            }
         }
         let k = v.len().min(TIME_DOMAIN_SAMPLES - s.head.len());
         s.head.extend_from_slice(&v[..k]);
