@@ -310,17 +310,21 @@ struct PairFft<T: Real> {
     fft: Arc<dyn Fft<T>>,
     /// The first segment of a pair, windowed.
     held: Vec<T>,
+    /// The window in `T` (for the code path: half the bytes to stream in
+    /// f32).
+    win: Vec<T>,
     buf: Vec<Complex<T>>,
     scratch: Vec<Complex<T>>,
 }
 
 impl<T: Real> PairFft<T> {
-    fn new(fft: Arc<dyn Fft<T>>) -> Self {
+    fn new(fft: Arc<dyn Fft<T>>, win: &[f64]) -> Self {
         let n = fft.len();
         let scratch = vec![Complex::new(T::zero(), T::zero()); fft.get_inplace_scratch_len()];
         PairFft {
             fft,
             held: vec![T::zero(); n],
+            win: win.iter().map(|&w| T::of(w)).collect(),
             buf: vec![Complex::new(T::zero(), T::zero()); n],
             scratch,
         }
@@ -373,20 +377,13 @@ impl<T: Real> PairFft<T> {
     /// [`load`](Self::load) of 16-bit codes with their `(scale, offset)`:
     /// the mean is an exact integer sum, the sample `scale (code - mean)`
     /// (or `offset + scale code` without detrending).
-    fn load_codes(
-        &mut self,
-        parts: [&[i16]; 2],
-        sc: (f64, f64),
-        detrend: bool,
-        win: &[f64],
-        second: bool,
-    ) {
+    fn load_codes(&mut self, parts: [&[i16]; 2], sc: (f64, f64), detrend: bool, second: bool) {
         #[cfg(target_arch = "x86_64")]
         if simd::avx2() {
             // SAFETY: AVX2 is present (checked at run time).
-            return unsafe { self.load_codes_avx2(parts, sc, detrend, win, second) };
+            return unsafe { self.load_codes_avx2(parts, sc, detrend, second) };
         }
-        self.load_codes_impl(parts, sc, detrend, win, second)
+        self.load_codes_impl(parts, sc, detrend, second)
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -396,10 +393,9 @@ impl<T: Real> PairFft<T> {
         parts: [&[i16]; 2],
         sc: (f64, f64),
         detrend: bool,
-        win: &[f64],
         second: bool,
     ) {
-        self.load_codes_impl(parts, sc, detrend, win, second)
+        self.load_codes_impl(parts, sc, detrend, second)
     }
 
     #[inline(always)]
@@ -408,10 +404,12 @@ impl<T: Real> PairFft<T> {
         parts: [&[i16]; 2],
         (scale, offset): (f64, f64),
         detrend: bool,
-        win: &[f64],
         second: bool,
     ) {
-        // (a, b) with sample = a + b code.
+        // (a, b) with sample = a + b code; the product with the window in
+        // `T` (f32: half the window bytes to stream; an extra rounding at
+        // f32 precision).
+        let win = std::mem::take(&mut self.win);
         let (a, b) = if detrend {
             let sum: i64 = parts
                 .iter()
@@ -426,18 +424,20 @@ impl<T: Real> PairFft<T> {
             let (h0, h1) = self.held.split_at_mut(parts[0].len());
             for (x, w, h) in [(parts[0], w0, h0), (parts[1], w1, h1)] {
                 for ((h, &c), &w) in h.iter_mut().zip(x).zip(w) {
-                    *h = T::of((a + b * f64::from(c)) * w);
+                    *h = T::of(a + b * f64::from(c)) * w;
                 }
             }
+            self.win = win;
             return;
         }
         let (b0, b1) = self.buf.split_at_mut(parts[0].len());
         let (h0, h1) = self.held.split_at(parts[0].len());
         for (x, w, z, h) in [(parts[0], w0, b0, h0), (parts[1], w1, b1, h1)] {
             for (((z, &c), &w), &h) in z.iter_mut().zip(x).zip(w).zip(h) {
-                *z = Complex::new(h, T::of((a + b * f64::from(c)) * w));
+                *z = Complex::new(h, T::of(a + b * f64::from(c)) * w);
             }
         }
+        self.win = win;
     }
 
     /// The held segment alone (no partner): into the FFT buffer as a real
@@ -625,8 +625,8 @@ impl WelchStream {
             (WelchOutput::Amplitude(_), Average::PeakHold) => Accum::MaxMag,
         };
         let core = match precision {
-            FftPrecision::F64 => Core::F64(PairFft::new(plan(n))),
-            FftPrecision::F32 => Core::F32(PairFft::new(plan32(n))),
+            FftPrecision::F64 => Core::F64(PairFft::new(plan(n), &win)),
+            FftPrecision::F32 => Core::F32(PairFft::new(plan32(n), &win)),
         };
         Ok(WelchStream {
             n,
@@ -756,8 +756,8 @@ impl WelchStream {
         if let Some(sc) = self.codes {
             let (b, a) = self.cring.split_at(self.head);
             match &mut self.core {
-                Core::F64(c) => c.load_codes([a, b], sc, detrend, &self.win, im),
-                Core::F32(c) => c.load_codes([a, b], sc, detrend, &self.win, im),
+                Core::F64(c) => c.load_codes([a, b], sc, detrend, im),
+                Core::F32(c) => c.load_codes([a, b], sc, detrend, im),
             }
         } else {
             let (b, a) = self.ring.split_at(self.head);
