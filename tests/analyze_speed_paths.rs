@@ -143,7 +143,30 @@ fn f32_welch_matches_f64() {
         assert_eq!(s.segments(), 30);
         s.finish().unwrap().values
     };
+    // What `analyze` runs on 16-bit logs: the f32 FFT fed codes.
+    let codes: Vec<i16> = x.iter().map(|v| (v / 1e-7).round() as i16).collect();
+    let from_codes = {
+        let mut s = WelchStream::with_precision(
+            fs,
+            &o,
+            WelchOutput::Amplitude(Scaling::Peak),
+            FftPrecision::F32,
+        )
+        .unwrap();
+        for c in codes.chunks(2560) {
+            s.push_codes(c, 1e-7, 0.0);
+        }
+        s.finish().unwrap().values
+    };
     let (a, b) = (spec(FftPrecision::F32), spec(FftPrecision::F64));
+    let worst_codes = from_codes
+        .iter()
+        .zip(&b)
+        .skip(1)
+        .map(|(a, b)| rel(*a, *b))
+        .fold(0.0, f64::max);
+    println!("f32 codes vs f64 values: worst bin {worst_codes:.2e}");
+    assert!(worst_codes < 1e-4, "{worst_codes}");
     let worst = a
         .iter()
         .zip(&b)
