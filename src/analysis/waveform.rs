@@ -117,7 +117,8 @@ struct CodeHist {
     scale: f64,
     offset: f64,
     n: u64,
-    hist: Vec<u64>,
+    /// A fixed-size table: a u16 index needs no bounds check.
+    hist: Box<[u64; 1 << 16]>,
 }
 
 impl CodeHist {
@@ -251,7 +252,10 @@ impl WaveformStream {
                 scale,
                 offset,
                 n: 0,
-                hist: vec![0; 1 << 16],
+                hist: vec![0u64; 1 << 16]
+                    .into_boxed_slice()
+                    .try_into()
+                    .unwrap_or_else(|_| unreachable!("65536 entries")),
             });
         }
         match &mut self.codes {
