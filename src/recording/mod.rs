@@ -22,6 +22,12 @@
 //! Waveform blocks are not kept: the scan records where each block is
 //! (chunk offset, record offset inside it) and [`Recording::waveform`]
 //! decodes the blocks of one channel on demand, chunk by chunk.
+//!
+//! In a finished file, chunks that hold only waveform blocks (per the
+//! summary's chunk indexes) are not decompressed by the scan: their blocks
+//! are located from the Message Index records, so that a long log is
+//! decompressed once, by the pass that reads the samples (see
+//! `Recording::lazy_chunk` and `docs/recording.md`).
 
 mod framing;
 
