@@ -434,3 +434,25 @@ fn welch_on_codes_equals_welch_on_values() {
         }
     }
 }
+
+/// The analyzer's AVX2 loops and the baseline give the same report.
+#[test]
+fn simd_and_baseline_analysis_give_identical_reports() {
+    let log = Path::new("sample_logs/paper_case1_loose.mcap");
+    let run = |no_simd: bool| {
+        let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_rotordaq"));
+        if no_simd {
+            c.env("ROTORDAQ_NO_SIMD", "1");
+        }
+        let o = c
+            .args(["analyze", "--json", "-"])
+            .arg(log)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        o.stdout
+    };
+    let (a, b) = (run(false), run(true));
+    assert!(a.len() > 1000);
+    assert_eq!(a, b);
+}

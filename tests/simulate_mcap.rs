@@ -322,4 +322,17 @@ fn simd_and_baseline_kernels_give_identical_files() {
         .unwrap();
     assert!(o.status.success());
     assert_eq!(std::fs::read(a).unwrap(), std::fs::read(b).unwrap());
+    // the modal method's kernels too
+    let (a, b) = (dir.join("modal_simd.mcap"), dir.join("modal_baseline.mcap"));
+    simulate(&run, &a, &["--method", "modal"]);
+    let o = bin()
+        .env("ROTORDAQ_NO_SIMD", "1")
+        .args(["simulate", "--method", "modal", "--config"])
+        .arg(&run)
+        .arg("--out")
+        .arg(&b)
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    assert_eq!(std::fs::read(a).unwrap(), std::fs::read(b).unwrap());
 }
