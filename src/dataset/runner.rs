@@ -1,6 +1,8 @@
 //! Running a sweep into a dataset directory: a work queue over std threads
 //! (each run single-threaded), atomic writes, the manifest as the commit
-//! record, resume by checksum, progress on a terminal.
+//! record, resume by checksum, progress on a terminal. Workers only compute
+//! (simulate, hash, features); the main thread makes each file durable
+//! (fsync, rename, fsync of the directory) and then appends its row.
 //!
 //! Layout of a dataset directory:
 //!
@@ -289,9 +291,55 @@ fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
         .unwrap_or_else(|| "panic".into())
 }
 
-/// Simulates one run into `DIR/runs/ID.mcap` (temporary name, fsync,
-/// rename) and returns its manifest row; failures become `failed` rows.
-fn execute(sweep: &Sweep, p: &PlannedRun, dir: &Path, with_features: bool) -> Row {
+/// A finished run's file waiting to be made durable: `tmp` is fsynced and
+/// renamed to `fin` (and the directory fsynced) before its row is appended.
+struct Pending {
+    tmp: PathBuf,
+    fin: PathBuf,
+}
+
+impl Pending {
+    /// fsync, rename, fsync the directory: on the main thread, so that the
+    /// workers never wait for the disk (on a network file system an fsync
+    /// takes milliseconds).
+    fn commit(self, row: &mut Row) {
+        let runs = self.fin.parent().map(Path::to_path_buf).unwrap_or_default();
+        let r = std::fs::File::open(&self.tmp)
+            .and_then(|f| f.sync_all())
+            .map_err(|e| format!("{}: {e}", self.tmp.display()))
+            .and_then(|_| {
+                std::fs::rename(&self.tmp, &self.fin)
+                    .and_then(|_| sync_dir(&runs))
+                    .map_err(|e| format!("{}: cannot rename: {e}", self.fin.display()))
+            });
+        if let Err(e) = r {
+            let _ = std::fs::remove_file(&self.tmp);
+            *row = Row {
+                status: "failed".into(),
+                error: e,
+                label: String::new(),
+                lifted_off: None,
+                impacts: None,
+                max_lift_m: None,
+                path: String::new(),
+                sha256: String::new(),
+                bytes: 0,
+                steps: 0,
+                ..row.clone()
+            };
+        }
+    }
+}
+
+/// Simulates one run into `DIR/runs/ID.mcap` (temporary name; the caller
+/// commits it with fsync and rename) and returns its manifest row; failures
+/// become `failed` rows.
+fn execute(
+    sweep: &Sweep,
+    p: &PlannedRun,
+    dir: &Path,
+    with_features: bool,
+) -> (Row, Option<Pending>) {
     let mut row = base_row(sweep, p);
     let runs = dir.join("runs");
     let fin = runs.join(format!("{}.mcap", p.id));
@@ -299,7 +347,7 @@ fn execute(sweep: &Sweep, p: &PlannedRun, dir: &Path, with_features: bool) -> Ro
     let fail = |mut row: Row, e: String| {
         let _ = std::fs::remove_file(&tmp);
         row.error = e;
-        row
+        (row, None)
     };
     let loaded = match sweep.load_run(p) {
         Ok(l) => l,
@@ -317,17 +365,12 @@ fn execute(sweep: &Sweep, p: &PlannedRun, dir: &Path, with_features: bool) -> Ro
         Ok(Err(e)) => return fail(row, e.to_string()),
         Err(pa) => return fail(row, format!("panic: {}", panic_text(pa.as_ref()))),
     };
-    let sync = std::fs::File::open(&tmp).and_then(|f| f.sync_all());
-    let sha = sync.and_then(|_| file_sha256(&tmp));
-    let sha = match sha {
+    let sha = match file_sha256(&tmp) {
         Ok(h) => h,
         Err(e) => return fail(row, format!("{}: {e}", tmp.display())),
     };
     if with_features && let Err(e) = write_features(dir, &p.id, &tmp) {
         return fail(row, e);
-    }
-    if let Err(e) = std::fs::rename(&tmp, &fin).and_then(|_| sync_dir(&runs)) {
-        return fail(row, format!("{}: cannot rename: {e}", fin.display()));
     }
     // Ground truth of the fault's pedestal (every pedestal without a fault).
     let m = &s.model;
@@ -355,7 +398,7 @@ fn execute(sweep: &Sweep, p: &PlannedRun, dir: &Path, with_features: bool) -> Ro
     row.sha256 = sha;
     row.bytes = s.record.bytes;
     row.steps = s.run.steps;
-    row
+    (row, Some(Pending { tmp, fin }))
 }
 
 /// Maps `f` over `items` on `jobs` scoped threads, results in item order.
@@ -602,7 +645,7 @@ pub fn run_sweep(
     };
     let mut simulated = 0.0;
     let mut write_err = None;
-    let (tx, rx) = std::sync::mpsc::channel::<Row>();
+    let (tx, rx) = std::sync::mpsc::channel::<(Row, Option<Pending>)>();
     let next = AtomicUsize::new(0);
     std::thread::scope(|sc| {
         for _ in 0..opts.jobs.max(1).min(todo.len().max(1)) {
@@ -614,8 +657,8 @@ pub fn run_sweep(
                     if i >= todo.len() {
                         break;
                     }
-                    let row = execute(sweep, todo[i], dir, opts.features);
-                    if tx.send(row).is_err() {
+                    let done = execute(sweep, todo[i], dir, opts.features);
+                    if tx.send(done).is_err() {
                         break;
                     }
                 }
@@ -623,7 +666,10 @@ pub fn run_sweep(
         }
         drop(tx);
         prog.draw(true);
-        for row in rx {
+        for (mut row, pending) in rx {
+            if let Some(p) = pending {
+                p.commit(&mut row);
+            }
             if write_err.is_none()
                 && let Err(e) = app.append(&row)
             {
