@@ -732,6 +732,22 @@ pub(crate) struct ModalRun {
     transfers: std::collections::HashMap<(usize, usize), Transfer>,
 }
 
+impl ModalRun {
+    /// Trial coefficients `t = c e^{lambda tau}` (the exponentials left in `e`).
+    fn trial(&mut self, b: &ModalBasis, tau: f64) {
+        let m = b.m;
+        b.exps(tau, &mut self.e_re[..m], &mut self.e_im[..m]);
+        cmul(
+            &self.c_re[..m],
+            &self.c_im[..m],
+            &self.e_re[..m],
+            &self.e_im[..m],
+            &mut self.t_re[..m],
+            &mut self.t_im[..m],
+        );
+    }
+}
+
 impl super::Integrator<'_> {
     /// Switches this integrator to modal stepping from its current state.
     pub(super) fn start_modal(&mut self) -> Result<(), SolverError> {
@@ -920,15 +936,7 @@ impl super::Integrator<'_> {
     fn crossing_at(&self, mr: &mut ModalRun, e: usize, upper: bool, tau: f64) -> (f64, f64) {
         let b = self.basis();
         let m = b.m;
-        b.exps(tau, &mut mr.e_re[..m], &mut mr.e_im[..m]);
-        cmul(
-            &mr.c_re[..m],
-            &mr.c_im[..m],
-            &mr.e_re[..m],
-            &mr.e_im[..m],
-            &mut mr.t_re[..m],
-            &mut mr.t_im[..m],
-        );
+        mr.trial(b, tau);
         cmul(
             &mr.t_re[..m],
             &mr.t_im[..m],
@@ -1189,15 +1197,7 @@ impl super::Integrator<'_> {
                         &mut mr.t_im[..m],
                     );
                 } else {
-                    b.exps(h, &mut mr.e_re[..m], &mut mr.e_im[..m]);
-                    cmul(
-                        &mr.c_re[..m],
-                        &mr.c_im[..m],
-                        &mr.e_re[..m],
-                        &mr.e_im[..m],
-                        &mut mr.t_re[..m],
-                        &mut mr.t_im[..m],
-                    );
+                    mr.trial(b, h);
                 }
             }
             self.violations(mr, t_end, &mut cands);
@@ -1211,17 +1211,7 @@ impl super::Integrator<'_> {
             let (e, upper, tau, held) = self.locate_exact(mr, &cands, h);
             // advance to the crossing
             if !held {
-                let b = self.basis();
-                let m = b.m;
-                b.exps(tau, &mut mr.e_re[..m], &mut mr.e_im[..m]);
-                cmul(
-                    &mr.c_re[..m],
-                    &mr.c_im[..m],
-                    &mr.e_re[..m],
-                    &mr.e_im[..m],
-                    &mut mr.t_re[..m],
-                    &mut mr.t_im[..m],
-                );
+                mr.trial(self.basis(), tau);
             }
             std::mem::swap(&mut mr.c_re, &mut mr.t_re);
             std::mem::swap(&mut mr.c_im, &mut mr.t_im);
