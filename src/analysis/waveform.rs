@@ -459,26 +459,19 @@ impl WaveformStream {
         let m4 = r4 - 4.0 * d * r3 + 6.0 * d * d * r2 - 3.0 * d * d * d * d;
         let mean = self.shift + d;
         let (max, min) = (self.max, self.min);
-        let rms = m2.sqrt();
-        let nan_if_flat = |v: f64| if rms > 0.0 { v } else { f64::NAN };
         let band = 0.05 * (max - min);
         let low = self.count_below(min + band) / n;
         let high = (n - self.count_below(max - band)) / n;
         let (low, high) = if max > min { (low, high) } else { (1.0, 1.0) };
-        Ok(WaveformFeatures {
+        let m = Moments {
             mean,
-            rms,
-            peak_to_peak: max - min,
-            crest_factor: nan_if_flat((max - mean).abs().max((mean - min).abs()) / rms),
-            skewness: nan_if_flat(m3 / (m2 * rms)),
-            kurtosis: nan_if_flat(m4 / (m2 * m2)),
-            positive_peak: max,
-            negative_peak: min,
-            peak_asymmetry: nan_if_flat((max - mean) / (mean - min)),
-            plateau_share_low: low,
-            plateau_share_high: high,
-            clipped_share: self.clipped as f64 / n,
-        })
+            m2,
+            m3,
+            m4,
+            max,
+            min,
+        };
+        Ok(m.features(low, high, self.clipped as f64 / n))
     }
 }
 
