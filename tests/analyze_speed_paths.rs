@@ -158,15 +158,38 @@ fn f32_welch_matches_f64() {
         }
         s.finish().unwrap().values
     };
+    // The same signal on a DC level of 20000 codes (a probe's gap
+    // voltage), offset back out: detrending in f32 must not cost the AC
+    // part its precision.
+    let from_dc = {
+        let mut s = WelchStream::with_precision(
+            fs,
+            &o,
+            WelchOutput::Amplitude(Scaling::Peak),
+            FftPrecision::F32,
+        )
+        .unwrap();
+        let dc: Vec<i16> = codes.iter().map(|&c| c + 20_000).collect();
+        for c in dc.chunks(2560) {
+            s.push_codes(c, 1e-7, -2e-3);
+        }
+        s.finish().unwrap().values
+    };
     let (a, b) = (spec(FftPrecision::F32), spec(FftPrecision::F64));
-    let worst_codes = from_codes
-        .iter()
-        .zip(&b)
-        .skip(1)
-        .map(|(a, b)| rel(*a, *b))
-        .fold(0.0, f64::max);
-    println!("f32 codes vs f64 values: worst bin {worst_codes:.2e}");
+    let worst_of = |v: &[f64], from: usize| {
+        v.iter()
+            .zip(&b)
+            .skip(from)
+            .map(|(a, b)| rel(*a, *b))
+            .fold(0.0, f64::max)
+    };
+    let worst_codes = worst_of(&from_codes, 1);
+    // Bins 0 and 1 carry the f32 rounding of the 20000-code mean (a
+    // constant times the Hann window).
+    let worst_dc = worst_of(&from_dc, 2);
+    println!("f32 codes vs f64 values: worst bin {worst_codes:.2e}; on a DC level {worst_dc:.2e}");
     assert!(worst_codes < 1e-4, "{worst_codes}");
+    assert!(worst_dc < 1e-4, "{worst_dc}");
     let worst = a
         .iter()
         .zip(&b)

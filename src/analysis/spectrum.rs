@@ -10,7 +10,8 @@
 use super::{AnalysisError, Window, invalid};
 use rustfft::{Fft, FftPlanner, num_complex::Complex};
 use std::cell::RefCell;
-use std::sync::Arc;
+use std::collections::HashMap;
+use std::sync::{Arc, LazyLock, Mutex};
 
 thread_local! {
     static PLANNER: RefCell<FftPlanner<f64>> = RefCell::new(FftPlanner::new());
@@ -270,6 +271,54 @@ pub enum FftPrecision {
 trait Real: rustfft::FftNum + rustfft::num_traits::Float {
     fn of(x: f64) -> Self;
     fn f64(self) -> f64;
+    /// A 16-bit code, exactly.
+    fn code(c: i16) -> Self;
+    /// Runs `f` on the thread's FFT buffer (`n` points) and scratch (at
+    /// least `scratch` points), grown as needed and reused by every stream.
+    fn with_work<R>(
+        n: usize,
+        scratch: usize,
+        f: impl FnOnce(&mut [Complex<Self>], &mut [Complex<Self>]) -> R,
+    ) -> R;
+    /// The window `w` (shape `kind`, `w.len()` points) in `Self`, one copy
+    /// per shape and length for the whole process.
+    fn window(kind: Window, w: &[f64]) -> Arc<[Self]>;
+}
+
+/// The thread's FFT buffer and scratch of one precision.
+type Work<T> = RefCell<(Vec<Complex<T>>, Vec<Complex<T>>)>;
+
+/// Windows converted to one precision, by shape and length.
+type Windows<T> = Mutex<HashMap<(Window, usize), Arc<[T]>>>;
+
+thread_local! {
+    static WORK64: Work<f64> = const { RefCell::new((Vec::new(), Vec::new())) };
+    static WORK32: Work<f32> = const { RefCell::new((Vec::new(), Vec::new())) };
+}
+
+fn with_work<T: Real, R>(
+    work: &Work<T>,
+    n: usize,
+    scratch: usize,
+    f: impl FnOnce(&mut [Complex<T>], &mut [Complex<T>]) -> R,
+) -> R {
+    let mut w = work.borrow_mut();
+    let (buf, s) = &mut *w;
+    let zero = Complex::new(T::zero(), T::zero());
+    if buf.len() < n {
+        buf.resize(n, zero);
+    }
+    if s.len() < scratch {
+        s.resize(scratch, zero);
+    }
+    f(&mut buf[..n], &mut s[..scratch])
+}
+
+fn window_of<T: Real>(cache: &Windows<T>, kind: Window, w: &[f64]) -> Arc<[T]> {
+    let mut c = cache.lock().unwrap_or_else(|p| p.into_inner());
+    c.entry((kind, w.len()))
+        .or_insert_with(|| w.iter().map(|&x| T::of(x)).collect())
+        .clone()
 }
 
 impl Real for f64 {
@@ -279,6 +328,20 @@ impl Real for f64 {
     fn f64(self) -> f64 {
         self
     }
+    fn code(c: i16) -> Self {
+        f64::from(c)
+    }
+    fn with_work<R>(
+        n: usize,
+        scratch: usize,
+        f: impl FnOnce(&mut [Complex<f64>], &mut [Complex<f64>]) -> R,
+    ) -> R {
+        WORK64.with(|w| with_work(w, n, scratch, f))
+    }
+    fn window(kind: Window, w: &[f64]) -> Arc<[f64]> {
+        static C: LazyLock<Windows<f64>> = LazyLock::new(Default::default);
+        window_of(&C, kind, w)
+    }
 }
 
 impl Real for f32 {
@@ -287,6 +350,20 @@ impl Real for f32 {
     }
     fn f64(self) -> f64 {
         self as f64
+    }
+    fn code(c: i16) -> Self {
+        f32::from(c)
+    }
+    fn with_work<R>(
+        n: usize,
+        scratch: usize,
+        f: impl FnOnce(&mut [Complex<f32>], &mut [Complex<f32>]) -> R,
+    ) -> R {
+        WORK32.with(|w| with_work(w, n, scratch, f))
+    }
+    fn window(kind: Window, w: &[f64]) -> Arc<[f32]> {
+        static C: LazyLock<Windows<f32>> = LazyLock::new(Default::default);
+        window_of(&C, kind, w)
     }
 }
 
@@ -301,219 +378,278 @@ enum Accum {
     MaxPow,
 }
 
+/// One segment as it comes from the ring, in two pieces: values with the
+/// mean to take off (0 unless detrending), or 16-bit codes with the
+/// [`Affine`] that makes them detrended samples.
+enum Seg<'a> {
+    Values([&'a [f64]; 2], f64),
+    Codes([&'a [i16]; 2], Affine),
+}
+
+/// Detrended sample `(code - mean) scale + offset` of a code (`mean` 0
+/// without detrending, `offset` 0 with it): the difference first, so
+/// that a large DC level costs no precision in `T`.
+#[derive(Debug, Clone, Copy)]
+struct Affine {
+    mean: f64,
+    scale: f64,
+    offset: f64,
+}
+
+/// The first segment of a pair, kept until its partner is complete:
+/// windowed values, or the raw codes with their [`Affine`] (a quarter of
+/// the bytes of windowed f64 values, half those of f32).
+enum Held<T> {
+    None,
+    Values(Vec<T>),
+    Codes(Vec<i16>, Affine),
+}
+
 /// One complex FFT of two real segments `z = a + i b` and the one-sided
 /// bins of each: `A_k = (Z_k + conj Z_{N-k}) / 2`,
 /// `B_k = (Z_k - conj Z_{N-k}) / 2i`, so that
 /// `|2 A_k|^2 = (re_k + re_m)^2 + (im_k - im_m)^2` and
 /// `|2 B_k|^2 = (im_k + im_m)^2 + (re_k - re_m)^2` with `m = N - k`.
+///
+/// The FFT buffer and scratch are the thread's ([`Real::with_work`]) and
+/// the window in `T` is shared by every stream of its shape and length
+/// ([`Real::window`]): with one stream per channel, the memory a segment
+/// touches stays one buffer, one window and the channel's own codes.
 struct PairFft<T: Real> {
     fft: Arc<dyn Fft<T>>,
-    /// The first segment of a pair, windowed.
-    held: Vec<T>,
+    held: Held<T>,
     /// The window in `T` (for the code path: half the bytes to stream in
     /// f32).
-    win: Vec<T>,
-    buf: Vec<Complex<T>>,
-    scratch: Vec<Complex<T>>,
+    win: Arc<[T]>,
 }
 
 impl<T: Real> PairFft<T> {
-    fn new(fft: Arc<dyn Fft<T>>, win: &[f64]) -> Self {
-        let n = fft.len();
-        let scratch = vec![Complex::new(T::zero(), T::zero()); fft.get_inplace_scratch_len()];
+    fn new(fft: Arc<dyn Fft<T>>, window: Window, win: &[f64]) -> Self {
         PairFft {
             fft,
-            held: vec![T::zero(); n],
-            win: win.iter().map(|&w| T::of(w)).collect(),
-            buf: vec![Complex::new(T::zero(), T::zero()); n],
-            scratch,
+            held: Held::None,
+            win: T::window(window, win),
         }
     }
 
-    /// Takes `(x[i] - mean) * win[i]` (the segment, in two pieces; `mean`
-    /// 0 unless `detrend`): held as the real part (`second == false`), or
-    /// paired with the held one into the FFT buffer.
-    fn load(&mut self, parts: [&[f64]; 2], detrend: bool, win: &[f64], second: bool) {
-        #[cfg(target_arch = "x86_64")]
-        if simd::avx2() {
-            // SAFETY: AVX2 is present (checked at run time).
-            return unsafe { self.load_avx2(parts, detrend, win, second) };
-        }
-        self.load_impl(parts, detrend, win, second)
+    /// Keeps `seg` as the first of a pair (values windowed now, codes as
+    /// they are).
+    fn hold(&mut self, seg: Seg<'_>, win: &[f64]) {
+        self.held = match seg {
+            Seg::Values(parts, mean) => {
+                let mut h = match std::mem::replace(&mut self.held, Held::None) {
+                    Held::Values(h) => h,
+                    _ => Vec::new(),
+                };
+                h.clear();
+                let w = win.iter();
+                let x = parts[0].iter().chain(parts[1]);
+                h.extend(x.zip(w).map(|(&v, &w)| T::of((v - mean) * w)));
+                Held::Values(h)
+            }
+            Seg::Codes(parts, f) => {
+                let mut h = match std::mem::replace(&mut self.held, Held::None) {
+                    Held::Codes(h, _) => h,
+                    _ => Vec::new(),
+                };
+                h.clear();
+                h.extend_from_slice(parts[0]);
+                h.extend_from_slice(parts[1]);
+                Held::Codes(h, f)
+            }
+        };
     }
 
+    /// Transforms the held segment with `seg` (or alone, as a real signal,
+    /// when `seg` is None) and adds the raw bins `|2 A_k|` (and `|2 B_k|`
+    /// for a pair) into `acc` per `how`.
+    fn transform(&mut self, seg: Option<Seg<'_>>, win: &[f64], acc: &mut [f64], how: Accum) {
+        let n = self.fft.len();
+        let scratch = self.fft.get_inplace_scratch_len();
+        let (held, wt, fft) = (&self.held, &*self.win, &self.fft);
+        T::with_work(n, scratch, |buf, scratch| {
+            fill(buf, held, seg.as_ref(), win, wt);
+            fft.process_with_scratch(buf, scratch);
+            bins(buf, acc, how, seg.is_some());
+        });
+    }
+}
+
+/// Fills the FFT buffer: the held segment as the real part, `seg` (or
+/// zero) as the imaginary part, each windowed.
+fn fill<T: Real>(
+    buf: &mut [Complex<T>],
+    held: &Held<T>,
+    seg: Option<&Seg<'_>>,
+    win: &[f64],
+    wt: &[T],
+) {
+    #[cfg(target_arch = "x86_64")]
+    if simd::avx2() {
+        // SAFETY: AVX2 is present (checked at run time).
+        return unsafe { fill_avx2(buf, held, seg, win, wt) };
+    }
+    fill_impl(buf, held, seg, win, wt)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn fill_avx2<T: Real>(
+    buf: &mut [Complex<T>],
+    held: &Held<T>,
+    seg: Option<&Seg<'_>>,
+    win: &[f64],
+    wt: &[T],
+) {
+    fill_impl(buf, held, seg, win, wt)
+}
+
+#[inline(always)]
+fn fill_impl<T: Real>(
+    buf: &mut [Complex<T>],
+    held: &Held<T>,
+    seg: Option<&Seg<'_>>,
+    win: &[f64],
+    wt: &[T],
+) {
+    // The hot case, codes paired with codes, in one pass, in `T` (f32:
+    // the sample rounded once more, at f32 precision).
+    let t = |f: &Affine| (T::of(f.mean), T::of(f.scale), T::of(f.offset));
+    if let (Held::Codes(h, f0), Some(Seg::Codes(parts, f1))) = (held, seg) {
+        let ((m0, s0, o0), (m1, s1, o1)) = (t(f0), t(f1));
+        let (z0, z1) = buf.split_at_mut(parts[0].len());
+        let (h0, h1) = h.split_at(parts[0].len());
+        let (w0, w1) = wt.split_at(parts[0].len());
+        for (z, h, x, w) in [(z0, h0, parts[0], w0), (z1, h1, parts[1], w1)] {
+            for (((z, &h), &c), &w) in z.iter_mut().zip(h).zip(x).zip(w) {
+                *z = Complex::new(
+                    ((T::code(h) - m0) * s0 + o0) * w,
+                    ((T::code(c) - m1) * s1 + o1) * w,
+                );
+            }
+        }
+        return;
+    }
+    match held {
+        Held::Values(h) => {
+            for (z, &h) in buf.iter_mut().zip(h) {
+                *z = Complex::new(h, T::zero());
+            }
+        }
+        Held::Codes(h, f) => {
+            let (m, s, o) = t(f);
+            for ((z, &c), &w) in buf.iter_mut().zip(h).zip(wt) {
+                *z = Complex::new(((T::code(c) - m) * s + o) * w, T::zero());
+            }
+        }
+        Held::None => buf.fill(Complex::new(T::zero(), T::zero())),
+    }
+    match seg {
+        None => {}
+        Some(Seg::Values(parts, mean)) => {
+            let x = parts[0].iter().chain(parts[1]);
+            for ((z, &v), &w) in buf.iter_mut().zip(x).zip(win) {
+                z.im = T::of((v - mean) * w);
+            }
+        }
+        Some(Seg::Codes(parts, f)) => {
+            let (m, s, o) = t(f);
+            let x = parts[0].iter().chain(parts[1]);
+            for ((z, &c), &w) in buf.iter_mut().zip(x).zip(wt) {
+                z.im = ((T::code(c) - m) * s + o) * w;
+            }
+        }
+    }
+}
+
+/// Exact sum of 16-bit codes: `i32` lanes over pieces short enough not to
+/// overflow (2^15 codes of at most 2^15), added up in `i64`.
+fn code_sum(parts: [&[i16]; 2]) -> i64 {
+    #[inline(always)]
+    fn run(parts: [&[i16]; 2]) -> i64 {
+        let mut total = 0i64;
+        for p in parts {
+            for q in p.chunks(1 << 15) {
+                total += i64::from(q.iter().map(|&c| i32::from(c)).sum::<i32>());
+            }
+        }
+        total
+    }
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn load_avx2(&mut self, parts: [&[f64]; 2], detrend: bool, win: &[f64], second: bool) {
-        self.load_impl(parts, detrend, win, second)
+    unsafe fn run_avx2(parts: [&[i16]; 2]) -> i64 {
+        run(parts)
     }
-
-    #[inline(always)]
-    fn load_impl(&mut self, parts: [&[f64]; 2], detrend: bool, win: &[f64], second: bool) {
-        let mean = if detrend {
-            (lane_sum(parts[0]) + lane_sum(parts[1])) / win.len() as f64
-        } else {
-            0.0
-        };
-        let (w0, w1) = win.split_at(parts[0].len());
-        if !second {
-            let (h0, h1) = self.held.split_at_mut(parts[0].len());
-            for (x, w, h) in [(parts[0], w0, h0), (parts[1], w1, h1)] {
-                for ((h, &v), &w) in h.iter_mut().zip(x).zip(w) {
-                    *h = T::of((v - mean) * w);
-                }
-            }
-            return;
-        }
-        let (b0, b1) = self.buf.split_at_mut(parts[0].len());
-        let (h0, h1) = self.held.split_at(parts[0].len());
-        for (x, w, b, h) in [(parts[0], w0, b0, h0), (parts[1], w1, b1, h1)] {
-            for (((z, &v), &w), &h) in b.iter_mut().zip(x).zip(w).zip(h) {
-                *z = Complex::new(h, T::of((v - mean) * w));
-            }
-        }
-    }
-
-    /// [`load`](Self::load) of 16-bit codes with their `(scale, offset)`:
-    /// the mean is an exact integer sum, the sample `scale (code - mean)`
-    /// (or `offset + scale code` without detrending).
-    fn load_codes(&mut self, parts: [&[i16]; 2], sc: (f64, f64), detrend: bool, second: bool) {
-        #[cfg(target_arch = "x86_64")]
-        if simd::avx2() {
-            // SAFETY: AVX2 is present (checked at run time).
-            return unsafe { self.load_codes_avx2(parts, sc, detrend, second) };
-        }
-        self.load_codes_impl(parts, sc, detrend, second)
-    }
-
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn load_codes_avx2(
-        &mut self,
-        parts: [&[i16]; 2],
-        sc: (f64, f64),
-        detrend: bool,
-        second: bool,
-    ) {
-        self.load_codes_impl(parts, sc, detrend, second)
+    if simd::avx2() {
+        // SAFETY: AVX2 is present (checked at run time).
+        return unsafe { run_avx2(parts) };
     }
+    run(parts)
+}
 
-    #[inline(always)]
-    fn load_codes_impl(
-        &mut self,
-        parts: [&[i16]; 2],
-        (scale, offset): (f64, f64),
-        detrend: bool,
-        second: bool,
-    ) {
-        // (a, b) with sample = a + b code; the product with the window in
-        // `T` (f32: half the window bytes to stream; an extra rounding at
-        // f32 precision).
-        let win = std::mem::take(&mut self.win);
-        let (a, b) = if detrend {
-            let sum: i64 = parts
-                .iter()
-                .map(|p| p.iter().map(|&c| i64::from(c)).sum::<i64>())
-                .sum();
-            (-scale * (sum as f64 / win.len() as f64), scale)
-        } else {
-            (offset, scale)
-        };
-        let (w0, w1) = win.split_at(parts[0].len());
-        if !second {
-            let (h0, h1) = self.held.split_at_mut(parts[0].len());
-            for (x, w, h) in [(parts[0], w0, h0), (parts[1], w1, h1)] {
-                for ((h, &c), &w) in h.iter_mut().zip(x).zip(w) {
-                    *h = T::of(a + b * f64::from(c)) * w;
-                }
-            }
-            self.win = win;
-            return;
-        }
-        let (b0, b1) = self.buf.split_at_mut(parts[0].len());
-        let (h0, h1) = self.held.split_at(parts[0].len());
-        for (x, w, z, h) in [(parts[0], w0, b0, h0), (parts[1], w1, b1, h1)] {
-            for (((z, &c), &w), &h) in z.iter_mut().zip(x).zip(w).zip(h) {
-                *z = Complex::new(h, T::of(a + b * f64::from(c)) * w);
-            }
-        }
-        self.win = win;
-    }
-
-    /// The held segment alone (no partner): into the FFT buffer as a real
-    /// signal.
-    fn load_single(&mut self) {
-        for (z, &h) in self.buf.iter_mut().zip(&self.held) {
-            *z = Complex::new(h, T::zero());
-        }
-    }
-
-    /// Transforms the buffer and adds the raw bins `|2 A_k|` (and
-    /// `|2 B_k|` when `pair`) into `acc` per `how`.
-    fn accumulate(&mut self, acc: &mut [f64], how: Accum, pair: bool) {
-        self.fft
-            .process_with_scratch(&mut self.buf, &mut self.scratch);
-        #[cfg(target_arch = "x86_64")]
-        if simd::avx2() {
-            // SAFETY: AVX2 is present (checked at run time).
-            return unsafe { self.bins_avx2(acc, how, pair) };
-        }
-        self.bins(acc, how, pair)
-    }
-
+/// Adds the raw bins of a transformed buffer into `acc` per `how`: `|2 A_k|`
+/// (or its square), and `|2 B_k|` as well when `pair`.
+fn bins<T: Real>(z: &[Complex<T>], acc: &mut [f64], how: Accum, pair: bool) {
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn bins_avx2(&self, acc: &mut [f64], how: Accum, pair: bool) {
-        self.bins(acc, how, pair)
+    if simd::avx2() {
+        // SAFETY: AVX2 is present (checked at run time).
+        return unsafe { bins_avx2(z, acc, how, pair) };
     }
+    bins_impl(z, acc, how, pair)
+}
 
-    #[inline(always)]
-    fn bins(&self, acc: &mut [f64], how: Accum, pair: bool) {
-        let n = self.buf.len();
-        let half = n / 2 + 1;
-        let z = &self.buf;
-        let two = T::of(2.0);
-        // k = 0: m = 0.
-        let (sa0, sb0) = ((two * z[0].re).powi(2), (two * z[0].im).powi(2));
-        let lo = &z[1..half];
-        let hi = z[n + 1 - half..].iter().rev();
-        let (acc0, rest) = acc.split_at_mut(1);
-        let bins = lo.iter().zip(hi).zip(&mut rest[..half - 1]);
-        let both = |p: &Complex<T>, q: &Complex<T>| {
-            let (sr, dr) = (p.re + q.re, p.re - q.re);
-            let (si, di) = (p.im + q.im, p.im - q.im);
-            (sr * sr + di * di, si * si + dr * dr)
-        };
-        let one = |s: T, a: &mut f64, sb: T| match how {
-            Accum::SumMag => *a += if pair { s.sqrt() + sb.sqrt() } else { s.sqrt() }.f64(),
-            Accum::SumPow => *a += if pair { s + sb } else { s }.f64(),
-            Accum::MaxMag => {
-                *a = a.max(s.sqrt().f64());
-                if pair {
-                    *a = a.max(sb.sqrt().f64());
-                }
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn bins_avx2<T: Real>(z: &[Complex<T>], acc: &mut [f64], how: Accum, pair: bool) {
+    bins_impl(z, acc, how, pair)
+}
+
+#[inline(always)]
+fn bins_impl<T: Real>(z: &[Complex<T>], acc: &mut [f64], how: Accum, pair: bool) {
+    let n = z.len();
+    let half = n / 2 + 1;
+    let two = T::of(2.0);
+    // k = 0: m = 0.
+    let (sa0, sb0) = ((two * z[0].re).powi(2), (two * z[0].im).powi(2));
+    let lo = &z[1..half];
+    let hi = z[n + 1 - half..].iter().rev();
+    let (acc0, rest) = acc.split_at_mut(1);
+    let bins = lo.iter().zip(hi).zip(&mut rest[..half - 1]);
+    let both = |p: &Complex<T>, q: &Complex<T>| {
+        let (sr, dr) = (p.re + q.re, p.re - q.re);
+        let (si, di) = (p.im + q.im, p.im - q.im);
+        (sr * sr + di * di, si * si + dr * dr)
+    };
+    let one = |s: T, a: &mut f64, sb: T| match how {
+        Accum::SumMag => *a += if pair { s.sqrt() + sb.sqrt() } else { s.sqrt() }.f64(),
+        Accum::SumPow => *a += if pair { s + sb } else { s }.f64(),
+        Accum::MaxMag => {
+            *a = a.max(s.sqrt().f64());
+            if pair {
+                *a = a.max(sb.sqrt().f64());
             }
-            Accum::MaxPow => {
-                *a = a.max(s.f64());
-                if pair {
-                    *a = a.max(sb.f64());
-                }
+        }
+        Accum::MaxPow => {
+            *a = a.max(s.f64());
+            if pair {
+                *a = a.max(sb.f64());
             }
-        };
-        one(sa0, &mut acc0[0], sb0);
-        // The hot case gets its own loop so that it vectorizes.
-        match (how, pair) {
-            (Accum::SumMag, true) => {
-                for ((p, q), a) in bins {
-                    let (s, sb) = both(p, q);
-                    *a += (s.sqrt() + sb.sqrt()).f64();
-                }
+        }
+    };
+    one(sa0, &mut acc0[0], sb0);
+    // The hot case gets its own loop so that it vectorizes.
+    match (how, pair) {
+        (Accum::SumMag, true) => {
+            for ((p, q), a) in bins {
+                let (s, sb) = both(p, q);
+                *a += (s.sqrt() + sb.sqrt()).f64();
             }
-            _ => {
-                for ((p, q), a) in bins {
-                    let (s, sb) = both(p, q);
-                    one(s, a, sb);
-                }
+        }
+        _ => {
+            for ((p, q), a) in bins {
+                let (s, sb) = both(p, q);
+                one(s, a, sb);
             }
         }
     }
@@ -526,7 +662,8 @@ enum Core {
 
 /// Welch averaging fed in pieces of any size, so that an hour-long channel
 /// is analysed without holding it: memory is one segment (a ring buffer),
-/// one FFT buffer and the accumulator, whatever the record length. The
+/// the held first segment of a pair and the accumulator, whatever the
+/// record length (the FFT buffer is the thread's, shared by all streams). The
 /// segments are exactly those of the batch functions (start at `0, step,
 /// 2 step, ...`, whole segments only). Two consecutive real segments share
 /// one complex FFT ([`PairFft`]), which halves the FFT work; the results
@@ -625,8 +762,8 @@ impl WelchStream {
             (WelchOutput::Amplitude(_), Average::PeakHold) => Accum::MaxMag,
         };
         let core = match precision {
-            FftPrecision::F64 => Core::F64(PairFft::new(plan(n), &win)),
-            FftPrecision::F32 => Core::F32(PairFft::new(plan32(n), &win)),
+            FftPrecision::F64 => Core::F64(PairFft::new(plan(n), o.window, &win)),
+            FftPrecision::F32 => Core::F32(PairFft::new(plan32(n), o.window, &win)),
         };
         Ok(WelchStream {
             n,
@@ -748,50 +885,66 @@ impl WelchStream {
         self.count + usize::from(self.waiting)
     }
 
-    /// The whole ring holds the next segment: detrend, window, and load it
-    /// as the real or the imaginary half of the paired FFT.
+    /// The whole ring holds the next segment: the first of a pair is held,
+    /// the second transformed with it.
     fn segment(&mut self) {
         let detrend = self.detrend == Detrend::Constant;
-        let im = self.waiting;
-        if let Some(sc) = self.codes {
+        let seg = if let Some((scale, offset)) = self.codes {
             let (b, a) = self.cring.split_at(self.head);
-            match &mut self.core {
-                Core::F64(c) => c.load_codes([a, b], sc, detrend, im),
-                Core::F32(c) => c.load_codes([a, b], sc, detrend, im),
-            }
+            // The mean from an exact integer sum.
+            let mean = if detrend {
+                code_sum([a, b]) as f64 / self.n as f64
+            } else {
+                0.0
+            };
+            let offset = if detrend { 0.0 } else { offset };
+            let f = Affine {
+                mean,
+                scale,
+                offset,
+            };
+            Seg::Codes([a, b], f)
         } else {
             let (b, a) = self.ring.split_at(self.head);
+            let mean = if detrend {
+                (lane_sum(a) + lane_sum(b)) / self.n as f64
+            } else {
+                0.0
+            };
+            Seg::Values([a, b], mean)
+        };
+        if !self.waiting {
             match &mut self.core {
-                Core::F64(c) => c.load([a, b], detrend, &self.win, im),
-                Core::F32(c) => c.load([a, b], detrend, &self.win, im),
+                Core::F64(c) => c.hold(seg, &self.win),
+                Core::F32(c) => c.hold(seg, &self.win),
             }
-        }
-        if im {
-            self.transform(true);
-        } else {
             self.waiting = true;
+            return;
         }
+        let (acc, how) = (&mut self.acc, self.how);
+        match &mut self.core {
+            Core::F64(c) => c.transform(Some(seg), &self.win, acc, how),
+            Core::F32(c) => c.transform(Some(seg), &self.win, acc, how),
+        }
+        self.count += 2;
+        self.waiting = false;
     }
 
-    fn transform(&mut self, pair: bool) {
-        if !pair {
-            match &mut self.core {
-                Core::F64(c) => c.load_single(),
-                Core::F32(c) => c.load_single(),
-            }
-        }
+    /// A held segment with no partner, transformed alone.
+    fn transform_single(&mut self) {
+        let (acc, how) = (&mut self.acc, self.how);
         match &mut self.core {
-            Core::F64(c) => c.accumulate(&mut self.acc, self.how, pair),
-            Core::F32(c) => c.accumulate(&mut self.acc, self.how, pair),
+            Core::F64(c) => c.transform(None, &self.win, acc, how),
+            Core::F32(c) => c.transform(None, &self.win, acc, how),
         }
-        self.count += 1 + usize::from(pair);
+        self.count += 1;
         self.waiting = false;
     }
 
     /// The averaged spectrum. Errors if not one whole segment was fed.
     pub fn finish(mut self) -> Result<Spectrum, AnalysisError> {
         if self.waiting {
-            self.transform(false);
+            self.transform_single();
         }
         if self.count == 0 {
             return Err(AnalysisError::TooShort {

@@ -12,7 +12,7 @@
 use std::f64::consts::PI;
 
 /// Window shapes offered for spectral analysis.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Window {
     /// All ones: no amplitude correction needed on-bin, worst leakage.
     Rectangular,

@@ -145,16 +145,49 @@ pub struct Waveform {
 }
 
 /// One waveform block handed over by [`Recording::stream_blocks`].
+///
+/// An `s16le` block comes as its codes only: the engineering values are
+/// made on demand ([`Block::values_into`]), so that a
+/// consumer working on codes does not pay for 8 bytes per sample.
 #[derive(Clone, Copy, Debug)]
 pub struct Block<'a> {
-    /// Engineering values `offset + scale * sample`.
-    pub values: &'a [f64],
+    /// Engineering values of a block that is not `s16le` (empty then).
+    values: &'a [f64],
     /// The raw codes when the block is `s16le`.
     pub codes: Option<&'a [i16]>,
     /// The block's scale.
     pub scale: f64,
     /// The block's offset.
     pub offset: f64,
+}
+
+impl<'a> Block<'a> {
+    /// The engineering values of a block that is not `s16le` (None for
+    /// codes: see [`values_into`](Self::values_into)).
+    pub fn float_values(&self) -> Option<&'a [f64]> {
+        self.codes.is_none().then_some(self.values)
+    }
+
+    /// Samples in the block.
+    pub fn len(&self) -> usize {
+        self.codes.map_or(self.values.len(), <[i16]>::len)
+    }
+
+    /// Whether the block holds no sample.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Appends samples `range` in engineering units to `out`.
+    pub fn values_into(&self, range: std::ops::Range<usize>, out: &mut Vec<f64>) {
+        match self.codes {
+            Some(c) => {
+                let (s, o) = (self.scale, self.offset);
+                out.extend(c[range].iter().map(|&c| o + s * f64::from(c)));
+            }
+            None => out.extend_from_slice(&self.values[range]),
+        }
+    }
 }
 
 /// Offset meaning "not in a chunk" in a [`BlockRef`].
@@ -884,7 +917,15 @@ impl Recording {
         names: &[&str],
         mut each: impl FnMut(usize, &[f64]) -> bool,
     ) -> Result<(), RecordingError> {
-        self.stream_blocks(names, |i, b| each(i, b.values))
+        let mut values = Vec::new();
+        self.stream_blocks(names, |i, b| {
+            if let Some(v) = b.float_values() {
+                return each(i, v);
+            }
+            values.clear();
+            b.values_into(0..b.len(), &mut values);
+            each(i, &values)
+        })
     }
 
     /// [`stream_waveforms`](Self::stream_waveforms) with each block's raw
@@ -930,11 +971,8 @@ impl Recording {
             codes.clear();
             let s16 = block.format == "s16le" && block.codes.len().is_multiple_of(2);
             if s16 {
-                let (scale, offset) = (block.scale, block.offset);
-                let n = block.codes.len() / 2;
-                codes.resize(n, 0i16);
-                values.resize(n, 0.0);
-                decode_s16(&block.codes, &mut codes, &mut values, scale, offset);
+                codes.resize(block.codes.len() / 2, 0i16);
+                decode_s16(&block.codes, &mut codes);
             } else {
                 block.values_into(&mut values);
             }
@@ -969,31 +1007,27 @@ impl Recording {
     }
 }
 
-/// Little-endian s16 `bytes` to codes and to values `offset + scale * code`
-/// (the expression of `WaveformBlock::values_into`, so bit-identical to
-/// it), with AVX2 when present (`crate::analysis::spectrum::simd`).
-fn decode_s16(bytes: &[u8], codes: &mut [i16], values: &mut [f64], scale: f64, offset: f64) {
+/// Little-endian s16 `bytes` to codes, with AVX2 when present
+/// (`crate::analysis::spectrum::simd`).
+fn decode_s16(bytes: &[u8], codes: &mut [i16]) {
     #[inline(always)]
-    fn run(bytes: &[u8], codes: &mut [i16], values: &mut [f64], scale: f64, offset: f64) {
-        // Index loops over presized buffers (they vectorize).
+    fn run(bytes: &[u8], codes: &mut [i16]) {
+        // An index loop over a presized buffer (it vectorizes).
         for (c, b) in codes.iter_mut().zip(bytes.chunks_exact(2)) {
             *c = i16::from_le_bytes([b[0], b[1]]);
-        }
-        for (v, &c) in values.iter_mut().zip(codes.iter()) {
-            *v = offset + scale * f64::from(c);
         }
     }
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn run_avx2(bytes: &[u8], codes: &mut [i16], values: &mut [f64], s: f64, o: f64) {
-        run(bytes, codes, values, s, o)
+    unsafe fn run_avx2(bytes: &[u8], codes: &mut [i16]) {
+        run(bytes, codes)
     }
     #[cfg(target_arch = "x86_64")]
     if crate::analysis::spectrum::simd::avx2() {
         // SAFETY: AVX2 is present (checked at run time).
-        return unsafe { run_avx2(bytes, codes, values, scale, offset) };
+        return unsafe { run_avx2(bytes, codes) };
     }
-    run(bytes, codes, values, scale, offset)
+    run(bytes, codes)
 }
 
 /// The last decompressed chunk (file offset, records) and the buffers

@@ -318,21 +318,22 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
     let names: Vec<&str> = selected.iter().map(|(w, _)| w.name.as_str()).collect();
     let streamed = rec.stream_blocks(&names, |i, b| {
         let s = &mut streams[i];
-        let v = b.values;
+        let k = b.len().min(TIME_DOMAIN_SAMPLES - s.head.len());
+        b.values_into(0..k, &mut s.head);
         // 16-bit codes: exact code counts instead of the value histogram,
-        // and a code ring (a quarter of the bytes) for the Welch segments.
+        // and a code ring (a quarter of the bytes) for the Welch segments;
+        // values only for the time-domain head.
         match b.codes {
             Some(c) => {
                 s.welch.push_codes(c, b.scale, b.offset);
                 s.shape.push_codes(c, b.scale, b.offset);
             }
             None => {
+                let v = b.float_values().unwrap_or_default();
                 s.welch.push(v);
                 s.shape.push(v);
             }
         }
-        let k = v.len().min(TIME_DOMAIN_SAMPLES - s.head.len());
-        s.head.extend_from_slice(&v[..k]);
         true
     });
     if let Err(e) = streamed {
