@@ -1,12 +1,13 @@
 //! Dataset throughput with 1 and 2 worker threads on a small sweep (32 runs
 //! of the reference rig, 0.05 s run-in + 0.2 s output, loose and normal,
 //! each to its own MCAP; `ROTORDAQ_BENCH_SAMPLES` sets the draws per state),
-//! and the ratio. Prints medians of several repeats,
-//! the CPU time per run and the cores the process actually got (CPU / wall):
-//! on a loaded machine the ratio is bounded by those.
+//! and the ratio, with controls measured in the same repeats (two
+//! processes; an arithmetic loop; a loop over an L1-resident buffer). Prints medians of the per-repeat
+//! ratios, the CPU time per run and the cores the process actually got
+//! (CPU / wall): on a loaded machine the ratio is bounded by those.
 //!
-//!     cargo bench --bench dataset            # 3 repeats each
-//!     ROTORDAQ_BENCH_RUNS=5 cargo bench --bench dataset
+//!     cargo bench --bench dataset            # 5 repeats
+//!     ROTORDAQ_BENCH_RUNS=9 cargo bench --bench dataset
 
 use rotordaq::dataset::{DatasetOptions, Sweep, run_sweep};
 use std::path::PathBuf;
@@ -38,6 +39,29 @@ fn spin(threads: usize) -> f64 {
     t.elapsed().as_secs_f64()
 }
 
+/// A loop over a 32 KiB buffer (it stays in L1), s of wall time: memory
+/// traffic that never leaves the core, to show what co-running costs
+/// code that loads and stores at all, next to `spin`, which never does.
+fn stream(threads: usize) -> f64 {
+    let t = Instant::now();
+    std::thread::scope(|sc| {
+        for k in 0..threads {
+            sc.spawn(move || {
+                let mut a: Vec<f64> = (0..4096).map(|i| (i + k) as f64 * 1e-9).collect();
+                let mut s = 0.0;
+                for _ in 0..40_000 {
+                    for i in (0..a.len()).step_by(4) {
+                        s += a[i] * 1.000_000_1;
+                        a[i + 1] += s * 1e-20;
+                    }
+                }
+                std::hint::black_box((s, a))
+            });
+        }
+    });
+    t.elapsed().as_secs_f64()
+}
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
@@ -47,7 +71,7 @@ fn main() {
     let repeats: usize = std::env::var("ROTORDAQ_BENCH_RUNS")
         .ok()
         .and_then(|s| s.parse().ok())
-        .unwrap_or(3);
+        .unwrap_or(5);
     let root = std::env::temp_dir().join(format!("rotordaq-bench-dataset-{}", std::process::id()));
     std::fs::create_dir_all(&root).expect("temp dir");
     let samples: usize = std::env::var("ROTORDAQ_BENCH_SAMPLES")
@@ -91,49 +115,13 @@ to = 3e-3
         return;
     }
     let runs = sweep.run_count();
-    let mut rate = Vec::new();
-    for jobs in [1usize, 2] {
-        let mut walls = Vec::new();
-        let mut cpus = Vec::new();
-        for k in 0..repeats {
-            let dir = root.join(format!("j{jobs}-{k}"));
-            let opts = DatasetOptions {
-                jobs,
-                ..DatasetOptions::default()
-            };
-            let (t, c) = (Instant::now(), cpu_seconds());
-            let s = run_sweep(&sweep, &dir, &opts).expect("sweep run");
-            walls.push(t.elapsed().as_secs_f64());
-            cpus.push(cpu_seconds() - c);
-            assert_eq!(s.ran, runs);
-            let _ = std::fs::remove_dir_all(&dir);
-        }
-        let m = median(walls.clone());
-        let util: Vec<f64> = cpus.iter().zip(&walls).map(|(c, w)| c / w).collect();
-        println!(
-            "{jobs} worker(s): {runs} runs, median {m:.3} s wall = {:.2} runs/s, repeats {:?}; \
-             CPU {:.2} s/run, cores in use (CPU / wall) {:?}",
-            runs as f64 / m,
-            walls.iter().map(|w| format!("{w:.3}")).collect::<Vec<_>>(),
-            median(cpus.clone()) / runs as f64,
-            util.iter().map(|u| format!("{u:.2}")).collect::<Vec<_>>()
-        );
-        rate.push(runs as f64 / m);
-    }
-    println!("throughput 2 workers / 1 worker: {:.2}x", rate[1] / rate[0]);
-    // On a shared machine the ratio is bounded by the cores the scheduler
-    // gives the process: compare with the `cores in use` figures and with
-    // the same ratio for a lock-free arithmetic loop, measured right after.
-    let (one, two) = (spin(1), spin(2));
-    println!(
-        "control, a CPU-bound loop: 1 thread {one:.2} s, 2 threads (twice the work) {two:.2} s: \
-         throughput ratio {:.2}x (the machine's ceiling now)",
-        2.0 * one / two
-    );
-    // Second control: the same single-worker sweep in one process, then in
-    // two processes at once (nothing shared but the machine). If two
-    // processes scale no better than two workers, the ceiling is the
-    // hardware (e.g. vCPUs that are hyperthreads of one core), not rotordaq.
+    // The machine's speed drifts by tens of percent over a minute (a
+    // shared host), so each repeat runs every configuration back to back
+    // and the ratios are taken within a repeat, then their median: 1 and 2
+    // worker threads; the same single-worker sweep in one process, then in
+    // two processes at once (nothing shared but the machine: the ceiling
+    // for this workload); and a lock-free arithmetic loop on 1 and 2
+    // threads.
     let exe = std::env::current_exe().expect("bench executable");
     let child = |k: usize| {
         std::process::Command::new(&exe)
@@ -143,9 +131,31 @@ to = 3e-3
             .spawn()
             .expect("child process")
     };
-    let mut solo = Vec::new();
-    let mut pair = Vec::new();
-    for _ in 0..repeats {
+    let sweep_with = |jobs: usize, k: usize| {
+        let dir = root.join(format!("j{jobs}-{k}"));
+        let opts = DatasetOptions {
+            jobs,
+            ..DatasetOptions::default()
+        };
+        let (t, c) = (Instant::now(), cpu_seconds());
+        let s = run_sweep(&sweep, &dir, &opts).expect("sweep run");
+        let out = (t.elapsed().as_secs_f64(), cpu_seconds() - c);
+        assert_eq!(s.ran, runs);
+        let _ = std::fs::remove_dir_all(&dir);
+        out
+    };
+    let mut wall = [Vec::new(), Vec::new()];
+    let mut cpu = [Vec::new(), Vec::new()];
+    let (mut ratio, mut proc_ratio) = (Vec::new(), Vec::new());
+    let (mut spin_ratio, mut stream_ratio) = (Vec::new(), Vec::new());
+    let (mut solo, mut pair) = (Vec::new(), Vec::new());
+    for k in 0..repeats {
+        for (i, jobs) in [1usize, 2].into_iter().enumerate() {
+            let (w, c) = sweep_with(jobs, k);
+            wall[i].push(w);
+            cpu[i].push(c);
+        }
+        ratio.push(wall[0][k] / wall[1][k]);
         let t = Instant::now();
         assert!(child(0).wait().expect("child").success());
         solo.push(t.elapsed().as_secs_f64());
@@ -153,15 +163,52 @@ to = 3e-3
         let (mut a, mut b) = (child(1), child(2));
         assert!(a.wait().expect("child").success() && b.wait().expect("child").success());
         pair.push(t.elapsed().as_secs_f64());
-        for k in 0..3 {
-            let _ = std::fs::remove_dir_all(root.join(format!("child{k}")));
+        proc_ratio.push(2.0 * solo[k] / pair[k]);
+        for c in 0..3 {
+            let _ = std::fs::remove_dir_all(root.join(format!("child{c}")));
         }
+        let (one, two) = (spin(1), spin(2));
+        spin_ratio.push(2.0 * one / two);
+        let (one, two) = (stream(1), stream(2));
+        stream_ratio.push(2.0 * one / two);
     }
-    let (s1, s2) = (median(solo), median(pair));
+    let fmt = |v: &[f64]| v.iter().map(|w| format!("{w:.3}")).collect::<Vec<_>>();
+    for (i, jobs) in [1usize, 2].into_iter().enumerate() {
+        let m = median(wall[i].clone());
+        let util: Vec<f64> = cpu[i].iter().zip(&wall[i]).map(|(c, w)| c / w).collect();
+        println!(
+            "{jobs} worker(s): {runs} runs, median {m:.3} s wall = {:.2} runs/s, repeats {:?}; \
+             CPU {:.3} s/run, cores in use (CPU / wall) {:?}",
+            runs as f64 / m,
+            fmt(&wall[i]),
+            median(cpu[i].clone()) / runs as f64,
+            util.iter().map(|u| format!("{u:.2}")).collect::<Vec<_>>()
+        );
+    }
     println!(
-        "control, two processes: one single-worker sweep {s1:.3} s, two at once {s2:.3} s: \
-         throughput ratio {:.2}x (the ceiling for this workload without any sharing)",
-        2.0 * s1 / s2
+        "throughput 2 workers / 1 worker: median {:.2}x, per repeat {:?}",
+        median(ratio.clone()),
+        fmt(&ratio)
+    );
+    println!(
+        "control, two processes: one single-worker sweep median {:.3} s, two at once {:.3} s: \
+         throughput ratio median {:.2}x, per repeat {:?} (the ceiling for this workload \
+         without any sharing)",
+        median(solo),
+        median(pair),
+        median(proc_ratio.clone()),
+        fmt(&proc_ratio)
+    );
+    println!(
+        "control, an arithmetic loop (registers only) on 1 and 2 threads: ratio median {:.2}x, \
+         per repeat {:?}",
+        median(spin_ratio.clone()),
+        fmt(&spin_ratio)
+    );
+    println!(
+        "control, a loop over 32 KiB (L1) on 1 and 2 threads: ratio median {:.2}x, per repeat {:?}",
+        median(stream_ratio.clone()),
+        fmt(&stream_ratio)
     );
     let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
     println!(
