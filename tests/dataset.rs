@@ -267,6 +267,47 @@ fn ids_params_and_splits_stay_when_runs_are_added() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+/// `--dry-run` needs no output directory: it lists every planned run (id,
+/// split, parameters), or a shard's share, and simulates nothing.
+#[test]
+fn dry_run_lists_the_plan_without_an_output_directory() {
+    let d = tmpdir("dry");
+    let p = small_sweep(&d, 10, false);
+    let plan = Sweep::load(&p).unwrap().plan().unwrap();
+    let list = |extra: &[&str]| {
+        let o = Command::new(BIN)
+            .current_dir(&d)
+            .args(["dataset", "--dry-run"])
+            .arg(&p)
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let text = String::from_utf8(o.stdout).unwrap();
+        let ids: Vec<String> = text
+            .lines()
+            .skip(1)
+            .filter_map(|l| l.split_whitespace().next().map(str::to_string))
+            .collect();
+        (text, ids)
+    };
+    let (text, ids) = list(&[]);
+    assert!(
+        text.starts_with(&format!("{}: {} runs", p.display(), plan.len())),
+        "{text}"
+    );
+    let want: Vec<String> = plan.iter().map(|r| r.id.clone()).collect();
+    assert_eq!(ids, want);
+    let (_, a) = list(&["--shard", "0/2"]);
+    let (_, b) = list(&["--shard", "1/2"]);
+    assert_eq!(a.len() + b.len(), plan.len());
+    assert!(a.iter().all(|id| !b.contains(id)));
+    // nothing was written next to the sweep file
+    let names: Vec<_> = std::fs::read_dir(&d).unwrap().flatten().collect();
+    assert_eq!(names.len(), 1, "{names:?}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 #[test]
 fn shards_partition_the_sweep_and_merge_to_the_same_bytes() {
     let d = tmpdir("shards");

@@ -15,8 +15,9 @@ pub struct Args {
     /// The sweep file (TOML).
     #[arg(required = true)]
     sweep: Option<PathBuf>,
-    /// Output directory (created; rerunning resumes it).
-    #[arg(long, short, required = true)]
+    /// Output directory (created; rerunning resumes it). Not needed with
+    /// `--dry-run`.
+    #[arg(long, short, required_unless_present = "dry_run")]
     out: Option<PathBuf>,
     /// Worker threads (default: all cores).
     #[arg(long)]
@@ -71,7 +72,7 @@ pub fn run(args: Args) -> CliResult {
         );
         return Ok(());
     }
-    let (Some(sweep_path), Some(out)) = (args.sweep, args.out) else {
+    let Some(sweep_path) = args.sweep else {
         return Err("usage: rotordaq dataset SWEEP.toml -o DIR".into());
     };
     let sweep = Sweep::load(&sweep_path)?;
@@ -105,6 +106,9 @@ pub fn run(args: Args) -> CliResult {
         }
         return Ok(());
     }
+    let Some(out) = args.out else {
+        return Err("usage: rotordaq dataset SWEEP.toml -o DIR".into());
+    };
     let jobs = match args.jobs {
         Some(0) => return Err("--jobs 0: expected at least 1 worker".into()),
         Some(n) => n,
