@@ -227,6 +227,32 @@ fn speeds_come_from_the_keyphasors_and_are_printed() {
     }
 }
 
+/// `--speed` on a log with keyphasors: the keyphasors are used, and the
+/// report says the given speeds were ignored.
+#[test]
+fn speed_option_yields_to_keyphasors_with_a_warning() {
+    let json = tmp("speed_given.json");
+    let o = bin()
+        .arg("analyze")
+        .arg(sample("paper_case1_loose.mcap"))
+        .args(["--speed", "inner=3000rpm", "--json"])
+        .arg(&json)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    let r: Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    assert_eq!(r["speeds"]["source"], "keyphasor");
+    let rpm = r["speeds"]["shafts"][0]["rpm"].as_f64().unwrap();
+    assert!((rpm / 4200.0 - 1.0).abs() < 1e-3, "{rpm}");
+    let said = r["warnings"].as_array().unwrap().iter().any(|w| {
+        w.as_str()
+            .unwrap()
+            .starts_with("--speed ignored: the log's keyphasors give inner=4")
+    });
+    assert!(said, "{}", r["warnings"]);
+}
+
 #[test]
 fn non_mcap_input_fails_naming_the_file() {
     let p = tmp("not_a_log.mcap");

@@ -367,6 +367,13 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
         let kp = speeds_from_keyphasors(rec);
         let md = speeds_from_metadata(rec);
         if !kp.is_empty() {
+            if !opts.speeds.is_empty() {
+                let given: Vec<String> = kp.iter().map(|(s, r)| format!("{s}={r:.1}rpm")).collect();
+                warnings.push(format!(
+                    "--speed ignored: the log's keyphasors give {}",
+                    given.join(",")
+                ));
+            }
             (
                 kp,
                 "keyphasor",
