@@ -97,3 +97,94 @@ fn demo_records_analyses_and_renders_both_cases() {
     assert!(stdout.contains("pedestal_looseness"), "{stdout}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The spectrum on the page is the analysis's, over the whole record, not
+/// that of the first samples kept for the time-domain plots: a log longer
+/// than that head (2^20 samples at 2560 S/s, 410 s), with a 173 Hz tone
+/// that starts after it, shows the tone in the plotted spectrum.
+#[test]
+fn html_spectrum_covers_the_whole_record() {
+    use rotordaq::record::{Recorder, RecorderOptions, SampleFormat, WaveformChannel};
+    let d = tmp_dir("long");
+    let log = d.join("long.mcap");
+    let fs = 2560.0;
+    let mut rec = Recorder::create(&log, RecorderOptions::new()).unwrap();
+    let id = rec
+        .add_waveform_channel(&WaveformChannel {
+            topic: "/daq/dev1/prox13x".into(),
+            name: "prox13x".into(),
+            unit: "m".into(),
+            scale: 1e-7,
+            offset: 0.0,
+            format: SampleFormat::S16Le,
+            sample_rate: fs,
+        })
+        .unwrap();
+    rec.add_metadata(
+        "run",
+        [("speeds_rpm".to_string(), r#"{"inner": 3000.0}"#.to_string())].into(),
+    )
+    .unwrap();
+    let (total, start_b, block) = (1000 * 2560u64, 500 * 2560u64, 2560usize);
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    let mut first = 0u64;
+    while first < total {
+        let codes: Vec<i32> = (first..first + block as u64)
+            .map(|k| {
+                let t = k as f64 / fs;
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                let noise = ((state >> 58) as f64) - 31.5;
+                let b = if k >= start_b {
+                    2000.0 * (2.0 * std::f64::consts::PI * 173.0 * t).sin()
+                } else {
+                    0.0
+                };
+                (1000.0 * (2.0 * std::f64::consts::PI * 50.0 * t).sin() + b + noise / 6.0).round()
+                    as i32
+            })
+            .collect();
+        rec.write_block(id, first as f64 / fs, 1.0 / fs, first, &codes)
+            .unwrap();
+        first += block as u64;
+    }
+    rec.finish().unwrap();
+    let page = d.join("long.html");
+    let o = bin()
+        .arg("analyze")
+        .arg(&log)
+        .arg("--html")
+        .arg(&page)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let html = check_page(&page);
+    let at = html
+        .find("<title>spectrum (linear)</title>")
+        .expect("a linear spectrum plot");
+    let from = at
+        + html[at..]
+            .find("<polyline class=\"trace\" points=\"")
+            .unwrap()
+        + 33;
+    let pts: Vec<(f64, f64)> = html[from..from + html[from..].find('"').unwrap()]
+        .split_whitespace()
+        .map(|p| {
+            let (x, y) = p.split_once(',').unwrap();
+            (x.parse().unwrap(), y.parse().unwrap())
+        })
+        .collect();
+    // Points in the top half of the plotted range, grouped where they are
+    // more than 5 px apart: one group per line.
+    let top = pts.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
+    let base = pts.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
+    let high: Vec<f64> = pts
+        .iter()
+        .filter(|p| p.1 < top + 0.5 * (base - top))
+        .map(|p| p.0)
+        .collect();
+    let groups = 1 + high.windows(2).filter(|w| w[1] - w[0] > 5.0).count();
+    assert_eq!(groups, 2, "lines plotted at x = {high:?}");
+    let _ = std::fs::remove_dir_all(&d);
+}

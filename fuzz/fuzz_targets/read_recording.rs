@@ -1,7 +1,8 @@
 //! Fuzz target: the whole MCAP read path on arbitrary bytes. Scans the
 //! input with `Recording::from_bytes` (framing, chunk decompression, record
 //! parsing, protobuf and JSON decoding), then reads every waveform back on
-//! demand. Any panic or abort is a finding (libFuzzer's panic hook aborts
+//! demand, and streams all channels block by block as `analyze` does
+//! (summary-indexed chunks decompressed only there). Any panic or abort is a finding (libFuzzer's panic hook aborts
 //! before `catch_unwind` in the reader can contain it, so panics inside the
 //! `mcap` crate would be found too).
 //!
@@ -20,5 +21,12 @@ fuzz_target!(|data: &[u8]| {
             let _ = rec.block_scale(&w.topic);
         }
         let _ = rec.is_simulated();
+        let names: Vec<&str> = rec.waveforms.iter().map(|w| w.topic.as_str()).collect();
+        let mut values = Vec::new();
+        let _ = rec.stream_blocks(&names, |_, b| {
+            values.clear();
+            b.values_into(0..b.len(), &mut values);
+            true
+        });
     }
 });

@@ -575,6 +575,7 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
                 plateau_share_low: wfx.plateau_share_low,
                 plateau_share_high: wfx.plateau_share_high,
             },
+            spectrum_data: Some(spec),
         };
         analysed.push(Analysed {
             report,

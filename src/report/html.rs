@@ -549,7 +549,12 @@ pub fn render_html(report: &Report, rec: &Recording) -> Result<String, String> {
             num(w.plateau_share_high)
         );
         waveform_svg(&mut s, &wf, slow_hz);
-        let spec = spectrum_of(&wf.values, fs, c.spectrum.segment_len)?;
+        // The analysis's own spectrum (the whole record); from the samples
+        // shown for a report that does not carry it.
+        let spec = match &c.spectrum_data {
+            Some(sp) => sp.clone(),
+            None => spectrum_of(&wf.values, fs, c.spectrum.segment_len)?,
+        };
         let fmax = fmax_of(report, fs);
         let _ = write!(
             s,

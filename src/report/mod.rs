@@ -7,6 +7,7 @@ pub mod html;
 pub mod subharmonic;
 pub mod waterfall;
 
+use crate::analysis::Spectrum;
 use crate::diagnosis::Finding;
 use serde::Serialize;
 use std::fmt::Write;
@@ -110,6 +111,10 @@ pub struct ChannelReport {
     /// Orbit of the X-Y pair this channel belongs to.
     pub orbit: Option<OrbitReport>,
     pub waveform: WaveformReport,
+    /// The averaged spectrum itself, over the whole record, for the HTML
+    /// plots (not in the JSON, whose schema gives the peaks).
+    #[serde(skip)]
+    pub spectrum_data: Option<Spectrum>,
 }
 
 /// How the spectrum was made.
