@@ -783,6 +783,49 @@ fn mat_level5_plain_and_compressed_import_with_their_exact_values() {
     assert_eq!(format_of(&out, "ba"), "s16le");
 }
 
+/// MAT-files written by `scipy.io.savemat` (plain and compressed; script
+/// `tests/interop/write_mat.py`, run with the interop venv's Python that
+/// `.ci/run` makes, `ROTORDAQ_PYTHON`): every variable's values come back
+/// exactly, in its own storage format, and the scalar is skipped.
+#[test]
+fn scipy_savemat_files_import_with_their_exact_values() {
+    let py = match std::env::var("ROTORDAQ_PYTHON") {
+        Ok(p) => p,
+        Err(_) if std::env::var_os("CI").is_some() => {
+            panic!("CI: ROTORDAQ_PYTHON must point to the interop venv's python")
+        }
+        Err(_) => {
+            eprintln!("ROTORDAQ_PYTHON not set: the scipy cross-check is skipped outside CI");
+            return;
+        }
+    };
+    let d = dir("scipy_mat");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/interop/write_mat.py");
+    let o = Command::new(&py).arg(&script).arg(&d).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let m = |k: usize, j: usize| (((7919 * k + 104_729 * j) % 2001) as f64 - 1000.0) / 64.0;
+    for name in ["plain", "compressed"] {
+        let p = d.join(format!("scipy_{name}.mat"));
+        let out = d.join(format!("scipy_{name}.mcap"));
+        let s = import_to_mcap(&p, None, &out, &rate(1000.0)).unwrap();
+        let names: Vec<&str> = s.channels.iter().map(|c| c.name.as_str()).collect();
+        assert_eq!(names, ["m[0]", "m[1]", "m[2]", "i", "f"], "{name}");
+        for j in 0..3 {
+            let want: Vec<f64> = (0..1000).map(|k| m(k, j)).collect();
+            assert_eq!(values(&out, &format!("m[{j}]")), want, "{name} m[{j}]");
+            assert_eq!(format_of(&out, &format!("m[{j}]")), "f64le");
+        }
+        let want: Vec<f64> = (0..3000)
+            .map(|k| ((37 * k) % 65536 - 32768) as f64)
+            .collect();
+        assert_eq!(values(&out, "i"), want, "{name} i");
+        assert_eq!(format_of(&out, "i"), "s16le");
+        let want: Vec<f64> = (0..1500).map(|k| (k % 1024 - 512) as f64 / 8.0).collect();
+        assert_eq!(values(&out, "f"), want, "{name} f");
+        assert_eq!(format_of(&out, "f"), "f32le");
+    }
+}
+
 // ------------------------------------------------------------- bad input
 
 /// Runs the CLI expecting failure; returns stderr. No panic, no output and
