@@ -403,6 +403,35 @@ fn damaged_indexed_chunk_is_found_when_read() {
     );
     let lost = good.waveforms[0].samples - report.channels[0].samples as u64;
     assert!(lost > 0 && lost < good.waveforms[0].samples / 10, "{lost}");
+    // `export` and `compare` do the same: a warning naming the chunk, and
+    // the rest of the log.
+    let bin = || std::process::Command::new(env!("CARGO_BIN_EXE_rotordaq"));
+    let csv = out("damaged.csv");
+    let o = bin()
+        .arg("export")
+        .arg(&bad)
+        .args(["--format", "csv", "--channels", "px", "-o"])
+        .arg(&csv)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains(&format!("offset {off}")), "{err}");
+    // a header line, then the samples analyze kept
+    let rows = std::fs::read_to_string(&csv).unwrap().lines().count() as u64;
+    assert_eq!(rows - 1, good.waveforms[0].samples - lost);
+    let o = bin()
+        .arg("compare")
+        .arg(&bad)
+        .arg(&path)
+        .args(["--json", "-"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains(&format!("offset {off}")), "{err}");
+    let cmp: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(cmp.is_object(), "{cmp}");
 }
 
 /// Welch segments held as 16-bit codes (`push_codes`) against the values

@@ -75,9 +75,38 @@ pub fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     }
     let ra = open(&args.a)?;
     let rb = open(&args.b)?;
-    let (cmp, an) = compare(&ra, &rb, &opts)?;
-    if let Some(p) = &args.html {
-        let html = render_html(&cmp, &an, &ra, &rb, &opts.config)?;
+    let run = |ra: &Recording, rb: &Recording| -> Result<_, String> {
+        let (cmp, an) = compare(ra, rb, &opts)?;
+        let html = match &args.html {
+            Some(_) => Some(render_html(&cmp, &an, ra, rb, &opts.config)?),
+            None => None,
+        };
+        Ok((cmp, html))
+    };
+    let (cmp, html) = match run(&ra, &rb) {
+        Ok(x) => x,
+        Err(e) => {
+            // A damaged chunk the summary scan did not check: read the
+            // logs that have such chunks again chunk by chunk, which skips
+            // it with a warning, and compare again.
+            let again = |r: &Recording, p: &Path| -> Result<Option<Recording>, String> {
+                let Some(x) = r.rescan_after_failure() else {
+                    return Ok(None);
+                };
+                let x = x.map_err(|e| e.to_string())?;
+                for w in r.new_warnings(&x) {
+                    eprintln!("warning: {}: {w}", p.display());
+                }
+                Ok(Some(x))
+            };
+            let (a2, b2) = (again(&ra, &args.a)?, again(&rb, &args.b)?);
+            if a2.is_none() && b2.is_none() {
+                return Err(e.into());
+            }
+            run(a2.as_ref().unwrap_or(&ra), b2.as_ref().unwrap_or(&rb))?
+        }
+    };
+    if let (Some(p), Some(html)) = (&args.html, html) {
         std::fs::write(p, html).map_err(|e| format!("{}: cannot write: {e}", p.display()))?;
     }
     let json = serde_json::to_string_pretty(&cmp)?;

@@ -59,10 +59,24 @@ pub fn run(args: Args) -> CliResult {
     if names.is_empty() {
         return Err(format!("{}: no waveform channels to export", args.file.display()).into());
     }
-    let waves: Vec<Waveform> = names
-        .iter()
-        .map(|n| rec.waveform(n))
-        .collect::<Result<_, _>>()?;
+    let read = |r: &Recording| -> Result<Vec<Waveform>, _> {
+        names.iter().map(|n| r.waveform(n)).collect()
+    };
+    let waves = match read(&rec) {
+        Ok(w) => w,
+        // A damaged chunk the summary scan did not check: read the log
+        // chunk by chunk, which skips it with a warning.
+        Err(e) => match rec.rescan_after_failure() {
+            Some(again) => {
+                let again = again?;
+                for w in rec.new_warnings(&again) {
+                    eprintln!("warning: {}: {w}", args.file.display());
+                }
+                read(&again)?
+            }
+            None => return Err(e.into()),
+        },
+    };
     let dt = waves[0].dt;
     if let Some(w) = waves.iter().find(|w| (w.dt - dt).abs() > 1e-12 * dt) {
         return Err(format!(

@@ -461,6 +461,27 @@ impl Recording {
         Self::scan_with(&self.path, input, self.source.clone(), false)
     }
 
+    /// After a read of this log failed: the log scanned again chunk by
+    /// chunk ([`rescan_linear`](Self::rescan_linear)) when some chunks were
+    /// indexed from the summary without being checked, so that the read
+    /// can be retried with a damaged chunk skipped (and named, with its
+    /// offset, in the new recording's warnings); `None` when no chunk was
+    /// indexed that way and the failure stands.
+    pub fn rescan_after_failure(&self) -> Option<Result<Self, RecordingError>> {
+        (self.summary_indexed_chunks > 0).then(|| self.rescan_linear())
+    }
+
+    /// The warnings of `again` (a rescan of this log) that this recording
+    /// did not have.
+    pub fn new_warnings<'a>(&self, again: &'a Recording) -> Vec<&'a str> {
+        again
+            .warnings
+            .iter()
+            .filter(|w| !self.warnings.contains(w))
+            .map(String::as_str)
+            .collect()
+    }
+
     /// Whether every channel with lazily indexed blocks has its sample
     /// count settled (see [`Recording::lazy_chunk`]).
     fn consistent(&self) -> bool {

@@ -340,9 +340,8 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
         // A chunk indexed from the summary without being checked is
         // damaged: read the log again chunk by chunk, which skips it with
         // a warning, and analyse what is left.
-        if rec.summary_indexed_chunks > 0 {
-            let again = rec.rescan_linear().map_err(|e| e.to_string())?;
-            return analyze(&again, opts);
+        if let Some(again) = rec.rescan_after_failure() {
+            return analyze(&again.map_err(|e| e.to_string())?, opts);
         }
         return Err(e.to_string());
     }
