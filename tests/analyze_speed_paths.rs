@@ -432,6 +432,23 @@ fn damaged_indexed_chunk_is_found_when_read() {
     assert!(err.contains(&format!("offset {off}")), "{err}");
     let cmp: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert!(cmp.is_object(), "{cmp}");
+    // the HTML report's plots read the head of the log, damaged chunk
+    // included
+    let page = out("damaged.html");
+    let o = bin()
+        .arg("analyze")
+        .arg(&bad)
+        .arg("--html")
+        .arg(&page)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    let html = std::fs::read_to_string(&page).unwrap();
+    assert!(
+        html.contains(&format!("offset {off}")),
+        "no warning on the page"
+    );
 }
 
 /// Welch segments held as 16-bit codes (`push_codes`) against the values

@@ -111,7 +111,15 @@ pub fn write_html(
     rec: &Recording,
     path: &std::path::Path,
 ) -> Result<(), Box<dyn std::error::Error>> {
-    let html = rotordaq::report::html::render_html(report, rec)?;
+    let html = match rotordaq::report::html::render_html(report, rec) {
+        Ok(h) => h,
+        // A damaged chunk the summary scan did not check (the analysis has
+        // already warned about it): plot from the log read chunk by chunk.
+        Err(e) => match rec.rescan_after_failure() {
+            Some(again) => rotordaq::report::html::render_html(report, &again?)?,
+            None => return Err(e.into()),
+        },
+    };
     std::fs::write(path, html).map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
     Ok(())
 }
