@@ -145,7 +145,7 @@ fn f32_welch_matches_f64() {
     };
     // What `analyze` runs on 16-bit logs: the f32 FFT fed codes.
     let codes: Vec<i16> = x.iter().map(|v| (v / 1e-7).round() as i16).collect();
-    let from_codes = {
+    let of_codes = |codes: &[i16], offset: f64| {
         let mut s = WelchStream::with_precision(
             fs,
             &o,
@@ -154,27 +154,16 @@ fn f32_welch_matches_f64() {
         )
         .unwrap();
         for c in codes.chunks(2560) {
-            s.push_codes(c, 1e-7, 0.0);
+            s.push_codes(c, 1e-7, offset);
         }
         s.finish().unwrap().values
     };
+    let from_codes = of_codes(&codes, 0.0);
     // The same signal on a DC level of 20000 codes (a probe's gap
     // voltage), offset back out: detrending in f32 must not cost the AC
     // part its precision.
-    let from_dc = {
-        let mut s = WelchStream::with_precision(
-            fs,
-            &o,
-            WelchOutput::Amplitude(Scaling::Peak),
-            FftPrecision::F32,
-        )
-        .unwrap();
-        let dc: Vec<i16> = codes.iter().map(|&c| c + 20_000).collect();
-        for c in dc.chunks(2560) {
-            s.push_codes(c, 1e-7, -2e-3);
-        }
-        s.finish().unwrap().values
-    };
+    let dc: Vec<i16> = codes.iter().map(|&c| c + 20_000).collect();
+    let from_dc = of_codes(&dc, -2e-3);
     let (a, b) = (spec(FftPrecision::F32), spec(FftPrecision::F64));
     let worst_of = |v: &[f64], from: usize| {
         v.iter()
