@@ -1,7 +1,7 @@
 //! The HTML report renders in a real browser: headless Chromium (Debian's
 //! `chromium`) screenshots the report of a sample log through
-//! `scripts/render_report.sh`. Skipped with a message when chromium is
-//! absent (CI does not install it).
+//! `scripts/render_report.sh`. `.ci/run` installs chromium; outside CI the
+//! test is skipped with a message when chromium is absent.
 
 use std::path::Path;
 use std::process::Command;
@@ -9,6 +9,10 @@ use std::process::Command;
 #[test]
 fn report_renders_in_headless_chromium() {
     if Command::new("chromium").arg("--version").output().is_err() {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI: chromium must be installed (.ci/run does it)"
+        );
         eprintln!("skipped: chromium not installed (apt-get install -y chromium)");
         return;
     }

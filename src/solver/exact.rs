@@ -21,7 +21,7 @@
 
 use super::SolverError;
 use super::modal::{balance, state_matrix};
-use super::newmark::EVENT_TOL;
+use super::newmark::{Bracket, EVENT_TOL};
 use crate::model::{Model, Regime};
 use faer::linalg::solvers::Solve;
 use faer::{Mat, c64};
@@ -1042,11 +1042,10 @@ impl super::Integrator<'_> {
         let mut best: Option<(usize, bool, f64)> = None;
         for &(i, ta0, fa0, tb0, fb0) in &brackets {
             let (e, upper) = cands[i];
-            let (mut ta, mut fa, mut tb, mut fb) = (ta0, fa0, tb0, fb0);
-            let mut tau = ta - fa * (tb - ta) / (fb - fa);
-            let mut side = 0i8;
+            let mut br = Bracket::new(ta0, fa0, tb0, fb0);
+            let mut tau = ta0 - fa0 * (tb0 - ta0) / (fb0 - fa0);
             let mut found = None;
-            let mut closest = (tb, fb);
+            let mut closest = (tb0, fb0);
             for _ in 0..60 {
                 let (ft, slope) = self.crossing_at(mr, e, upper, tau);
                 last_eval = tau;
@@ -1058,40 +1057,18 @@ impl super::Integrator<'_> {
                 if ft.abs() < closest.1.abs() {
                     closest = (tau, ft);
                 }
-                if ft > 0.0 {
-                    tb = tau;
-                    fb = ft;
-                    if side == 1 {
-                        fa *= 0.5;
-                    }
-                    side = 1;
-                } else {
-                    ta = tau;
-                    fa = ft;
-                    if side == -1 {
-                        fb *= 0.5;
-                    }
-                    side = -1;
-                }
-                if tb - ta < 1e-15 * self.p.dt {
+                br.narrow(tau, ft);
+                if br.tb - br.ta < 1e-15 * self.p.dt {
                     break;
                 }
-                let newton = tau - ft / slope;
-                tau = if slope > 0.0 && newton > ta && newton < tb {
-                    newton
-                } else {
-                    (ta * fb - tb * fa) / (fb - fa)
-                };
-                if !(tau > ta && tau < tb) {
-                    tau = 0.5 * (ta + tb);
-                }
+                tau = br.next(tau, ft, slope);
             }
             let tau = found.unwrap_or_else(|| {
                 self.stats.locate_fallbacks += 1;
                 if closest.1 <= 0.5 * EVENT_TOL {
                     closest.0
                 } else {
-                    ta
+                    br.ta
                 }
             });
             if best.is_none_or(|b| tau < b.2) {

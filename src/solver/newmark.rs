@@ -544,11 +544,10 @@ impl<'a> Integrator<'a> {
             (if upper { hi } else { lo }) - 0.5 * EVENT_TOL
         };
         let (lo0, hi0) = self.violation(e, &self.u);
-        let mut fa = (if upper { hi0 } else { lo0 }) - 0.5 * EVENT_TOL;
-        let (mut ta, mut tb) = (0.0, 1.0);
-        let mut fb = target(self);
+        let fa = (if upper { hi0 } else { lo0 }) - 0.5 * EVENT_TOL;
+        let fb = target(self);
+        let mut br = Bracket::new(0.0, fa, 1.0, fb);
         let mut tau = guess.clamp(1e-6, 1.0);
-        let mut side = 0i8;
         let mut best = (1.0, fb);
         for _ in 0..40 {
             self.trial(tau * h)?;
@@ -560,39 +559,17 @@ impl<'a> Integrator<'a> {
             if ft.abs() < best.1.abs() {
                 best = (tau, ft);
             }
-            if ft > 0.0 {
-                tb = tau;
-                fb = ft;
-                if side == 1 {
-                    fa *= 0.5;
-                }
-                side = 1;
-            } else {
-                ta = tau;
-                fa = ft;
-                if side == -1 {
-                    fb *= 0.5;
-                }
-                side = -1;
-            }
-            if (tb - ta) * h < 1e-14 * self.p.dt {
+            br.narrow(tau, ft);
+            if (br.tb - br.ta) * h < 1e-14 * self.p.dt {
                 break;
             }
             // Newton on the sub-step length (the slope of the violation is
-            // the edge's outward velocity at the sub-step's end), kept inside
-            // the bracket; regula falsi (Illinois) when it would leave it.
+            // the edge's outward velocity at the sub-step's end).
             let sgn = if upper { 1.0 } else { -1.0 };
             let slope = sgn * dot(&self.model.edges[e].lift, &self.v1) * h;
-            let newton = tau - ft / slope;
-            tau = if slope > 0.0 && newton > ta && newton < tb {
-                newton
-            } else {
-                (ta * fb - tb * fa) / (fb - fa)
-            };
-            if !(tau > ta && tau < tb) {
-                tau = 0.5 * (ta + tb);
-            }
+            tau = br.next(tau, ft, slope);
         }
+        let ta = br.ta;
         // accept the closest inside-or-boundary point found
         let t = if best.1 <= 0.5 * EVENT_TOL {
             best.0
@@ -832,6 +809,62 @@ impl<'a> Integrator<'a> {
 
 fn dot_dense(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// A sign-change bracket `[ta, tb]` of an event function (`f(ta) <= 0 <
+/// f(tb)`), narrowed by Newton steps kept inside it, with regula falsi
+/// (Illinois: the endpoint that stays twice in a row has its value halved)
+/// when Newton would leave it, and bisection as the last resort. Shared by
+/// the Newmark and the modal event location.
+pub(super) struct Bracket {
+    pub(super) ta: f64,
+    pub(super) fa: f64,
+    pub(super) tb: f64,
+    pub(super) fb: f64,
+    side: i8,
+}
+
+impl Bracket {
+    pub(super) fn new(ta: f64, fa: f64, tb: f64, fb: f64) -> Self {
+        Bracket {
+            ta,
+            fa,
+            tb,
+            fb,
+            side: 0,
+        }
+    }
+
+    /// Moves the endpoint on the side of `f(tau) = ft`.
+    pub(super) fn narrow(&mut self, tau: f64, ft: f64) {
+        if ft > 0.0 {
+            self.tb = tau;
+            self.fb = ft;
+            if self.side == 1 {
+                self.fa *= 0.5;
+            }
+            self.side = 1;
+        } else {
+            self.ta = tau;
+            self.fa = ft;
+            if self.side == -1 {
+                self.fb *= 0.5;
+            }
+            self.side = -1;
+        }
+    }
+
+    /// The next trial point after `tau`, where `f = ft` with slope `slope`.
+    pub(super) fn next(&self, tau: f64, ft: f64, slope: f64) -> f64 {
+        let (ta, fa, tb, fb) = (self.ta, self.fa, self.tb, self.fb);
+        let newton = tau - ft / slope;
+        let t = if slope > 0.0 && newton > ta && newton < tb {
+            newton
+        } else {
+            (ta * fb - tb * fa) / (fb - fa)
+        };
+        if t > ta && t < tb { t } else { 0.5 * (ta + tb) }
+    }
 }
 
 /// First root in (0, 1] of the cubic Hermite p with p(0) = y0 < 0 (inside),
