@@ -10,6 +10,10 @@
 //! The Python part runs when `ROTORDAQ_PYTHON` (or `.venv/bin/python`)
 //! has mcap, mcap-protobuf-support, numpy and scipy.
 
+#[path = "support/child.rs"]
+mod child;
+
+use child::{median, timed};
 use rotordaq::record::{Recorder, RecorderOptions, SampleFormat, WaveformChannel, waveform_topic};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -19,11 +23,6 @@ const FS: f64 = 25_600.0;
 const CHANNELS: usize = 8;
 const BLOCK: usize = 2560;
 const PERIOD: usize = 1152;
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
 
 /// Writes the log: 4 X-Y probe pairs at 66.67 Hz (1X) with 2X, 3X and
 /// 1/3 X lines, plus noise, as s16 codes of 0.1 um.
@@ -113,26 +112,6 @@ fn generate(path: &Path, seconds: f64) -> u64 {
         first += n as u64;
     }
     rec.finish().expect("finish").bytes
-}
-
-/// Runs a command, returning (wall s, peak RSS MB, success).
-fn timed(cmd: &mut Command) -> (f64, f64, bool) {
-    let t = Instant::now();
-    let Ok(mut child) = cmd.spawn() else {
-        return (0.0, 0.0, false);
-    };
-    let pid = child.id() as libc::pid_t;
-    let mut status = 0;
-    // SAFETY: an all-zero rusage is valid; wait4 fills it for our own child.
-    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
-    // SAFETY: pid is our child, status and usage point to live locals.
-    let r = unsafe { libc::wait4(pid, &mut status, 0, &mut usage) };
-    let wall = t.elapsed().as_secs_f64();
-    let ok = r == pid && libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 0;
-    // Reaped by wait4; keep the handle from trying again.
-    std::mem::forget(child.stdin.take());
-    std::mem::forget(child);
-    (wall, usage.ru_maxrss as f64 / 1024.0, ok)
 }
 
 fn python() -> Option<PathBuf> {

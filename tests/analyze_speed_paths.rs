@@ -276,7 +276,9 @@ fn table(r: &Recording) -> String {
         r.waveforms,
         r.metadata,
         r.attachments,
-        r.json,
+        r.json_topics()
+            .map(|t| (t, r.json_messages(t).unwrap()))
+            .collect::<Vec<_>>(),
         r.warnings,
         r.bytes,
         r.recovered_bytes,

@@ -145,7 +145,7 @@ fn truth_topics_carry_the_weak_lines() {
     fine.run.output.interval = fine.run.solver.dt;
     fine.revalidate().unwrap();
     let (_, _, fine) = run_trace(&fine).unwrap();
-    let nodes = &rec.json["/truth/nodes"];
+    let nodes = &rec.json_messages("/truth/nodes").unwrap();
     let fs = 1.0 / (nodes[1].0 - nodes[0].0);
     let n = (1.9 * fs).round() as usize;
     for (k, axis) in ["x", "y"].iter().enumerate() {

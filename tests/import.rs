@@ -162,11 +162,15 @@ fn assert_keyphasors_match(a: &Recording, b: &Recording) {
             .unwrap();
         let delay = kp["filter_delay"].as_f64().unwrap() + kp["sample_delay"].as_f64().unwrap();
         let topic = format!("/daq/keyphasor/{shaft}");
-        let ta: Vec<f64> = a.json[&topic]
+        let ta: Vec<f64> = a
+            .json_messages(&topic)
+            .unwrap()
             .iter()
             .map(|(_, v)| v["time"].as_f64().unwrap())
             .collect();
-        let tb: Vec<f64> = b.json[&topic]
+        let tb: Vec<f64> = b
+            .json_messages(&topic)
+            .unwrap()
             .iter()
             .map(|(_, v)| v["time"].as_f64().unwrap())
             .collect();
@@ -380,7 +384,7 @@ fn tachometer_pulse_train_becomes_keyphasor_events() {
     let map = "[[channel]]\nsource = \"tach\"\nkind = \"tachometer\"\npulses_per_rev = 4\nshaft = \"motor\"\n\
                [[channel]]\nsource = \"acc\"\nkind = \"accelerometer\"\nshaft = \"motor\"\n";
     let (rec, rep) = import(&csv, map, &d.join("tach.mcap"));
-    let ev = &rec.json["/daq/keyphasor/motor"];
+    let ev = &rec.json_messages("/daq/keyphasor/motor").unwrap();
     // 2 s = 60 revolutions; the first marks the start (no speed yet)
     assert!((58..=59).contains(&ev.len()), "{}", ev.len());
     // Square edges are placed to within half a sample, so one revolution

@@ -132,7 +132,7 @@ fn whole_file_reads_clean_and_from_bytes_agrees() {
     assert_eq!(r.recovered_bytes + 8, r.bytes); // all but the end magic
     assert_eq!(r.waveforms.len(), 2);
     assert_eq!(r.attachments.len(), 1);
-    assert_eq!(r.json["/note"].len(), BLOCKS as usize);
+    assert_eq!(r.json_messages("/note").unwrap().len(), BLOCKS as usize);
     assert_eq!(r.block_scale("a"), Some((1e-6, 0.5)));
     let m = Recording::from_bytes(&bytes, "mem.mcap").unwrap();
     for w in ["a", "b"] {

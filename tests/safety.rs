@@ -440,6 +440,22 @@ fn stale_partials_disk_full_and_io_failures_on_resume() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(!dead.exists(), "stale partial of a dead process left");
     assert!(live.exists() && other.exists());
+    // export: the same temporaries, per process, cleaned up the same way
+    let stale = d.join(".b.csv.2147483000.partial");
+    let kept = d.join(".c.csv.2147483000.partial");
+    for p in [&stale, &kept] {
+        std::fs::write(p, b"x").unwrap();
+    }
+    let o = run(&d, &["export", "a.mcap", "--format", "csv", "-o", "b.csv"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!stale.exists() && d.join("b.csv").exists());
+    let partials: Vec<String> = std::fs::read_dir(&d)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().to_string())
+        .filter(|n| n.ends_with(".partial") && n.contains(".csv."))
+        .collect();
+    assert_eq!(partials, vec![".c.csv.2147483000.partial".to_string()]);
 
     // Disk full, injected.
     use rotordaq::pipeline::PipelineError;

@@ -164,11 +164,12 @@ fn same_seed_same_bytes() {
     // only the noise differs: the truth is the same
     let ra = Recording::open(&dir.join("a.mcap")).unwrap();
     let rc = Recording::open(&dir.join("c.mcap")).unwrap();
-    assert_eq!(ra.json["/truth/nodes"].len(), rc.json["/truth/nodes"].len());
-    assert_eq!(
-        ra.json["/truth/nodes"][100].1,
-        rc.json["/truth/nodes"][100].1
+    let (na, nc) = (
+        ra.json_messages("/truth/nodes").unwrap(),
+        rc.json_messages("/truth/nodes").unwrap(),
     );
+    assert_eq!(na.len(), nc.len());
+    assert_eq!(na[100].1, nc[100].1);
     let (wa, wc) = (
         ra.waveform("prox13x").unwrap(),
         rc.waveform("prox13x").unwrap(),
@@ -226,7 +227,7 @@ fn killed_recording_keeps_its_data() {
             w.name
         );
     }
-    let nodes = &rec.json["/truth/nodes"];
+    let nodes = &rec.json_messages("/truth/nodes").unwrap();
     assert!(nodes.last().unwrap().0 >= reached - 1.2);
     // the metadata and attachments written at the start survive
     assert!(rec.metadata.contains_key("rig") && rec.metadata.contains_key("run"));

@@ -2,10 +2,8 @@
 //! log, in engineering units (CSV, float32 WAV) or as ADC codes (int WAV).
 
 use super::common::{CliResult, check_outputs};
-use rotordaq::fsutil::{io_error, io_text};
-use rotordaq::import::csv::text_cell;
-use rotordaq::recording::{Recording, Waveform, wav};
-use std::io::Write;
+use rotordaq::fsutil::{io_error, remove_stale_partials, split_out};
+use rotordaq::recording::{ExportError, Recording, csv, wav};
 use std::path::PathBuf;
 
 /// Output formats.
@@ -65,93 +63,79 @@ pub fn run(args: Args) -> CliResult {
     if names.is_empty() {
         return Err(format!("{}: no waveform channels to export", args.file.display()).into());
     }
-    let read = |r: &Recording| -> Result<Vec<Waveform>, _> {
-        names.iter().map(|n| r.waveform(n)).collect()
-    };
-    let waves = match read(&rec) {
-        Ok(w) => w,
-        // A damaged chunk the summary scan did not check: read the log
-        // chunk by chunk, which skips it with a warning.
-        Err(e) => match rec.rescan_after_failure() {
-            Some(again) => {
-                let again = again?;
-                for w in rec.new_warnings(&again) {
-                    eprintln!("warning: {}: {w}", args.file.display());
-                }
-                read(&again)?
-            }
-            None => return Err(e.into()),
-        },
-    };
-    let dt = waves[0].dt;
-    if let Some(w) = waves.iter().find(|w| (w.dt - dt).abs() > 1e-12 * dt) {
+    let infos = names
+        .iter()
+        .map(|n| rec.channel(n))
+        .collect::<Result<Vec<_>, _>>()?;
+    let dt = infos[0].dt;
+    if let Some(w) = infos.iter().find(|w| (w.dt - dt).abs() > 1e-12 * dt) {
         return Err(format!(
             "channels `{}` ({} Hz) and `{}` ({} Hz) have different sample rates; export them separately",
-            waves[0].name,
+            infos[0].name,
             1.0 / dt,
             w.name,
             1.0 / w.dt
         )
         .into());
     }
-    let n = waves.iter().map(|w| w.values.len()).min().unwrap_or(0);
-    // `OUT.partial` next to OUT (the whole name kept: `x.csv` and `x.wav`
-    // exported side by side must not share one temporary file).
-    let mut tmp_name = args.out.clone().into_os_string();
-    tmp_name.push(".partial");
-    let tmp = std::path::PathBuf::from(tmp_name);
     if matches!(args.format, Format::Wav) {
         // (checked before the file is created: no partial file)
-        wav::wav_rate(&args.file, &waves[0])?;
+        wav::wav_rate(&args.file, infos[0])?;
     }
-    let written = match args.format {
-        Format::Csv => write_csv(&tmp, &waves, n),
+    let names: Vec<&str> = names.iter().map(String::as_str).collect();
+    // The hidden `.NAME.PID.partial` next to OUT, renamed into place when
+    // whole (concurrent exports do not share it; those of killed runs are
+    // removed here).
+    let (dir, file_name) = split_out(&args.out)?;
+    remove_stale_partials(&dir, &file_name);
+    let tmp = dir.join(format!(".{file_name}.{}.partial", std::process::id()));
+    let write = |r: &Recording| match args.format {
+        Format::Csv => csv::write_csv(&tmp, r, &names, usize::MAX),
         Format::Wav => {
             let sample = match args.wav_sample {
                 WavSample::Float32 => wav::WavSample::Float32,
                 WavSample::Int16 => wav::WavSample::Int16,
                 WavSample::Int24 => wav::WavSample::Int24,
             };
-            wav::write_wav(&tmp, &rec, &waves, &names, n, sample)
+            wav::write_wav(&tmp, r, &names, usize::MAX, sample)
         }
     };
-    if let Err(e) = written {
+    let fail = |e: String| {
         let _ = std::fs::remove_file(&tmp);
-        return Err(format!("{}: cannot write: {e}", args.out.display()).into());
-    }
+        format!("{}: cannot write: {e}", args.out.display())
+    };
+    let rows = match write(&rec) {
+        Ok(n) => n,
+        Err(ExportError::Write(e)) => return Err(fail(e).into()),
+        // A damaged chunk the summary scan did not check: read the log
+        // chunk by chunk, which skips it with a warning, and write again.
+        Err(ExportError::Read(e)) => {
+            let _ = std::fs::remove_file(&tmp);
+            let Some(again) = rec.rescan_after_failure() else {
+                return Err(e.into());
+            };
+            let again = again?;
+            for w in rec.new_warnings(&again) {
+                eprintln!("warning: {}: {w}", args.file.display());
+            }
+            match write(&again) {
+                Ok(n) => n,
+                Err(ExportError::Write(e)) => return Err(fail(e).into()),
+                Err(ExportError::Read(e)) => {
+                    let _ = std::fs::remove_file(&tmp);
+                    return Err(e.into());
+                }
+            }
+        }
+    };
     std::fs::rename(&tmp, &args.out)
         .map_err(|e| io_error(&args.out, "cannot rename into place", &e))?;
     eprintln!(
         "wrote {} ({} channels x {} samples at {} Hz)",
         args.out.display(),
-        waves.len(),
-        n,
+        names.len(),
+        rows,
         1.0 / dt
     );
-    Ok(())
-}
-
-/// Writes the CSV to `path`; errors say what failed (disk full included),
-/// the caller names the output.
-fn write_csv(path: &PathBuf, waves: &[Waveform], n: usize) -> Result<(), String> {
-    let f = std::fs::File::create(path).map_err(|e| io_text(&e))?;
-    let mut w = std::io::BufWriter::new(f);
-    // Names quoted per RFC 4180, formula characters neutralised (`'`).
-    let head: Vec<String> = waves
-        .iter()
-        .map(|c| text_cell(&format!("{} ({})", c.name, c.unit), ','))
-        .collect();
-    writeln!(w, "time (s),{}", head.join(",")).map_err(|e| io_text(&e))?;
-    let mut line = String::new();
-    for k in 0..n {
-        line.clear();
-        line.push_str(&format!("{:.9}", waves[0].t0 + k as f64 * waves[0].dt));
-        for c in waves {
-            line.push_str(&format!(",{:.9e}", c.values[k]));
-        }
-        writeln!(w, "{line}").map_err(|e| io_text(&e))?;
-    }
-    w.flush().map_err(|e| io_text(&e))?;
-    w.get_ref().sync_all().map_err(|e| io_text(&e))?;
     Ok(())
 }

@@ -29,7 +29,10 @@
 //! decompressed once, by the pass that reads the samples (see
 //! `Recording::lazy_chunk` and `docs/recording.md`).
 
+pub mod csv;
 mod framing;
+mod rows;
+pub use rows::{ExportError, ROW_QUEUE_SAMPLES};
 pub mod wav;
 
 use crate::record::WaveformBlock;
@@ -225,6 +228,67 @@ struct WaveIndex {
     lazy_cap: u64,
 }
 
+/// Raw JSON bytes one topic's messages may take before they are no longer
+/// held in memory but read back on demand (event topics such as
+/// keyphasors stay held; ground truth at the solver's rate does not).
+pub const JSON_HOLD_TOPIC: u64 = 2 << 20;
+/// Raw JSON bytes all held topics may take together; past it the largest
+/// is dropped to on-demand reading. With [`JSON_HOLD_TOPIC`] this bounds
+/// the scan's memory for JSON, whatever the log's length.
+pub const JSON_HOLD_TOTAL: u64 = 8 << 20;
+
+/// Topic prefix of the keyphasor events: `/daq/keyphasor/<shaft>`.
+pub const KEYPHASOR_PREFIX: &str = "/daq/keyphasor/";
+
+/// One keyphasor event (`schemas/keyphasor.json`); NaN where the message
+/// lacks the field or it is not a number.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct KeyphasorEvent {
+    /// Message log time, s.
+    pub log_time: f64,
+    /// `time`: event time, s.
+    pub time: f64,
+    /// `speed_rpm`: shaft speed from the last revolution, rpm.
+    pub speed_rpm: f64,
+}
+
+impl KeyphasorEvent {
+    /// The event time: `time`, else the log time.
+    pub fn at(&self) -> f64 {
+        if self.time.is_finite() {
+            self.time
+        } else {
+            self.log_time
+        }
+    }
+}
+
+/// The JSON messages of one topic.
+#[derive(Clone, Debug, Default)]
+struct JsonIndex {
+    /// Channel ids whose messages are on this topic.
+    channels: Vec<u16>,
+    /// Where they are, in file order: for a chunk, one entry with the offset
+    /// of the topic's first message in it (later messages of the chunk are
+    /// found by channel id); for an unchunked message, its record.
+    refs: Vec<BlockRef>,
+    /// Raw bytes of the messages that parsed.
+    bytes: u64,
+    /// The messages' raw JSON while the topic is small enough to hold
+    /// (parsed on each read: raw text takes several times less memory than
+    /// parsed values); `None` once dropped to on-demand reading.
+    held: Option<HeldJson>,
+}
+
+/// Raw JSON messages held in memory.
+#[derive(Clone, Debug, Default)]
+struct HeldJson {
+    /// The messages' bytes, one after the other.
+    data: Vec<u8>,
+    /// (log time s, end of the message in `data`).
+    msgs: Vec<(f64, usize)>,
+}
+
 /// Where the log's bytes are, to decode waveforms on demand.
 #[derive(Clone, Default)]
 enum Source {
@@ -271,8 +335,11 @@ pub struct Recording {
     pub bytes: u64,
     /// Problems met while reading (truncation, damaged records).
     pub warnings: Vec<String>,
-    /// JSON messages by topic: (log time s, value).
-    pub json: BTreeMap<String, Vec<(f64, serde_json::Value)>>,
+    /// JSON topics: their messages held when small, else where to read
+    /// them ([`json_messages`](Self::json_messages)).
+    json: BTreeMap<String, JsonIndex>,
+    /// The keyphasor events, once read ([`keyphasor_events`](Self::keyphasor_events)).
+    keyphasors: std::sync::OnceLock<BTreeMap<String, Vec<KeyphasorEvent>>>,
     /// Bytes from the start of the file read as whole records (up to the
     /// footer, or up to where the file is cut or its framing is damaged).
     pub recovered_bytes: u64,
@@ -303,6 +370,8 @@ struct Scan {
     /// Sample interval by topic index, from the Channel record's
     /// `sample_rate` metadata (when in range).
     channel_dt: BTreeMap<usize, f64>,
+    /// Raw bytes of the JSON messages held (see [`JSON_HOLD_TOTAL`]).
+    json_held: u64,
 }
 
 fn ns_to_s(ns: u64) -> f64 {
@@ -1064,8 +1133,9 @@ impl Recording {
                     ix.odd_blocks += u64::from(ix.last_odd);
                 } else if topic.encoding == "json" {
                     let name = topic.topic.clone();
-                    match serde_json::from_slice(data) {
-                        Ok(v) => self.json.entry(name).or_default().push((t, v)),
+                    // (checked here, parsed when read)
+                    match serde_json::from_slice::<serde::de::IgnoredAny>(data) {
+                        Ok(_) => self.hold_json(name, channel_id, at, t, data, st),
                         Err(e) => self.warnings.push(format!("{name}: bad JSON message: {e}")),
                     }
                 }
@@ -1084,10 +1154,245 @@ impl Recording {
         Ok(())
     }
 
+    /// Registers a JSON message that parsed: where it is, and its bytes
+    /// while its topic is held (see [`JSON_HOLD_TOPIC`]).
+    fn hold_json(
+        &mut self,
+        topic: String,
+        channel: u16,
+        at: BlockRef,
+        t: f64,
+        data: &[u8],
+        st: &mut Scan,
+    ) {
+        let raw = data.len();
+        let ix = self.json.entry(topic).or_insert_with(|| JsonIndex {
+            held: Some(HeldJson::default()),
+            ..JsonIndex::default()
+        });
+        if !ix.channels.contains(&channel) {
+            ix.channels.push(channel);
+        }
+        let same_chunk =
+            at.chunk != NO_CHUNK && ix.refs.last().is_some_and(|r| r.chunk == at.chunk);
+        if !same_chunk {
+            ix.refs.push(at);
+        }
+        ix.bytes += raw as u64;
+        if let Some(h) = &mut ix.held {
+            if ix.bytes > JSON_HOLD_TOPIC {
+                st.json_held -= ix.bytes - raw as u64;
+                ix.held = None;
+            } else {
+                h.data.extend_from_slice(data);
+                h.msgs.push((t, h.data.len()));
+                st.json_held += raw as u64;
+            }
+        }
+        while st.json_held > JSON_HOLD_TOTAL {
+            let Some(big) = self
+                .json
+                .values_mut()
+                .filter(|j| j.held.is_some())
+                .max_by_key(|j| j.bytes)
+            else {
+                break;
+            };
+            st.json_held -= big.bytes;
+            big.held = None;
+        }
+    }
+
+    /// The topics with JSON messages, by name.
+    pub fn json_topics(&self) -> impl Iterator<Item = &str> {
+        self.json.keys().map(String::as_str)
+    }
+
+    /// Whether a JSON topic's messages are held in memory (small topics)
+    /// rather than read back from the file on each call.
+    pub fn json_held(&self, topic: &str) -> bool {
+        self.json.get(topic).is_some_and(|j| j.held.is_some())
+    }
+
+    /// Calls `each(log time s, message)` for every JSON message of `topic`
+    /// in file order, until it returns false. Messages of a large topic are
+    /// read back chunk by chunk (one decompressed chunk in memory), so the
+    /// memory taken does not grow with the log. No messages for a topic
+    /// the log does not have.
+    pub fn for_each_json(
+        &self,
+        topic: &str,
+        mut each: impl FnMut(f64, &serde_json::Value) -> bool,
+    ) -> Result<(), RecordingError> {
+        self.for_each_json_of(&[topic], |_, t, v| each(t, v))
+    }
+
+    /// [`for_each_json`](Self::for_each_json) for several topics in one
+    /// pass over the file: `each(index into topics, log time s, message)`.
+    /// Each topic's messages come in file order; held topics come first.
+    pub fn for_each_json_of(
+        &self,
+        topics: &[&str],
+        mut each: impl FnMut(usize, f64, &serde_json::Value) -> bool,
+    ) -> Result<(), RecordingError> {
+        // channel id -> topic index, and where each topic starts in each
+        // of its chunks, for the topics read from the file
+        let mut by_channel: BTreeMap<u16, usize> = BTreeMap::new();
+        let mut chunks: BTreeMap<u64, BTreeMap<usize, u64>> = BTreeMap::new();
+        let mut records: Vec<(u64, usize)> = Vec::new();
+        for (k, topic) in topics.iter().enumerate() {
+            let Some(ix) = self.json.get(*topic) else {
+                continue;
+            };
+            if let Some(h) = &ix.held {
+                let mut start = 0;
+                for &(t, end) in &h.msgs {
+                    let v = serde_json::from_slice::<serde_json::Value>(&h.data[start..end]);
+                    start = end;
+                    if let Ok(v) = v
+                        && !each(k, t, &v)
+                    {
+                        return Ok(());
+                    }
+                }
+                continue;
+            }
+            for &c in &ix.channels {
+                by_channel.insert(c, k);
+            }
+            for r in &ix.refs {
+                if r.chunk == NO_CHUNK {
+                    records.push((r.at, k));
+                } else {
+                    chunks.entry(r.chunk).or_default().insert(k, r.at);
+                }
+            }
+        }
+        if by_channel.is_empty() {
+            return Ok(());
+        }
+        let mut input = self.source.input().map_err(|source| RecordingError::Io {
+            path: self.path.clone(),
+            source,
+        })?;
+        let fail = |k: usize, message: String| RecordingError::BadMessage {
+            path: self.path.clone(),
+            topic: topics[k].to_string(),
+            log_time: 0,
+            message: format!("reading it back: {message}"),
+        };
+        // (messages that did not parse during the scan were reported
+        // there and are skipped here)
+        let mut take = |body: &[u8], from: Option<&BTreeMap<usize, u64>>, at: u64| {
+            let (channel, log_time, data) = framing::message(body)?;
+            let Some(&k) = by_channel.get(&channel) else {
+                return Ok(true);
+            };
+            if from.is_some_and(|f| f.get(&k).is_none_or(|&a| at < a)) {
+                return Ok(true);
+            }
+            Ok::<_, String>(match serde_json::from_slice::<serde_json::Value>(data) {
+                Ok(v) => each(k, ns_to_s(log_time), &v),
+                Err(_) => true,
+            })
+        };
+        // File order: chunks and unchunked records by offset.
+        let mut order: Vec<(u64, Option<usize>)> = chunks.keys().map(|&c| (c, None)).collect();
+        order.extend(records.iter().map(|&(at, k)| (at, Some(k))));
+        order.sort_unstable_by_key(|&(at, _)| at);
+        let mut cache = ChunkCache::default();
+        for (at, record) in order {
+            if let Some(k) = record {
+                let (op, body) = read_record(&mut input, at).map_err(|e| fail(k, e))?;
+                if op != framing::OP_MESSAGE {
+                    return Err(fail(k, format!("no message at offset {at} any more")));
+                }
+                if !take(&body, None, 0).map_err(|e| fail(k, e))? {
+                    return Ok(());
+                }
+                continue;
+            }
+            let starts = &chunks[&at];
+            let first_k = *starts.keys().next().unwrap_or(&0);
+            load_chunk(&mut input, &mut cache, at).map_err(|e| fail(first_k, e))?;
+            let from = starts.values().copied().min().unwrap_or(0);
+            let mut p = usize::try_from(from).map_err(|e| fail(first_k, e.to_string()))?;
+            // (a damaged record ends the chunk, as it did in the scan)
+            while p < cache.data.len() {
+                let Ok((op, body, next)) = framing::frame(&cache.data, p) else {
+                    break;
+                };
+                if op == framing::OP_MESSAGE
+                    && !take(body, Some(starts), p as u64).map_err(|e| fail(first_k, e))?
+                {
+                    return Ok(());
+                }
+                p = next;
+            }
+        }
+        Ok(())
+    }
+
+    /// The keyphasor events of every shaft (`/daq/keyphasor/<shaft>`,
+    /// `schemas/keyphasor.json`), read once in one pass and kept: 24 bytes
+    /// an event. A topic that cannot be read back gives the events read
+    /// before the failure.
+    pub fn keyphasor_events(&self) -> &BTreeMap<String, Vec<KeyphasorEvent>> {
+        self.keyphasors.get_or_init(|| {
+            let topics: Vec<&str> = self
+                .json
+                .keys()
+                .filter(|t| t.starts_with(KEYPHASOR_PREFIX))
+                .map(String::as_str)
+                .collect();
+            let mut out: BTreeMap<String, Vec<KeyphasorEvent>> = topics
+                .iter()
+                .map(|t| (t[KEYPHASOR_PREFIX.len()..].to_string(), Vec::new()))
+                .collect();
+            let num = |v: &serde_json::Value, key: &str| {
+                v.get(key)
+                    .and_then(serde_json::Value::as_f64)
+                    .unwrap_or(f64::NAN)
+            };
+            let _ = self.for_each_json_of(&topics, |k, t, v| {
+                let shaft = &topics[k][KEYPHASOR_PREFIX.len()..];
+                if let Some(list) = out.get_mut(shaft) {
+                    list.push(KeyphasorEvent {
+                        log_time: t,
+                        time: num(v, "time"),
+                        speed_rpm: num(v, "speed_rpm"),
+                    });
+                }
+                true
+            });
+            out
+        })
+    }
+
+    /// Every JSON message of `topic`: (log time s, value), in file order
+    /// (see [`for_each_json`](Self::for_each_json)).
+    pub fn json_messages(
+        &self,
+        topic: &str,
+    ) -> Result<Vec<(f64, serde_json::Value)>, RecordingError> {
+        let mut out = Vec::new();
+        self.for_each_json(topic, |t, v| {
+            out.push((t, v.clone()));
+            true
+        })?;
+        Ok(out)
+    }
+
     /// A waveform channel by name or topic, decoded to engineering units.
     /// The blocks are read back from the file (or buffer) chunk by chunk.
     pub fn waveform(&self, name: &str) -> Result<Waveform, RecordingError> {
         self.waveform_head(name, usize::MAX)
+    }
+
+    /// A waveform channel's description, by name or topic (the error
+    /// lists the channels there are).
+    pub fn channel(&self, name: &str) -> Result<&WaveformInfo, RecordingError> {
+        self.info(name)
     }
 
     fn info(&self, name: &str) -> Result<&WaveformInfo, RecordingError> {
@@ -1264,6 +1569,22 @@ struct ChunkCache {
     zstd: framing::Zstd,
 }
 
+/// Decompresses the chunk record at file offset `chunk` into the cache
+/// (unless it is the one there).
+fn load_chunk(input: &mut Input<'_>, cache: &mut ChunkCache, chunk: u64) -> Result<(), String> {
+    if cache.at != Some(chunk) {
+        cache.at = None;
+        let (op, body) = read_record(input, chunk)?;
+        if op != framing::OP_CHUNK {
+            return Err(format!("no chunk at offset {chunk} any more"));
+        }
+        framing::chunk_into(&body, &mut cache.data, &mut cache.zstd)
+            .map_err(|e| format!("chunk at {chunk}: {e}"))?;
+        cache.at = Some(chunk);
+    }
+    Ok(())
+}
+
 /// Reads back one waveform block (the last decompressed chunk is cached).
 fn load_block(
     input: &mut Input<'_>,
@@ -1281,16 +1602,7 @@ fn load_block(
         }
         return decode(&body);
     }
-    if cache.at != Some(r.chunk) {
-        cache.at = None;
-        let (op, body) = read_record(input, r.chunk)?;
-        if op != framing::OP_CHUNK {
-            return Err(format!("no chunk at offset {} any more", r.chunk));
-        }
-        framing::chunk_into(&body, &mut cache.data, &mut cache.zstd)
-            .map_err(|e| format!("chunk at {}: {e}", r.chunk))?;
-        cache.at = Some(r.chunk);
-    }
+    load_chunk(input, cache, r.chunk)?;
     let at = usize::try_from(r.at).map_err(|e| e.to_string())?;
     let (_, body, _) = framing::frame(&cache.data, at)?;
     decode(body)

@@ -2,9 +2,11 @@
 //! float32 in engineering units, or the ADC codes as 16- or 24-bit
 //! integers. Everything a WAV header stores in a fixed-width field is
 //! checked before the file is created: the sample rate (whole Hz, u32),
-//! the channel count (u16), the byte rate and the data size (u32).
+//! the channel count (u16), the byte rate and the data size (u32). The
+//! samples are streamed row by row ([`Recording::stream_rows`]): memory
+//! does not grow with the log.
 
-use super::{Recording, Waveform};
+use super::{ExportError, Recording, WaveformInfo};
 use std::path::Path;
 
 /// WAV sample formats.
@@ -30,7 +32,7 @@ impl WavSample {
 
 /// The WAV sample rate of `w`: `1 / dt` rounded to whole Hz, or an error
 /// naming the channel when it rounds to 0 or exceeds `u32`.
-pub fn wav_rate(file: &Path, w: &Waveform) -> Result<u32, String> {
+pub fn wav_rate(file: &Path, w: &WaveformInfo) -> Result<u32, String> {
     let r = (1.0 / w.dt).round();
     if r >= 1.0 && r <= f64::from(u32::MAX) {
         Ok(r as u32)
@@ -46,28 +48,38 @@ pub fn wav_rate(file: &Path, w: &Waveform) -> Result<u32, String> {
     }
 }
 
-/// Writes the first `n` samples of `waves` (all at the rate of the first;
-/// `names` as requested, for the codes' scale and offset) to `path`.
+/// Writes the first `n` samples of the channels `names` (all at the rate
+/// of the first) to `path`; returns the samples written per channel.
+/// Everything the header stores is checked before `path` is created
+/// (those errors are [`ExportError::Write`] naming the log).
 pub fn write_wav(
     path: &Path,
     rec: &Recording,
-    waves: &[Waveform],
-    names: &[String],
+    names: &[&str],
     n: usize,
     sample: WavSample,
-) -> Result<(), String> {
+) -> Result<usize, ExportError> {
     let file = &rec.path;
-    let first = waves
+    let infos = names
+        .iter()
+        .map(|nm| rec.channel(nm))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(ExportError::Read)?;
+    let n = infos
+        .iter()
+        .map(|w| usize::try_from(w.samples).unwrap_or(usize::MAX))
+        .fold(n, usize::min);
+    let first = infos
         .first()
-        .ok_or_else(|| format!("{}: no channel to export", file.display()))?;
-    let rate = wav_rate(file, first)?;
-    let channels = u16::try_from(waves.len()).map_err(|_| {
-        format!(
+        .ok_or_else(|| ExportError::Write(format!("{}: no channel to export", file.display())))?;
+    let rate = wav_rate(file, first).map_err(ExportError::Write)?;
+    let channels = u16::try_from(infos.len()).map_err(|_| {
+        ExportError::Write(format!(
             "{}: {} channels, more than a WAV file holds ({})",
             file.display(),
-            waves.len(),
+            infos.len(),
             u16::MAX
-        )
+        ))
     })?;
     let bytes = u64::from(sample.bits() / 8);
     let byte_rate = u64::from(rate) * bytes * u64::from(channels);
@@ -76,13 +88,13 @@ pub fn write_wav(
         .saturating_mul(bytes)
         .saturating_mul(u64::from(channels));
     if byte_rate > u64::from(u32::MAX) || data > u64::from(u32::MAX) - 100 {
-        return Err(format!(
+        return Err(ExportError::Write(format!(
             "{}: {} channels x {n} samples at {rate} Hz do not fit a WAV file (4 GiB, {} bytes/s \
              at most); export fewer channels or use --format csv",
             file.display(),
             channels,
             u32::MAX
-        ));
+        )));
     }
     let spec = hound::WavSpec {
         channels,
@@ -95,55 +107,71 @@ pub fn write_wav(
         },
     };
     let io = |e: hound::Error| match e {
-        hound::Error::IoError(e) => format!("{}: {}", path.display(), crate::fsutil::io_text(&e)),
-        e => format!("{}: {e}", path.display()),
+        hound::Error::IoError(e) => crate::fsutil::io_text(&e),
+        e => e.to_string(),
     };
-    let mut w = hound::WavWriter::create(path, spec).map_err(io)?;
+    let mut w = hound::WavWriter::create(path, spec).map_err(|e| ExportError::Write(io(e)))?;
     // integer WAV carries ADC codes: recover them from value = offset + scale * code
-    let scales: Vec<(f64, f64, u32)> = names
+    let scales: Vec<(f64, f64, u32)> = infos
         .iter()
-        .map(|nm| {
-            let info = rec
-                .waveforms
-                .iter()
-                .find(|x| &x.name == nm || &x.topic == nm);
-            let bits = info
-                .map(|x| if x.format == "s16le" { 16 } else { 32 })
-                .unwrap_or(16);
-            let (scale, offset) = rec.block_scale(nm).unwrap_or((1.0, 0.0));
+        .map(|x| {
+            let bits = if x.format == "s16le" { 16 } else { 32 };
+            let (scale, offset) = rec.block_scale(&x.topic).unwrap_or((1.0, 0.0));
             (scale, offset, bits)
         })
         .collect();
-    for k in 0..n {
-        for (c, wave) in waves.iter().enumerate() {
-            let v = wave.values.get(k).copied().unwrap_or(0.0);
-            match sample {
-                WavSample::Float32 => w.write_sample(v as f32).map_err(io)?,
-                WavSample::Int16 | WavSample::Int24 => {
-                    let (scale, offset, src_bits) =
-                        scales.get(c).copied().unwrap_or((1.0, 0.0, 16));
-                    let target = u32::from(sample.bits());
-                    // (clamped to the 32-bit code range first, so that the
-                    // shift cannot overflow; NaN gives 0)
-                    let code = ((v - offset) / scale)
-                        .round()
-                        .clamp(-(2f64.powi(31)), 2f64.powi(31) - 1.0)
-                        as i64;
-                    let shifted = if target >= src_bits {
-                        code << (target - src_bits)
-                    } else {
-                        code >> (src_bits - target)
-                    };
-                    let lim = 1i64 << (target - 1);
-                    let s = shifted.clamp(-lim, lim - 1) as i32;
-                    if target == 16 {
-                        w.write_sample(s as i16).map_err(io)?
-                    } else {
-                        w.write_sample(s).map_err(io)?
-                    }
+    let mut failed = None;
+    let given = rec
+        .stream_rows(names, n, |_, row| {
+            let r = write_row(&mut w, row, &scales, sample);
+            if let Err(e) = r {
+                failed = Some(io(e));
+                return false;
+            }
+            true
+        })
+        .map_err(ExportError::Read)?;
+    if let Some(e) = failed {
+        return Err(ExportError::Write(e));
+    }
+    // (a WAV file's channels hold the same number of samples: a channel
+    // shorter than its count said ends the file there)
+    w.finalize().map_err(|e| ExportError::Write(io(e)))?;
+    Ok(given)
+}
+
+/// One frame: a sample of each channel, as float32 or as codes.
+fn write_row<W: std::io::Write + std::io::Seek>(
+    w: &mut hound::WavWriter<W>,
+    row: &[f64],
+    scales: &[(f64, f64, u32)],
+    sample: WavSample,
+) -> Result<(), hound::Error> {
+    for (c, &v) in row.iter().enumerate() {
+        match sample {
+            WavSample::Float32 => w.write_sample(v as f32)?,
+            WavSample::Int16 | WavSample::Int24 => {
+                let (scale, offset, src_bits) = scales.get(c).copied().unwrap_or((1.0, 0.0, 16));
+                let target = u32::from(sample.bits());
+                // (clamped to the 32-bit code range first, so that the
+                // shift cannot overflow; NaN gives 0)
+                let code = ((v - offset) / scale)
+                    .round()
+                    .clamp(-(2f64.powi(31)), 2f64.powi(31) - 1.0) as i64;
+                let shifted = if target >= src_bits {
+                    code << (target - src_bits)
+                } else {
+                    code >> (src_bits - target)
+                };
+                let lim = 1i64 << (target - 1);
+                let s = shifted.clamp(-lim, lim - 1) as i32;
+                if target == 16 {
+                    w.write_sample(s as i16)?
+                } else {
+                    w.write_sample(s)?
                 }
             }
         }
     }
-    w.finalize().map_err(io)
+    Ok(())
 }

@@ -145,13 +145,10 @@ fn shaft_order(a: &str, b: &str) -> std::cmp::Ordering {
 
 fn speeds_from_keyphasors(rec: &Recording) -> BTreeMap<String, f64> {
     let mut out = BTreeMap::new();
-    for (topic, msgs) in &rec.json {
-        let Some(shaft) = topic.strip_prefix("/daq/keyphasor/") else {
-            continue;
-        };
-        let mut v: Vec<f64> = msgs
+    for (shaft, events) in rec.keyphasor_events() {
+        let mut v: Vec<f64> = events
             .iter()
-            .filter_map(|(_, m)| m.get("speed_rpm").and_then(Value::as_f64))
+            .map(|e| e.speed_rpm)
             .filter(|x| x.is_finite() && *x > 0.0)
             .collect();
         if !v.is_empty() {

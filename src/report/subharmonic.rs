@@ -8,7 +8,6 @@ use crate::analysis::label_peak;
 use crate::analysis::synchronous::{SyncOptions, order_track, subharmonic_test};
 use crate::recording::Recording;
 use serde::Serialize;
-use serde_json::Value;
 
 /// One test: a channel, a shaft, a period of 2 or 3 revolutions.
 #[derive(Debug, Clone, Serialize)]
@@ -45,11 +44,12 @@ pub struct SubharmonicTestReport {
 /// (`time`, else the log time), sorted.
 pub fn keyphasor_times(rec: &Recording, shaft: &str) -> Vec<f64> {
     let mut t: Vec<f64> = rec
-        .json
-        .get(&format!("/daq/keyphasor/{shaft}"))
-        .map(|msgs| {
-            msgs.iter()
-                .map(|(lt, m)| m.get("time").and_then(Value::as_f64).unwrap_or(*lt))
+        .keyphasor_events()
+        .get(shaft)
+        .map(|events| {
+            events
+                .iter()
+                .map(|e| e.at())
                 .filter(|x| x.is_finite())
                 .collect()
         })

@@ -8,7 +8,6 @@ use super::html::{Frame, H, MB, ML, MR, MT, W, axes, escape, polyline, svg_open}
 use crate::analysis::waterfall::{WaterfallOptions, WaterfallStream};
 use crate::recording::Recording;
 use serde::Serialize;
-use serde_json::Value;
 use std::fmt::Write;
 
 /// Relative speed range `(max - min) / median` of a shaft's keyphasor
@@ -41,16 +40,14 @@ pub struct SpeedVariation {
 }
 
 /// `(time s, speed Hz)` of a shaft's keyphasor events.
-fn speed_history(rec: &Recording, topic: &str) -> Vec<(f64, f64)> {
-    rec.json
-        .get(topic)
-        .map(|m| {
-            m.iter()
-                .filter_map(|(lt, v)| {
-                    let t = v.get("time").and_then(Value::as_f64).unwrap_or(*lt);
-                    let r = v.get("speed_rpm").and_then(Value::as_f64)?;
-                    (t.is_finite() && r.is_finite() && r > 0.0).then_some((t, r / 60.0))
-                })
+fn speed_history(rec: &Recording, shaft: &str) -> Vec<(f64, f64)> {
+    rec.keyphasor_events()
+        .get(shaft)
+        .map(|events| {
+            events
+                .iter()
+                .filter(|e| e.at().is_finite() && e.speed_rpm.is_finite() && e.speed_rpm > 0.0)
+                .map(|e| (e.at(), e.speed_rpm / 60.0))
                 .collect()
         })
         .unwrap_or_default()
@@ -60,13 +57,10 @@ fn speed_history(rec: &Recording, topic: &str) -> Vec<(f64, f64)> {
 /// range exceeds [`VARYING_SPEED`].
 pub fn speed_variation(rec: &Recording) -> Option<SpeedVariation> {
     let mut shafts = Vec::new();
-    for topic in rec.json.keys() {
-        let Some(shaft) = topic.strip_prefix("/daq/keyphasor/") else {
-            continue;
-        };
+    for shaft in rec.keyphasor_events().keys() {
         // The first event's speed is that of an incomplete revolution in
         // some recorders: skip it.
-        let mut v: Vec<f64> = speed_history(rec, topic)
+        let mut v: Vec<f64> = speed_history(rec, shaft)
             .into_iter()
             .skip(1)
             .map(|(_, h)| h * 60.0)
@@ -147,12 +141,7 @@ pub fn waterfall_section(
         .speeds
         .shafts
         .iter()
-        .map(|sh| {
-            (
-                sh.label.clone(),
-                speed_history(rec, &format!("/daq/keyphasor/{}", sh.name)),
-            )
-        })
+        .map(|sh| (sh.label.clone(), speed_history(rec, &sh.name)))
         .collect();
     // Up to 5X of the fastest shaft: the orders stay readable.
     let fast = report

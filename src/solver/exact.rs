@@ -1517,9 +1517,10 @@ impl super::Integrator<'_> {
         let mut events = 0;
         let mut cands = Vec::new();
         let mut lifts_fresh = false;
+        let tiny = super::time_floor(dt, t_end);
         loop {
             let h = t_end - self.t;
-            if h <= 1e-9 * dt {
+            if h <= tiny {
                 break;
             }
             {

@@ -49,3 +49,12 @@ pub enum SolverError {
     #[error(transparent)]
     Modal(#[from] modal::ModalError),
 }
+
+/// The shortest remainder of a time step that still advances the clock:
+/// `1e-9 dt`, or a few ulps of the time itself once `t` is large. (`t + h`
+/// rounds back to `t` for `h` below half an ulp of `t`, which exceeds
+/// `1e-9 dt` = 1e-14 s from `t` = 128 s on at `dt` = 1e-5 s: a remainder
+/// that small never closes the step, and the step loop would spin.)
+pub(crate) fn time_floor(dt: f64, t: f64) -> f64 {
+    (1e-9 * dt).max(8.0 * f64::EPSILON * t.abs())
+}

@@ -694,16 +694,17 @@ impl<'a> Integrator<'a> {
         }
         let t_end = self.t0 + (self.stats.steps + 1) as f64 * self.p.dt;
         let q = self.quantum();
+        let tiny = super::time_floor(self.p.dt, t_end);
         let mut events = 0;
         loop {
             let h = t_end - self.t;
-            if h <= 1e-9 * self.p.dt {
+            if h <= tiny {
                 break;
             }
             // Off the quantum grid (after an event): a Taylor sliver back on it.
             let m = ((h / q + 1e-6).floor() as usize).min(QUANTA);
             let r = h - m as f64 * q;
-            if m == 0 || r > 1e-9 * self.p.dt {
+            if m == 0 || r > tiny {
                 if self.advance_taylor(if m == 0 { h } else { r }) {
                     events += 1;
                 }
@@ -713,7 +714,7 @@ impl<'a> Integrator<'a> {
                     None => {
                         self.commit(m as f64 * q);
                         // land exactly on the step's end
-                        if m == QUANTA || t_end - self.t <= 1e-9 * self.p.dt {
+                        if m == QUANTA || t_end - self.t <= tiny {
                             break;
                         }
                         continue;

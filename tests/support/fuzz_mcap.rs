@@ -26,7 +26,9 @@ use std::time::{Duration, Instant};
 
 use prost::Message;
 use rotordaq::record::{WAVEFORM_DESCRIPTOR_SET, WAVEFORM_SCHEMA_NAME, WaveformBlock};
+use rotordaq::recording::ExportError;
 use rotordaq::recording::Recording;
+use rotordaq::recording::csv::write_csv;
 use rotordaq::recording::wav::{WavSample, write_wav};
 
 /// One allocation above this is a finding (the inputs are < 1 MB).
@@ -586,50 +588,36 @@ pub fn run(seed: u64, first: u64, count: u64, budget: Duration, paths: Paths, di
             });
         }
         if paths.export_csv || paths.export_wav {
-            let names: Vec<String> = rec.waveforms.iter().map(|w| w.name.clone()).collect();
-            let mut waves = None;
-            drive(&mut stats, i, "export_read", || {
-                let read = |r: &Recording| -> Result<Vec<_>, _> {
-                    names.iter().map(|n| r.waveform(n)).collect()
-                };
-                waves = match read(&rec) {
-                    Ok(w) => Some(w),
-                    Err(_) => rec
-                        .rescan_after_failure()
-                        .and_then(Result::ok)
-                        .and_then(|again| read(&again).ok()),
-                };
-            });
-            if let Some(waves) = waves.filter(|w| !w.is_empty()) {
-                let n = waves.iter().map(|w| w.values.len()).min().unwrap_or(0);
-                let dt = waves[0].dt;
-                let same = waves.iter().all(|w| (w.dt - dt).abs() <= 1e-12 * dt);
-                if paths.export_csv {
-                    drive(&mut stats, i, "export_csv", || {
-                        let mut s = String::new();
-                        for k in 0..n.min(2000) {
-                            s.push_str(&format!("{:.9}", waves[0].t0 + k as f64 * dt));
-                            for c in &waves {
-                                s.push_str(&format!(",{:.9e}", c.values[k]));
-                            }
-                            s.push('\n');
-                        }
-                        std::hint::black_box(s);
-                    });
+            // The writers of `rotordaq export`, with its retry after a
+            // read failure (at most 20000 rows: the writers are linear, the
+            // checks are what is fuzzed).
+            let names: Vec<&str> = rec.waveforms.iter().map(|w| w.name.as_str()).collect();
+            let dt = rec.waveforms.first().map_or(1.0, |w| w.dt);
+            let same = rec
+                .waveforms
+                .iter()
+                .all(|w| (w.dt - dt).abs() <= 1e-12 * dt);
+            let out: PathBuf = dir.join(format!("fuzz_{seed}_{i}.out"));
+            let retry = |write: &dyn Fn(&Recording) -> Result<usize, ExportError>| {
+                if let Err(ExportError::Read(_)) = write(&rec)
+                    && let Some(Ok(again)) = rec.rescan_after_failure()
+                {
+                    let _ = write(&again);
                 }
-                if paths.export_wav && same {
-                    let sample =
-                        [WavSample::Float32, WavSample::Int16, WavSample::Int24][(i % 3) as usize];
-                    let out: PathBuf = dir.join(format!("fuzz_{seed}_{i}.wav"));
-                    // (at most 20000 samples per channel: the WAV writer is
-                    // linear, the header checks are what is fuzzed)
-                    let n = n.min(20_000);
-                    drive(&mut stats, i, "export_wav", || {
-                        let _ = write_wav(&out, &rec, &waves, &names, n, sample);
-                    });
-                    let _ = std::fs::remove_file(&out);
-                }
+            };
+            if paths.export_csv && !names.is_empty() {
+                drive(&mut stats, i, "export_csv", || {
+                    retry(&|r| write_csv(&out, r, &names, 20_000));
+                });
             }
+            if paths.export_wav && same && !names.is_empty() {
+                let sample =
+                    [WavSample::Float32, WavSample::Int16, WavSample::Int24][(i % 3) as usize];
+                drive(&mut stats, i, "export_wav", || {
+                    retry(&|r| write_wav(&out, r, &names, 20_000, sample));
+                });
+            }
+            let _ = std::fs::remove_file(&out);
         }
         if paths.compare && i % 4 == 1 {
             drive(&mut stats, i, "compare", || {
