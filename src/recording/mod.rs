@@ -21,7 +21,10 @@
 //!
 //! Waveform blocks are not kept: the scan records where each block is
 //! (chunk offset, record offset inside it) and [`Recording::waveform`]
-//! decodes the blocks of one channel on demand, chunk by chunk.
+//! decodes the blocks of one channel on demand, chunk by chunk. JSON
+//! messages are kept as raw text while their topic is small and otherwise
+//! read back on demand ([`Recording::for_each_json`]), so that the memory
+//! taken does not grow with the log (`docs/recording.md`, "Memory").
 //!
 //! In a finished file, chunks that hold only waveform blocks (per the
 //! summary's chunk indexes) are not decompressed by the scan: their blocks
@@ -571,8 +574,9 @@ fn read_record<'a>(
 
 impl Recording {
     /// Reads a log: scans it record by record (one chunk in memory at a
-    /// time), keeping topics, metadata, attachments, JSON messages and an
-    /// index of the waveform blocks.
+    /// time), keeping topics, metadata, attachments, the raw text of small
+    /// JSON topics and an index of the waveform blocks and of the other
+    /// JSON messages (see [`JSON_HOLD_TOPIC`]).
     pub fn open(path: &Path) -> Result<Self, RecordingError> {
         let f = std::fs::File::open(path).map_err(|source| RecordingError::Io {
             path: path.to_path_buf(),
