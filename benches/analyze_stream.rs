@@ -142,14 +142,7 @@ fn main() {
         bytes as f64 / 1e6,
         t.elapsed().as_secs_f64()
     );
-    let exe = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/release/rotordaq");
-    if !exe.exists() {
-        eprintln!(
-            "{} missing: run `cargo build --release` first",
-            exe.display()
-        );
-        std::process::exit(1);
-    }
+    let exe = child::release_binary();
     let json = dir.join("analyze_stream.json");
     let (mut walls, mut rss) = (Vec::new(), Vec::new());
     for _ in 0..runs {

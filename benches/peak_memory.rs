@@ -28,14 +28,7 @@ fn main() {
         .split(',')
         .filter_map(|s| s.trim().parse().ok())
         .collect();
-    let exe = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/release/rotordaq");
-    if !exe.exists() {
-        eprintln!(
-            "{} missing: run `cargo build --release` first",
-            exe.display()
-        );
-        std::process::exit(1);
-    }
+    let exe = child::release_binary();
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR"));
     println!("| log | file | info | analyze | export csv | export wav |");
     println!("|---|---|---|---|---|---|");

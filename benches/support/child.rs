@@ -1,6 +1,7 @@
 //! Timing a child process of a benchmark: wall time and peak resident
 //! memory (`ru_maxrss` from `wait4`, the child alone).
 
+use std::path::PathBuf;
 use std::process::Command;
 use std::time::Instant;
 
@@ -29,4 +30,17 @@ pub fn timed(cmd: &mut Command) -> (f64, f64, bool) {
 pub fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
+}
+
+/// `target/release/rotordaq`, or exit with a message saying to build it.
+pub fn release_binary() -> PathBuf {
+    let exe = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/release/rotordaq");
+    if !exe.exists() {
+        eprintln!(
+            "{} missing: run `cargo build --release` first",
+            exe.display()
+        );
+        std::process::exit(1);
+    }
+    exe
 }

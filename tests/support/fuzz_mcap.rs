@@ -619,7 +619,10 @@ pub fn run(seed: u64, first: u64, count: u64, budget: Duration, paths: Paths, di
             }
             let _ = std::fs::remove_file(&out);
         }
-        if paths.compare && i % 4 == 1 {
+        // (compare is slow: every 4th input, or every input when it is
+        // the only path besides info)
+        let only_compare = !(paths.analyze || paths.export_csv || paths.export_wav);
+        if paths.compare && (i % 4 == 1 || only_compare) {
             drive(&mut stats, i, "compare", || {
                 let opts = rotordaq::compare::CompareOptions::default();
                 let _ = rotordaq::compare::compare(&rec, &reference, &opts);
