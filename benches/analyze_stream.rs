@@ -7,6 +7,10 @@
 //!     cargo build --release && cargo bench --bench analyze_stream
 //!     ROTORDAQ_BENCH_SECONDS=600 ROTORDAQ_BENCH_RUNS=3 cargo bench --bench analyze_stream
 //!
+//! Each run analyses with `--threads 1` and `--threads 2` in turn
+//! (`ROTORDAQ_BENCH_THREADS`, e.g. `1,2`), checks the reports are
+//! byte-identical, and prints each setting's median and their ratio.
+//!
 //! The Python part runs when `ROTORDAQ_PYTHON` (or `.venv/bin/python`)
 //! has mcap, mcap-protobuf-support, numpy and scipy.
 
@@ -144,27 +148,55 @@ fn main() {
     );
     let exe = child::release_binary();
     let json = dir.join("analyze_stream.json");
-    let (mut walls, mut rss) = (Vec::new(), Vec::new());
+    // `--threads` settings, run interleaved (1, 2, 1, 2, ...) so that a
+    // slow minute of the host hits both.
+    let settings: Vec<usize> = std::env::var("ROTORDAQ_BENCH_THREADS")
+        .unwrap_or_else(|_| "1,2".into())
+        .split(',')
+        .filter_map(|s| s.trim().parse().ok())
+        .collect();
+    let mut took: Vec<Vec<child::Took>> = settings.iter().map(|_| Vec::new()).collect();
+    let mut reports: Vec<Vec<u8>> = Vec::new();
     for _ in 0..runs {
-        let (w, m, ok) = timed(
-            Command::new(&exe)
-                .arg("analyze")
-                .arg(&file)
-                .arg("--json")
-                .arg(&json)
-                .stdout(std::process::Stdio::null()),
-        );
-        assert!(ok, "rotordaq analyze failed");
-        walls.push(w);
-        rss.push(m);
+        for (k, &threads) in settings.iter().enumerate() {
+            let t = child::run(
+                Command::new(&exe)
+                    .arg("analyze")
+                    .arg(&file)
+                    .arg("--threads")
+                    .arg(threads.to_string())
+                    .arg("--json")
+                    .arg(&json)
+                    .stdout(std::process::Stdio::null()),
+            );
+            assert!(t.ok, "rotordaq analyze --threads {threads} failed");
+            took[k].push(t);
+            reports.push(std::fs::read(&json).expect("report"));
+        }
     }
-    let rust = median(walls.clone());
-    println!(
-        "rotordaq analyze: median {rust:.2} s ({:.0} MB/s of samples), peak RSS {:.0} MB, runs {:?}",
-        sample_bytes / rust / 1e6,
-        rss.iter().cloned().fold(0.0, f64::max),
-        walls.iter().map(|w| format!("{w:.2}")).collect::<Vec<_>>()
-    );
+    let same = reports.windows(2).all(|w| w[0] == w[1]);
+    let mut medians = Vec::new();
+    for (k, &threads) in settings.iter().enumerate() {
+        let walls: Vec<f64> = took[k].iter().map(|t| t.wall).collect();
+        let m = median(walls.clone());
+        medians.push(m);
+        println!(
+            "rotordaq analyze --threads {threads}: median {m:.2} s ({:.0} MB/s of samples), CPU {:.2} s, peak RSS {:.0} MB, runs {:?}",
+            sample_bytes / m / 1e6,
+            median(took[k].iter().map(|t| t.cpu).collect()),
+            took[k].iter().map(|t| t.rss_mb).fold(0.0, f64::max),
+            walls.iter().map(|w| format!("{w:.2}")).collect::<Vec<_>>()
+        );
+    }
+    if medians.len() > 1 {
+        println!(
+            "ratio --threads {} / --threads {}: {:.2}x; reports identical: {same}",
+            settings[0],
+            settings[settings.len() - 1],
+            medians[0] / medians[medians.len() - 1]
+        );
+    }
+    let rust = medians.iter().copied().fold(f64::INFINITY, f64::min);
     let Some(py) = python() else {
         println!("python: skipped (set ROTORDAQ_PYTHON or make .venv)");
         return;

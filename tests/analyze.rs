@@ -392,3 +392,27 @@ fn baseline_without_shared_channels_is_an_error() {
         "{err}"
     );
 }
+
+/// `--threads` splits the streaming pass among workers; every channel gets
+/// its blocks in the same order, so the report is byte-identical.
+#[test]
+fn report_does_not_depend_on_threads() {
+    let log = sample("paper_case1_loose.mcap");
+    let mut reports = Vec::new();
+    for threads in ["1", "2", "3", "0"] {
+        let json = tmp(&format!("threads_{threads}.json"));
+        let o = bin()
+            .arg("analyze")
+            .arg(&log)
+            .args(["--threads", threads, "--json"])
+            .arg(&json)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        reports.push(std::fs::read(&json).unwrap());
+    }
+    assert!(reports[0].len() > 1000);
+    for (k, r) in reports.iter().enumerate().skip(1) {
+        assert!(*r == reports[0], "report {k} differs from --threads 1");
+    }
+}

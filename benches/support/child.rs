@@ -5,11 +5,36 @@ use std::path::PathBuf;
 use std::process::Command;
 use std::time::Instant;
 
+/// What a child process took.
+#[allow(dead_code)]
+pub struct Took {
+    /// Wall time, s.
+    pub wall: f64,
+    /// User + system CPU time, s.
+    pub cpu: f64,
+    /// Peak resident memory, MB.
+    pub rss_mb: f64,
+    /// Exit status 0.
+    pub ok: bool,
+}
+
 /// Runs a command, returning (wall s, peak RSS MB, success).
+#[allow(dead_code)]
 pub fn timed(cmd: &mut Command) -> (f64, f64, bool) {
+    let t = run(cmd);
+    (t.wall, t.rss_mb, t.ok)
+}
+
+/// Runs a command to its end and says what it took.
+pub fn run(cmd: &mut Command) -> Took {
     let t = Instant::now();
     let Ok(mut child) = cmd.spawn() else {
-        return (0.0, 0.0, false);
+        return Took {
+            wall: 0.0,
+            cpu: 0.0,
+            rss_mb: 0.0,
+            ok: false,
+        };
     };
     let pid = child.id() as libc::pid_t;
     let mut status = 0;
@@ -22,7 +47,13 @@ pub fn timed(cmd: &mut Command) -> (f64, f64, bool) {
     // Reaped by wait4; keep the handle from trying again.
     std::mem::forget(child.stdin.take());
     std::mem::forget(child);
-    (wall, usage.ru_maxrss as f64 / 1024.0, ok)
+    let secs = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    Took {
+        wall,
+        cpu: secs(usage.ru_utime) + secs(usage.ru_stime),
+        rss_mb: usage.ru_maxrss as f64 / 1024.0,
+        ok,
+    }
 }
 
 /// The median (upper median for an even count).

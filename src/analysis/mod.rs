@@ -43,3 +43,45 @@ pub enum AnalysisError {
 fn invalid<T>(msg: impl Into<String>) -> Result<T, AnalysisError> {
     Err(AnalysisError::Invalid(msg.into()))
 }
+
+/// `f` of every item, in order, on up to `threads` scoped threads (the
+/// items split in contiguous runs; 0 or 1: on the caller's thread). The
+/// result does not depend on `threads`.
+pub fn par_map<T: Sync, R: Send>(
+    items: &[T],
+    threads: usize,
+    f: impl Fn(&T) -> R + Sync,
+) -> Vec<R> {
+    let threads = threads.min(items.len());
+    if threads <= 1 {
+        return items.iter().map(f).collect();
+    }
+    let per = items.len().div_ceil(threads);
+    let f = &f;
+    std::thread::scope(|scope| {
+        let runs: Vec<_> = items
+            .chunks(per)
+            .map(|run| scope.spawn(move || run.iter().map(f).collect::<Vec<R>>()))
+            .collect();
+        runs.into_iter()
+            .flat_map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+            .collect()
+    })
+}
+
+#[cfg(test)]
+mod par_tests {
+    #[test]
+    fn par_map_keeps_order_for_any_thread_count() {
+        let items: Vec<u64> = (0..37).collect();
+        let want: Vec<u64> = items.iter().map(|x| x * x + 1).collect();
+        for threads in [0, 1, 2, 3, 8, 100] {
+            assert_eq!(
+                super::par_map(&items, threads, |x| x * x + 1),
+                want,
+                "{threads}"
+            );
+        }
+        assert!(super::par_map(&[] as &[u64], 4, |x| *x).is_empty());
+    }
+}

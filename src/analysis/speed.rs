@@ -244,6 +244,17 @@ pub fn estimate_speed(
     range_hz: (f64, f64),
     nominal: Option<(f64, f64)>,
 ) -> SpeedSearch {
+    estimate_speed_on(channels, range_hz, nominal, 1)
+}
+
+/// [`estimate_speed`] with the channels' salience spectra computed on up
+/// to `threads` threads (the result does not depend on it).
+pub fn estimate_speed_on(
+    channels: &[(&[f64], f64)],
+    range_hz: (f64, f64),
+    nominal: Option<(f64, f64)>,
+    threads: usize,
+) -> SpeedSearch {
     let (lo, hi) = range_hz;
     if !(lo > 0.0) || !(hi > lo) {
         return SpeedSearch::default();
@@ -256,7 +267,7 @@ pub fn estimate_speed(
     // both searches) are compared on the same lines.
     let band = (HARMONICS as f64 - 1.0) * hi;
     let f_max = (top_hz * (HARMONICS as f64 + 0.5)).max(band + top_hz + 1.0);
-    let Some(p) = Prepared::new(channels, f_max, band) else {
+    let Some(p) = Prepared::new(channels, f_max, band, threads) else {
         return SpeedSearch::default();
     };
     let global = p.candidates(lo, hi).and_then(|c| p.pick(&c, true));
@@ -281,11 +292,12 @@ struct Prepared {
 }
 
 impl Prepared {
-    fn new(channels: &[(&[f64], f64)], f_max: f64, band: f64) -> Option<Self> {
-        let per: Vec<Spectrum> = channels
-            .iter()
-            .filter_map(|&(x, fs)| salience(x, fs, f_max))
-            .collect();
+    fn new(channels: &[(&[f64], f64)], f_max: f64, band: f64, threads: usize) -> Option<Self> {
+        let per: Vec<Spectrum> =
+            super::par_map(channels, threads, |&(x, fs)| salience(x, fs, f_max))
+                .into_iter()
+                .flatten()
+                .collect();
         if per.is_empty() {
             return None;
         }

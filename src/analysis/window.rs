@@ -67,9 +67,13 @@ impl Window {
         let a = self.coefficients();
         (0..n)
             .map(|i| {
+                // (the k = 0 term is a_0 exactly: cos 0 = 1, not computed)
                 a.iter()
                     .enumerate()
                     .map(|(k, &ak)| {
+                        if k == 0 {
+                            return ak;
+                        }
                         let s = if k.is_multiple_of(2) { 1.0 } else { -1.0 };
                         s * ak * (2.0 * PI * k as f64 * i as f64 / d).cos()
                     })

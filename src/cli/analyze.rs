@@ -32,6 +32,10 @@ pub struct Args {
     /// are compared with the same channel there (growth adds evidence).
     #[arg(long)]
     baseline: Option<PathBuf>,
+    /// Threads for the spectra and waveform statistics (0: every core).
+    /// The report is the same for any number.
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
 }
 
 /// Runs `analyze`.
@@ -70,6 +74,7 @@ pub fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         speeds,
         config,
         baseline: None,
+        threads: args.threads,
     };
     if let Some(b) = &args.baseline {
         let brec = Recording::open(b)?;

@@ -448,6 +448,7 @@ pub fn compare(
             speeds: opts.speeds_a.clone(),
             config: opts.config.clone(),
             baseline: None,
+            threads: 0,
         },
     )
     .map_err(|e| format!("log A: {e}"))?;
@@ -458,6 +459,7 @@ pub fn compare(
             speeds: opts.speeds_b.clone(),
             config: opts.config.clone(),
             baseline: None,
+            threads: 0,
         },
     )
     .map_err(|e| format!("log B: {e}"))?;

@@ -169,6 +169,26 @@ pub struct Block<'a> {
 }
 
 impl<'a> Block<'a> {
+    /// A block of 16-bit codes, `value = offset + scale * code`.
+    pub fn from_codes(codes: &'a [i16], scale: f64, offset: f64) -> Self {
+        Block {
+            values: &[],
+            codes: Some(codes),
+            scale,
+            offset,
+        }
+    }
+
+    /// A block of engineering values.
+    pub fn from_values(values: &'a [f64]) -> Self {
+        Block {
+            values,
+            codes: None,
+            scale: 1.0,
+            offset: 0.0,
+        }
+    }
+
     /// The engineering values of a block that is not `s16le` (None for
     /// codes: see [`values_into`](Self::values_into)).
     pub fn float_values(&self) -> Option<&'a [f64]> {

@@ -12,7 +12,7 @@ use crate::diagnosis::bearing::{BearingInput, diagnose_bearing};
 use crate::diagnosis::{
     BearingInfo, ChannelOrders, DiagnosisConfig, LocationInput, OrderLine, Quantity, diagnose,
 };
-use crate::recording::Recording;
+use crate::recording::{Block, Recording};
 use serde_json::Value;
 use std::collections::BTreeMap;
 
@@ -63,6 +63,11 @@ pub struct AnalyzeOptions {
     /// The report of a healthy recording of the same machine: each channel
     /// is compared with the baseline's channel of the same name.
     pub baseline: Option<Box<Report>>,
+    /// Threads of the streaming pass (spectra and waveform statistics of
+    /// the channels, split among them; one more decodes the log): 0 for
+    /// every core, 1 for none besides the caller's. The report does not
+    /// depend on it (each channel sees the same blocks in the same order).
+    pub threads: usize,
 }
 
 /// A channel description from the `daq` metadata.
@@ -211,6 +216,110 @@ struct ChannelStream {
     head: Vec<f64>,
 }
 
+impl ChannelStream {
+    /// Takes one block: the time-domain head, the Welch segments and the
+    /// waveform statistics. 16-bit codes give exact code counts instead of
+    /// the value histogram, and a code ring (a quarter of the bytes) for
+    /// the Welch segments; values only for the head.
+    fn push(&mut self, b: &Block<'_>) {
+        let k = b.len().min(TIME_DOMAIN_SAMPLES - self.head.len());
+        b.values_into(0..k, &mut self.head);
+        match b.codes {
+            Some(c) => {
+                self.welch.push_codes(c, b.scale, b.offset);
+                self.shape.push_codes(c, b.scale, b.offset);
+            }
+            None => {
+                let v = b.float_values().unwrap_or_default();
+                self.welch.push(v);
+                self.shape.push(v);
+            }
+        }
+    }
+}
+
+/// A decoded block sent to a worker of [`stream_parallel`].
+enum Owned {
+    Codes(usize, Vec<i16>, f64, f64),
+    Values(usize, Vec<f64>),
+}
+
+/// Batches queued per worker (with [`BATCH_SAMPLES`], bounds the memory
+/// in flight: 8 x 64 Ki samples a worker).
+const QUEUED_BATCHES: usize = 8;
+/// Samples per batch handed to a worker.
+const BATCH_SAMPLES: usize = 1 << 16;
+
+/// The streaming pass on `threads` workers: the caller's thread decodes
+/// the blocks in file order and hands each to the worker that owns its
+/// channel (channel `i` to worker `i % threads`), so each channel's stream
+/// gets its blocks in the same order as in one thread.
+fn stream_parallel(
+    rec: &Recording,
+    names: &[&str],
+    streams: &mut [ChannelStream],
+    threads: usize,
+) -> Result<(), crate::recording::RecordingError> {
+    let mut owned: Vec<Vec<(usize, &mut ChannelStream)>> =
+        (0..threads).map(|_| Vec::new()).collect();
+    for (i, s) in streams.iter_mut().enumerate() {
+        owned[i % threads].push((i, s));
+    }
+    std::thread::scope(|scope| {
+        let mut senders = Vec::with_capacity(threads);
+        for mine in owned {
+            let (tx, rx) = std::sync::mpsc::sync_channel::<Vec<Owned>>(QUEUED_BATCHES);
+            senders.push(tx);
+            scope.spawn(move || {
+                let mut mine = mine;
+                let slot = |i: usize, mine: &mut Vec<(usize, &mut ChannelStream)>| {
+                    mine.iter().position(|(j, _)| *j == i)
+                };
+                for batch in rx {
+                    for m in batch {
+                        match m {
+                            Owned::Codes(i, c, scale, offset) => {
+                                if let Some(k) = slot(i, &mut mine) {
+                                    mine[k].1.push(&Block::from_codes(&c, scale, offset));
+                                }
+                            }
+                            Owned::Values(i, v) => {
+                                if let Some(k) = slot(i, &mut mine) {
+                                    mine[k].1.push(&Block::from_values(&v));
+                                }
+                            }
+                        }
+                    }
+                }
+            });
+        }
+        // Blocks go in batches of about BATCH_SAMPLES samples per worker
+        // (one hand-over per batch, not per block).
+        let mut batches: Vec<(Vec<Owned>, usize)> = (0..threads).map(|_| (Vec::new(), 0)).collect();
+        let r = rec.stream_blocks(names, |i, b| {
+            let w = i % threads;
+            let m = match b.codes {
+                Some(c) => Owned::Codes(i, c.to_vec(), b.scale, b.offset),
+                None => Owned::Values(i, b.float_values().unwrap_or_default().to_vec()),
+            };
+            batches[w].0.push(m);
+            batches[w].1 += b.len();
+            if batches[w].1 < BATCH_SAMPLES {
+                return true;
+            }
+            batches[w].1 = 0;
+            senders[w].send(std::mem::take(&mut batches[w].0)).is_ok()
+        });
+        for (w, (batch, _)) in batches.into_iter().enumerate() {
+            if !batch.is_empty() {
+                let _ = senders[w].send(batch);
+            }
+        }
+        drop(senders);
+        r
+    })
+}
+
 /// Amplitude of a tone near `f`: the largest bin within one bin of `f`,
 /// refined by the window model if it is a local maximum; otherwise the
 /// spectrum interpolated linearly at `f` (a noise reading).
@@ -323,26 +432,19 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
         });
     }
     let names: Vec<&str> = selected.iter().map(|(w, _)| w.name.as_str()).collect();
-    let streamed = rec.stream_blocks(&names, |i, b| {
-        let s = &mut streams[i];
-        let k = b.len().min(TIME_DOMAIN_SAMPLES - s.head.len());
-        b.values_into(0..k, &mut s.head);
-        // 16-bit codes: exact code counts instead of the value histogram,
-        // and a code ring (a quarter of the bytes) for the Welch segments;
-        // values only for the time-domain head.
-        match b.codes {
-            Some(c) => {
-                s.welch.push_codes(c, b.scale, b.offset);
-                s.shape.push_codes(c, b.scale, b.offset);
-            }
-            None => {
-                let v = b.float_values().unwrap_or_default();
-                s.welch.push(v);
-                s.shape.push(v);
-            }
-        }
-        true
-    });
+    let threads = match opts.threads {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        n => n,
+    };
+    let workers = threads.min(streams.len());
+    let streamed = if workers <= 1 {
+        rec.stream_blocks(&names, |i, b| {
+            streams[i].push(&b);
+            true
+        })
+    } else {
+        stream_parallel(rec, &names, &mut streams, workers)
+    };
     if let Err(e) = streamed {
         // A chunk indexed from the summary without being checked is
         // damaged: read the log again chunk by chunk, which skips it with
@@ -393,6 +495,7 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
         &used_names,
         used[0].1.shaft.clone().unwrap_or_else(|| "shaft".into()),
         &mut warnings,
+        threads.max(1),
     )?;
     let mut speeds = resolved.speeds;
     if !speeds.values().any(|v| v.is_finite() && *v > 0.0) {

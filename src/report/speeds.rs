@@ -10,7 +10,7 @@
 //! elsewhere, and kept (with a warning) when the data confirm nothing.
 
 use super::{ChannelReport, Report, ShaftSpeed, SpeedEstimateReport, SpeedOverride};
-use crate::analysis::speed::{SpeedEstimate, estimate_speed};
+use crate::analysis::speed::{SpeedEstimate, estimate_speed_on};
 use std::collections::BTreeMap;
 
 /// Search range of the shaft 1X when the speed is estimated from the data.
@@ -71,6 +71,7 @@ pub(super) fn resolve(
     names: &[&str],
     shaft: String,
     warnings: &mut Vec<String>,
+    threads: usize,
 ) -> Result<Resolved, String> {
     let plain = |speeds, source, note: &str| Resolved {
         speeds,
@@ -96,7 +97,7 @@ pub(super) fn resolve(
     let over = names.join(", ");
     let (lo, hi) = SPEED_SEARCH_RANGE_HZ;
     if md.is_empty() {
-        let est = estimate_speed(chans, SPEED_SEARCH_RANGE_HZ, None)
+        let est = estimate_speed_on(chans, SPEED_SEARCH_RANGE_HZ, None, threads)
             .global
             .ok_or_else(|| {
                 format!("{file}: no speed source and no harmonic family to estimate one from (give --speed)")
@@ -122,10 +123,11 @@ pub(super) fn resolve(
     let single = md.len() == 1;
     let mut source = "metadata";
     for (name, &nominal) in &md {
-        let s = estimate_speed(
+        let s = estimate_speed_on(
             chans,
             SPEED_SEARCH_RANGE_HZ,
             Some((nominal / 60.0, DECLARED_WINDOW)),
+            threads,
         );
         let inside = |e: &SpeedEstimate| (e.rpm / nominal - 1.0).abs() <= DECLARED_WINDOW;
         // The whole-range estimate, when it lies outside the window (only
