@@ -4,7 +4,7 @@
 
 use crate::config::{LoadedRun, PedestalState};
 use crate::daq::{Acquisition, Block, DaqError, KeyphasorEvent};
-use crate::model::{Model, ModelError};
+use crate::model::{Model, ModelError, Regime};
 use crate::record::{
     ChannelId, JsonSchema, RecordError, RecordSummary, Recorder, RecorderOptions, SampleFormat,
     TRUTH_CONTACTS, TRUTH_NODES, TRUTH_PEDESTAL, WaveformChannel, waveform_topic,
@@ -133,12 +133,32 @@ impl Recording<'_> {
     /// `/truth/nodes` and `/truth/pedestal` at time `t` from the decimated
     /// state `x` (layout of [`Recording::truth_state`]).
     fn write_truth_sample(&mut self, t: f64, x: &[f64]) -> Result<(), String> {
-        let nodes: Vec<serde_json::Value> = self
-            .nodes
-            .iter()
-            .enumerate()
-            .map(|(k, &(id, _))| serde_json::json!({"node": id, "x": x[2 * k], "y": x[2 * k + 1]}))
-            .collect();
+        // (fields in alphabetical order: the bytes of a `serde_json::Value`
+        // map, as the schema's examples and earlier files have them)
+        #[derive(serde::Serialize)]
+        struct Node {
+            node: u32,
+            x: f64,
+            y: f64,
+        }
+        #[derive(serde::Serialize)]
+        struct Nodes {
+            nodes: Vec<Node>,
+            time: f64,
+        }
+        let nodes = Nodes {
+            nodes: self
+                .nodes
+                .iter()
+                .enumerate()
+                .map(|(k, &(id, _))| Node {
+                    node: id,
+                    x: x[2 * k],
+                    y: x[2 * k + 1],
+                })
+                .collect(),
+            time: t,
+        };
         let r = |e: RecordError| e.to_string();
         self.rec
             .write_json(
@@ -146,13 +166,27 @@ impl Recording<'_> {
                 TRUTH_NODES.name,
                 TRUTH_NODES.json,
                 t,
-                &serde_json::json!({"time": t, "nodes": nodes}),
+                &nodes,
             )
             .map_err(r)?;
         let base = 2 * self.nodes.len();
         for (p, ped) in self.model.pedestals.iter().enumerate() {
             let q = &x[base + 3 * p..base + 3 * p + 3];
-            let v = serde_json::json!({"time": t, "pedestal": ped.name, "zx": q[0], "zy": q[1], "theta": q[2]});
+            #[derive(serde::Serialize)]
+            struct Pedestal<'a> {
+                pedestal: &'a str,
+                theta: f64,
+                time: f64,
+                zx: f64,
+                zy: f64,
+            }
+            let v = Pedestal {
+                pedestal: &ped.name,
+                theta: q[2],
+                time: t,
+                zx: q[0],
+                zy: q[1],
+            };
             self.rec
                 .write_json(
                     "/truth/pedestal",
@@ -171,15 +205,34 @@ impl Recording<'_> {
         let r = |e: RecordError| e.to_string();
         let lifts = it.lifts();
         for (p, ped) in self.model.pedestals.iter().enumerate() {
-            let edges: Vec<serde_json::Value> = self
-                .model
-                .edges
-                .iter()
-                .enumerate()
-                .filter(|(_, e)| e.pedestal == p)
-                .map(|(k, e)| serde_json::json!({"edge": format!("{:?}", e.side), "lift": lifts[k], "regime": it.regimes()[k]}))
-                .collect();
-            let v = serde_json::json!({"time": t, "pedestal": ped.name, "edges": edges});
+            #[derive(serde::Serialize)]
+            struct Edge {
+                edge: String,
+                lift: f64,
+                regime: Regime,
+            }
+            #[derive(serde::Serialize)]
+            struct Contacts<'a> {
+                edges: Vec<Edge>,
+                pedestal: &'a str,
+                time: f64,
+            }
+            let v = Contacts {
+                edges: self
+                    .model
+                    .edges
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, e)| e.pedestal == p)
+                    .map(|(k, e)| Edge {
+                        edge: format!("{:?}", e.side),
+                        lift: lifts[k],
+                        regime: it.regimes()[k],
+                    })
+                    .collect(),
+                pedestal: &ped.name,
+                time: t,
+            };
             self.rec
                 .write_json(
                     "/truth/contacts",

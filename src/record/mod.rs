@@ -611,7 +611,7 @@ impl Recorder {
         schema_name: &str,
         schema_json: &str,
         t: f64,
-        value: &serde_json::Value,
+        value: &(impl serde::Serialize + ?Sized),
     ) -> Result<(), RecordError> {
         self.maybe_flush(t)?;
         self.write_json_unflushed(topic, schema_name, schema_json, t, value)
@@ -706,7 +706,7 @@ impl Recorder {
         schema_name: &str,
         schema_json: &str,
         t: f64,
-        value: &serde_json::Value,
+        value: &(impl serde::Serialize + ?Sized),
     ) -> Result<(), RecordError> {
         let data = serde_json::to_vec(value).map_err(|e| self.invalid(format!("{topic}: {e}")))?;
         self.write_raw(topic, schema_name, schema_json, t, &data)
