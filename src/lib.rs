@@ -22,3 +22,15 @@ pub mod recording;
 pub mod report;
 pub mod solver;
 pub mod spectrum;
+
+/// A caught panic's payload as text (`&str` or `String` payloads, else
+/// "panic"), for reporting a panic caught with `catch_unwind`.
+pub fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
+    if let Some(s) = p.downcast_ref::<&str>() {
+        s.to_string()
+    } else if let Some(s) = p.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "panic".into()
+    }
+}

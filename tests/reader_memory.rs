@@ -5,7 +5,9 @@
 //! time. (Peak memory against the log's length: `cargo bench --bench
 //! peak_memory`.)
 
-use rotordaq::record::{Recorder, RecorderOptions, SampleFormat, WaveformChannel, waveform_topic};
+mod common;
+
+use rotordaq::record::{Recorder, RecorderOptions};
 use rotordaq::recording::{JSON_HOLD_TOPIC, JSON_HOLD_TOTAL, Recording};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -31,15 +33,7 @@ fn json_log(name: &str) -> PathBuf {
     let opts = RecorderOptions::new().chunk_size(64 << 10);
     let mut rec = Recorder::create(&path, opts).unwrap();
     let ch = rec
-        .add_waveform_channel(&WaveformChannel {
-            topic: waveform_topic("dev1", "a"),
-            name: "a".into(),
-            unit: "m".into(),
-            scale: 1e-6,
-            offset: 0.0,
-            format: SampleFormat::S16Le,
-            sample_rate: 1000.0,
-        })
+        .add_waveform_channel(&common::s16_channel("a", "m", 1e-6, 0.0, 1000.0))
         .unwrap();
     let schema = r#"{"type":"object"}"#;
     for k in 0..BIG {
@@ -182,16 +176,8 @@ fn sequential_log(name: &str) -> PathBuf {
     let chs: Vec<_> = ["p", "q", "r"]
         .iter()
         .map(|n| {
-            rec.add_waveform_channel(&WaveformChannel {
-                topic: waveform_topic("dev1", n),
-                name: (*n).into(),
-                unit: "V".into(),
-                scale: 0.5,
-                offset: 1.0,
-                format: SampleFormat::S16Le,
-                sample_rate: 2000.0,
-            })
-            .unwrap()
+            rec.add_waveform_channel(&common::s16_channel(n, "V", 0.5, 1.0, 2000.0))
+                .unwrap()
         })
         .collect();
     for (c, &ch) in chs.iter().enumerate() {

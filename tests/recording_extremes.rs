@@ -6,6 +6,9 @@
 //! `ROTORDAQ_BIN=/path/to/rotordaq` runs them against another build (how
 //! they were checked to fail before the fixes).
 
+mod common;
+use common::records;
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
@@ -288,15 +291,7 @@ fn failed_run_is_reported_incomplete() {
     let path = out("failed.mcap");
     let mut rec = Recorder::create(&path, RecorderOptions::new()).unwrap();
     let ch = rec
-        .add_waveform_channel(&WaveformChannel {
-            topic: waveform_topic("dev1", "x"),
-            name: "x".into(),
-            unit: "m".into(),
-            scale: 1e-6,
-            offset: 0.0,
-            format: SampleFormat::S16Le,
-            sample_rate: 1000.0,
-        })
+        .add_waveform_channel(&common::s16_channel("x", "m", 1e-6, 0.0, 1000.0))
         .unwrap();
     let codes: Vec<i32> = (0..4000)
         .map(|i| (5000.0 * (i as f64 * 0.3).sin()) as i32 + (i * 31 % 17))
@@ -318,22 +313,6 @@ fn failed_run_is_reported_incomplete() {
         err.contains("warning") && err.contains("incomplete"),
         "{err}"
     );
-}
-
-/// (offset, opcode, body length) of the top-level records.
-fn records(bytes: &[u8]) -> Vec<(usize, u8, u64)> {
-    let mut v = Vec::new();
-    let mut p = 8;
-    while p + 9 <= bytes.len() {
-        let op = bytes[p];
-        let n = u64::from_le_bytes(bytes[p + 1..p + 9].try_into().unwrap());
-        v.push((p, op, n));
-        if op == 0x02 {
-            break;
-        }
-        p += 9 + n as usize;
-    }
-    v
 }
 
 /// Samples of channel x per `info --json` (None when it is gone).

@@ -2,6 +2,9 @@
 //! files, corrupt chunks, garbage length fields, non-MCAP files, malformed
 //! records that make the `mcap` crate panic; and `rotordaq info` on them.
 
+mod common;
+use common::records;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -73,22 +76,6 @@ fn sample(name: &str) -> (PathBuf, Vec<u8>) {
     rec.finish().unwrap();
     let bytes = std::fs::read(&path).unwrap();
     (path, bytes)
-}
-
-/// (offset, opcode, body length) of the top-level records.
-fn records(bytes: &[u8]) -> Vec<(usize, u8, u64)> {
-    let mut v = Vec::new();
-    let mut p = 8;
-    while p + 9 <= bytes.len() {
-        let op = bytes[p];
-        let n = u64::from_le_bytes(bytes[p + 1..p + 9].try_into().unwrap());
-        v.push((p, op, n));
-        if op == 0x02 {
-            break;
-        }
-        p += 9 + n as usize;
-    }
-    v
 }
 
 fn chunks(bytes: &[u8]) -> Vec<(usize, u64)> {

@@ -285,13 +285,6 @@ fn write_features(dir: &Path, id: &str, mcap: &Path) -> Result<(), String> {
     write_atomic(&p, text.as_bytes()).map_err(io(&p))
 }
 
-fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
-    p.downcast_ref::<&str>()
-        .map(|s| s.to_string())
-        .or_else(|| p.downcast_ref::<String>().cloned())
-        .unwrap_or_else(|| "panic".into())
-}
-
 /// A finished run's file waiting to be made durable: `tmp` is fsynced and
 /// renamed to `fin` (and the directory fsynced) before its row is appended.
 struct Pending {
@@ -386,7 +379,7 @@ fn execute(
             return fail(
                 row,
                 FAILURE_MODEL,
-                format!("panic: {}", panic_text(pa.as_ref())),
+                format!("panic: {}", crate::panic_text(pa.as_ref())),
             );
         }
     };

@@ -441,17 +441,6 @@ fn check_block(b: &WaveformBlock, channel_dt: Option<f64>) -> Result<(), String>
     Ok(())
 }
 
-/// A panic payload as text.
-fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
-    if let Some(s) = p.downcast_ref::<&str>() {
-        s.to_string()
-    } else if let Some(s) = p.downcast_ref::<String>() {
-        s.clone()
-    } else {
-        "panic".into()
-    }
-}
-
 /// From a finished file's summary: the chunks that may be indexed without
 /// decompressing them (file offset -> message index offsets by channel).
 /// The first and the last chunk holding each channel are left out, so that
@@ -1014,7 +1003,7 @@ impl Recording {
                 .push(format!("damaged {what} at byte offset {pos} skipped: {e}")),
             Err(p) => self.warnings.push(format!(
                 "damaged {what} at byte offset {pos} skipped: decoding it panicked ({})",
-                panic_text(p.as_ref())
+                crate::panic_text(p.as_ref())
             )),
         }
     }

@@ -260,35 +260,24 @@ fn stream_parallel(
     streams: &mut [ChannelStream],
     threads: usize,
 ) -> Result<(), crate::recording::RecordingError> {
-    let mut owned: Vec<Vec<(usize, &mut ChannelStream)>> =
-        (0..threads).map(|_| Vec::new()).collect();
+    // Worker `w` owns channels w, w + threads, ...: channel i is its
+    // (i / threads)-th.
+    let mut owned: Vec<Vec<&mut ChannelStream>> = (0..threads).map(|_| Vec::new()).collect();
     for (i, s) in streams.iter_mut().enumerate() {
-        owned[i % threads].push((i, s));
+        owned[i % threads].push(s);
     }
     std::thread::scope(|scope| {
         let mut senders = Vec::with_capacity(threads);
-        for mine in owned {
+        for mut mine in owned {
             let (tx, rx) = std::sync::mpsc::sync_channel::<Vec<Owned>>(QUEUED_BATCHES);
             senders.push(tx);
             scope.spawn(move || {
-                let mut mine = mine;
-                let slot = |i: usize, mine: &mut Vec<(usize, &mut ChannelStream)>| {
-                    mine.iter().position(|(j, _)| *j == i)
-                };
-                for batch in rx {
-                    for m in batch {
-                        match m {
-                            Owned::Codes(i, c, scale, offset) => {
-                                if let Some(k) = slot(i, &mut mine) {
-                                    mine[k].1.push(&Block::from_codes(&c, scale, offset));
-                                }
-                            }
-                            Owned::Values(i, v) => {
-                                if let Some(k) = slot(i, &mut mine) {
-                                    mine[k].1.push(&Block::from_values(&v));
-                                }
-                            }
+                for m in rx.into_iter().flatten() {
+                    match m {
+                        Owned::Codes(i, c, scale, offset) => {
+                            mine[i / threads].push(&Block::from_codes(&c, scale, offset))
                         }
+                        Owned::Values(i, v) => mine[i / threads].push(&Block::from_values(&v)),
                     }
                 }
             });

@@ -40,3 +40,39 @@ pub fn shared_absent(test: &str, sub: &str) -> bool {
     );
     true
 }
+
+/// (offset, opcode, body length) of an MCAP file's top-level records, up
+/// to the footer (opcode 0x02).
+pub fn records(bytes: &[u8]) -> Vec<(usize, u8, u64)> {
+    let mut v = Vec::new();
+    let mut p = 8;
+    while p + 9 <= bytes.len() {
+        let op = bytes[p];
+        let n = u64::from_le_bytes(bytes[p + 1..p + 9].try_into().unwrap());
+        v.push((p, op, n));
+        if op == 0x02 {
+            break;
+        }
+        p += 9 + n as usize;
+    }
+    v
+}
+
+/// A 16-bit waveform channel `/daq/dev1/NAME`: value = offset + scale * code.
+pub fn s16_channel(
+    name: &str,
+    unit: &str,
+    scale: f64,
+    offset: f64,
+    sample_rate: f64,
+) -> rotordaq::record::WaveformChannel {
+    rotordaq::record::WaveformChannel {
+        topic: rotordaq::record::waveform_topic("dev1", name),
+        name: name.into(),
+        unit: unit.into(),
+        scale,
+        offset,
+        format: rotordaq::record::SampleFormat::S16Le,
+        sample_rate,
+    }
+}

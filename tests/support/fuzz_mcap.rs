@@ -392,16 +392,6 @@ pub struct Stats {
     pub slowest: f64,
 }
 
-fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
-    if let Some(s) = p.downcast_ref::<&str>() {
-        s.to_string()
-    } else if let Some(s) = p.downcast_ref::<String>() {
-        s.clone()
-    } else {
-        "panic".into()
-    }
-}
-
 /// A healthy reference log for `compare`.
 fn reference() -> Vec<u8> {
     let mut r = Rng::new(1);
@@ -490,7 +480,10 @@ fn drive(stats: &mut Stats, index: u64, path: &'static str, f: impl FnOnce()) {
     let mut what = Vec::new();
     if let Err(p) = r {
         let at = WHERE.lock().map(|w| w.clone()).unwrap_or_default();
-        what.push(format!("panic at {at}: {}", panic_text(p.as_ref())));
+        what.push(format!(
+            "panic at {at}: {}",
+            rotordaq::panic_text(p.as_ref())
+        ));
     }
     if secs > SLOW.as_secs_f64() {
         what.push(format!("took {secs:.1} s"));
