@@ -93,6 +93,8 @@ struct Recording<'a> {
     /// Anti-alias decimator of `/truth/nodes` and `/truth/pedestal`.
     decimator: Decimator,
     scratch: Vec<f64>,
+    /// The decimator's last output.
+    decimated: Vec<f64>,
     dt: f64,
     steps: u64,
     impacts_done: usize,
@@ -303,7 +305,9 @@ impl RunObserver for Recording<'_> {
         if self.truth && k + self.decimator.delay >= n {
             let mut x = std::mem::take(&mut self.scratch);
             self.truth_state(it, &mut x);
-            self.decimator.push(&x);
+            // an output index < 0 is before t = 0: not written
+            self.decimator
+                .push(k as i64 - n as i64, &x, &mut self.decimated);
             self.scratch = x;
         }
         Ok(())
@@ -315,15 +319,9 @@ impl RunObserver for Recording<'_> {
         if self.truth {
             let mut x = std::mem::take(&mut self.scratch);
             self.truth_state(it, &mut x);
-            self.decimator.push(&x);
+            let done = self.push_truth(&x);
             self.scratch = x;
-            // the decimated sample of step `steps - delay`, if on the grid
-            if let Some(j) = self.steps.checked_sub(self.decimator.delay)
-                && j.is_multiple_of(self.truth_stride)
-            {
-                let y = self.decimator.output();
-                self.write_truth_sample(j as f64 * self.dt, &y)?;
-            }
+            done?;
             if self.steps.is_multiple_of(self.truth_stride) {
                 self.write_contacts(t, it)?;
             }
@@ -346,77 +344,163 @@ impl Recording<'_> {
     fn finish_truth(&mut self) -> Result<(), String> {
         let last = self.scratch.clone();
         for _ in 0..self.decimator.delay {
-            self.decimator.push(&last);
-            if let Some(j) = self.steps.checked_sub(self.decimator.delay)
-                && j.is_multiple_of(self.truth_stride)
-            {
-                let y = self.decimator.output();
-                self.write_truth_sample(j as f64 * self.dt, &y)?;
-            }
+            self.push_truth(&last)?;
             self.steps += 1;
         }
         Ok(())
     }
+
+    /// Pushes the truth state of step `steps` and writes the decimated
+    /// sample it completes, if any (the sample `delay` steps before).
+    fn push_truth(&mut self, x: &[f64]) -> Result<(), String> {
+        let mut y = std::mem::take(&mut self.decimated);
+        let done = self.decimator.push(self.steps as i64, x, &mut y);
+        let written = match done {
+            Some(j) if j >= 0 => self.write_truth_sample(j as f64 * self.dt, &y),
+            _ => Ok(()),
+        };
+        self.decimated = y;
+        written
+    }
 }
 
-/// Linear-phase anti-alias FIR of the sampled truth, run at the solver rate
-/// on every truth quantity: the ideal delta-sigma design of the DAQ
-/// ([`crate::daq::filter::delta_sigma_taps`]) for a rate of 1 / (stride dt):
-/// flat (8.5e-6 ripple) to 0.45 of it, >= 100 dB down from 0.55 of it; its
-/// delay of `delay` steps is removed by writing each sample that many steps
-/// late. A stride of 1 needs no filter.
+/// Anti-alias decimation of the sampled truth (`/truth/nodes`,
+/// `/truth/pedestal`): linear-phase FIR stages, each run at its own input
+/// rate. For a stride `a b` (a, b >= 2) the first stage filters the solver
+/// rate and keeps every `a`th step (flat to 0.45 of the truth rate, >= 100
+/// dB down from where its images fold onto that band), the second is the
+/// ideal delta-sigma design of the DAQ
+/// ([`crate::daq::filter::delta_sigma_taps`]) for the truth rate at the
+/// first stage's rate; a prime stride has the one stage at the solver rate.
+/// Together: ripple within 2e-5 to 0.45 of the truth rate, >= 100 dB down
+/// from 0.55 of it, like the one long filter they replace at a fraction
+/// of its cost (2 x 67 + 133 multiplications per output and quantity
+/// instead of 657 for the default 10 kS/s at dt 1e-5 s). Their delay of
+/// `delay` steps is removed by writing each sample that many steps late.
+/// A stride of 1 needs no filter.
 struct Decimator {
-    taps: Vec<f64>,
+    stages: Vec<FirStage>,
+    /// Output of each stage but the last (the next one's input).
+    mid: Vec<Vec<f64>>,
+    /// Total delay, solver steps.
     delay: u64,
-    /// Ring of the last `taps.len()` states, one `width` row per step.
+}
+
+/// One FIR stage of a [`Decimator`], decimating by `factor`.
+struct FirStage {
+    taps: Vec<f64>,
+    factor: u64,
+    /// Delay, input samples: `(taps.len() - 1) / 2`.
+    delay: i64,
+    /// Per quantity, a doubled ring of its last `taps.len()` inputs
+    /// (`2 len` values, entries `r` and `r + len` equal), so that a window
+    /// is one contiguous slice.
     ring: Vec<f64>,
     width: usize,
-    pushed: u64,
+    /// Next entry to write, in `0..taps.len()`.
+    next: usize,
+}
+
+impl FirStage {
+    fn new(taps: Vec<f64>, factor: u64) -> Self {
+        Self {
+            delay: (taps.len() as i64 - 1) / 2,
+            taps,
+            factor,
+            ring: Vec::new(),
+            width: 0,
+            next: 0,
+        }
+    }
+
+    /// Adds input `index` (the first one also fills the past); returns the
+    /// index of the output sample now complete, if it is one to keep.
+    fn push(&mut self, index: i64, x: &[f64]) -> Option<i64> {
+        let l = self.taps.len();
+        if self.ring.is_empty() {
+            self.width = x.len();
+            self.ring = x
+                .iter()
+                .flat_map(|&v| std::iter::repeat_n(v, 2 * l))
+                .collect();
+        } else {
+            for (q, &v) in x.iter().enumerate() {
+                self.ring[2 * l * q + self.next] = v;
+                self.ring[2 * l * q + self.next + l] = v;
+            }
+        }
+        self.next = (self.next + 1) % l;
+        let c = index - self.delay;
+        c.rem_euclid(self.factor as i64)
+            .eq(&0)
+            .then(|| c.div_euclid(self.factor as i64))
+    }
+
+    /// The filtered input `delay` samples before the newest, into `y`.
+    fn output(&self, y: &mut Vec<f64>) {
+        let l = self.taps.len();
+        y.clear();
+        // entries next .. next + len: oldest to newest
+        y.extend((0..self.width).map(|q| {
+            let start = 2 * l * q + self.next;
+            crate::daq::dot(&self.taps, &self.ring[start..start + l])
+        }));
+    }
 }
 
 impl Decimator {
     fn new(stride: u64, dt: f64) -> Self {
-        let taps = if stride > 1 {
-            crate::daq::filter::delta_sigma_taps(1.0 / (stride as f64 * dt), dt)
-        } else {
-            vec![1.0]
+        use crate::daq::filter::{delta_sigma_taps, lowpass_taps};
+        let fs = 1.0 / (stride as f64 * dt);
+        // the split a * b with the fewest multiplications per output
+        let split = (2..stride)
+            .filter(|a| stride.is_multiple_of(*a) && stride / a >= 2)
+            .map(|a| {
+                let b = stride / a;
+                let fs1 = b as f64 * fs;
+                let first = lowpass_taps(0.45 * fs, fs1 - 0.55 * fs, dt);
+                let second = delta_sigma_taps(fs, a as f64 * dt);
+                let cost = b as usize * first.len() + second.len();
+                (cost, a, first, second)
+            })
+            .min_by_key(|s| s.0);
+        let stages = match split {
+            _ if stride == 1 => vec![FirStage::new(vec![1.0], 1)],
+            Some((_, a, first, second)) => {
+                vec![FirStage::new(first, a), FirStage::new(second, stride / a)]
+            }
+            None => vec![FirStage::new(delta_sigma_taps(fs, dt), stride)],
         };
-        Self {
-            delay: (taps.len() as u64 - 1) / 2,
-            taps,
-            ring: Vec::new(),
-            width: 0,
-            pushed: 0,
+        let mut delay = 0;
+        let mut scale = 1;
+        for s in &stages {
+            delay += s.delay as u64 * scale;
+            scale *= s.factor;
         }
+        let mid = vec![Vec::new(); stages.len() - 1];
+        Self { stages, mid, delay }
     }
 
-    /// Adds the state of the next step (the first one also fills the past).
-    fn push(&mut self, x: &[f64]) {
-        let l = self.taps.len();
-        if self.pushed == 0 {
-            self.width = x.len();
-            self.ring = x.repeat(l);
-        } else {
-            let slot = (self.pushed as usize % l) * self.width;
-            self.ring[slot..slot + self.width].copy_from_slice(x);
-        }
-        self.pushed += 1;
-    }
-
-    /// The filtered state `delay` steps before the last push.
-    fn output(&self) -> Vec<f64> {
-        let l = self.taps.len();
-        let mut y = vec![0.0; self.width];
-        // the oldest row is the one after the newest
-        let newest = (self.pushed as usize + l - 1) % l;
-        for (i, h) in self.taps.iter().enumerate() {
-            let row = (newest + 1 + i) % l;
-            let x = &self.ring[row * self.width..(row + 1) * self.width];
-            for (acc, v) in y.iter_mut().zip(x) {
-                *acc += h * v;
+    /// Adds the state at step `index` (t = index dt); returns the step of
+    /// the decimated sample now complete, if any, with its value in `y`.
+    fn push(&mut self, index: i64, x: &[f64], y: &mut Vec<f64>) -> Option<i64> {
+        let (mut k, mut scale) = (index, 1);
+        for (i, s) in self.stages.iter_mut().enumerate() {
+            let input = if i == 0 { x } else { &self.mid[i - 1] };
+            k = s.push(k, input)?;
+            scale *= s.factor as i64;
+            if i == self.mid.len() {
+                s.output(y);
+            } else {
+                s.output(&mut self.mid[i]);
             }
         }
-        y
+        Some(k * scale)
+    }
+
+    /// Filter taps of every stage.
+    fn taps(&self) -> usize {
+        self.stages.iter().map(|s| s.taps.len()).sum()
     }
 }
 
@@ -440,21 +524,34 @@ fn truth_metadata(
             format!("none: exact samples of the solver state every {stride} solver steps"),
             format!("0 to {} Hz (Nyquist), not band-limited", short(0.5 * rate)),
         )
-    } else if dec.taps.len() == 1 {
+    } else if dec.taps() == 1 {
         (
             "none: every solver step".to_string(),
             format!("0 to {} Hz (the solver's Nyquist)", short(0.5 * rate)),
         )
     } else {
+        let mut rate_in = 1.0 / dt;
+        let stages: Vec<String> = dec
+            .stages
+            .iter()
+            .map(|s| {
+                let text = format!(
+                    "{} taps at {} Hz, every {}th sample kept",
+                    s.taps.len(),
+                    short(rate_in),
+                    s.factor
+                );
+                rate_in /= s.factor as f64;
+                text
+            })
+            .collect();
         (
             format!(
-                "anti-alias: linear-phase FIR of {} taps run at the solver rate ({} Hz), delay \
-                 removed (zero phase), then every {stride}th step",
-                dec.taps.len(),
-                short(1.0 / dt)
+                "anti-alias: linear-phase FIR stages ({}), delay removed (zero phase)",
+                stages.join("; ")
             ),
             format!(
-                "flat (ripple 1e-5) to {} Hz, -6 dB at {} Hz, >= 100 dB down from {} Hz",
+                "flat (ripple 2e-5) to {} Hz, -6 dB at {} Hz, >= 100 dB down from {} Hz",
                 short(0.45 * rate),
                 short(0.5 * rate),
                 short(0.55 * rate)
@@ -483,6 +580,7 @@ fn run_metadata(loaded: &LoadedRun, seed: u64) -> BTreeMap<String, String> {
     m.insert("source".into(), "rotordaq simulate".into());
     m.insert("software_version".into(), env!("CARGO_PKG_VERSION").into());
     m.insert("seed".into(), seed.to_string());
+    m.insert("solver_method".into(), run.method().name().into());
     m.insert(
         "speeds_rpm".into(),
         serde_json::to_string(&run.speeds).unwrap_or_default(),
@@ -604,6 +702,7 @@ pub fn simulate_to_mcap(
         truth_stride,
         decimator: Decimator::new(truth_stride, dt),
         scratch: Vec::new(),
+        decimated: Vec::new(),
         dt,
         steps: 0,
         impacts_done: 0,
@@ -662,4 +761,74 @@ pub fn simulate_to_mcap(
         clipped,
         model,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Decimator;
+    use std::f64::consts::PI;
+
+    /// Largest |output - expected| over the settled outputs of a unit cosine
+    /// at `f` Hz through the decimator, `expected` being the cosine itself
+    /// (`pass`) or zero.
+    fn worst(stride: u64, dt: f64, f: f64, pass: bool) -> f64 {
+        let mut d = Decimator::new(stride, dt);
+        let mut y = Vec::new();
+        let mut worst = 0.0f64;
+        let settle = 2 * d.delay as i64;
+        for n in 0..(settle + 200 * stride as i64) {
+            let x = [(2.0 * PI * f * n as f64 * dt).cos(), 0.5];
+            if let Some(j) = d.push(n, &x, &mut y)
+                && j >= settle
+            {
+                let want = if pass {
+                    (2.0 * PI * f * j as f64 * dt).cos()
+                } else {
+                    0.0
+                };
+                worst = worst.max((y[0] - want).abs());
+                // DC passes exactly (unit DC gain of each stage)
+                assert!((y[1] - 0.5).abs() < 1e-12, "DC {}", y[1]);
+                assert_eq!(j % stride as i64, 0);
+            }
+        }
+        worst
+    }
+
+    #[test]
+    fn truth_decimator_meets_its_stated_band() {
+        // 10 kS/s truth of a 100 kHz run (the default), a prime and another
+        // composite stride
+        for (stride, dt) in [(10u64, 1e-5), (7, 1e-5), (12, 2e-5)] {
+            let rate = 1.0 / (stride as f64 * dt);
+            for r in [0.01, 0.2, 0.33, 0.449] {
+                let e = worst(stride, dt, r * rate, true);
+                assert!(e < 2e-5, "stride {stride}: {r} x rate passes within {e}");
+            }
+            // >= 100 dB down from 0.55 of the rate, images included
+            for r in [0.551, 0.7, 1.0, 1.45, 1.6, 2.3, 3.7, 4.5] {
+                let f = r * rate;
+                if f < 0.5 / dt {
+                    let e = worst(stride, dt, f, false);
+                    assert!(e < 1e-5, "stride {stride}: {r} x rate leaks {e}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn truth_decimator_is_cheap_and_its_delay_is_whole_steps() {
+        let d = Decimator::new(10, 1e-5);
+        assert_eq!(d.stages.len(), 2);
+        // multiplications per output: 2 x 67 + 133, against 657 for one
+        // filter at the solver rate
+        let per_output: usize = d.stages[0].taps.len() * 2 + d.stages[1].taps.len();
+        let single = crate::daq::filter::delta_sigma_taps(1e4, 1e-5).len();
+        assert_eq!((d.stages[0].taps.len(), d.stages[1].taps.len()), (67, 133));
+        assert!(per_output * 2 < single, "{per_output} vs {single}");
+        let want = d.stages[0].delay as u64 + 5 * d.stages[1].delay as u64;
+        assert_eq!(d.delay, want);
+        let one = Decimator::new(1, 1e-5);
+        assert_eq!((one.delay, one.taps()), (0, 1));
+    }
 }

@@ -24,8 +24,10 @@ pub struct Args {
     /// Time step, s (overrides solver.dt).
     #[arg(long)]
     dt: Option<f64>,
-    /// Integration method (overrides solver.method): `newmark`, or `modal`
-    /// (exact between contact events, about 5x faster; constant speeds).
+    /// Integration method (overrides solver.method): `auto` (the default:
+    /// `modal` when the speeds are constant, else `newmark`), `modal`
+    /// (exact between contact events, several times faster; constant
+    /// speeds) or `newmark` (Newmark-beta, any speed profile).
     #[arg(long, value_parser = parse_method)]
     method: Option<Method>,
     /// Output file: an MCAP recording (every DAQ channel, keyphasors, ground
@@ -46,9 +48,12 @@ pub struct Args {
 
 fn parse_method(s: &str) -> Result<Method, String> {
     match s {
+        "auto" => Ok(Method::Auto),
         "newmark" => Ok(Method::Newmark),
         "modal" => Ok(Method::Modal),
-        _ => Err(format!("expected `newmark` or `modal`, found `{s}`")),
+        _ => Err(format!(
+            "expected `auto`, `newmark` or `modal`, found `{s}`"
+        )),
     }
 }
 
@@ -179,9 +184,21 @@ fn print_header(loaded: &LoadedRun, model: &Model) {
         s.run_in,
         s.duration,
         s.dt,
-        match s.method {
-            Method::Newmark => format!("Newmark (gamma {}, beta {})", s.gamma, s.beta),
-            Method::Modal => "piecewise-exact modal".to_string(),
+        {
+            let how = match loaded.run.method() {
+                Method::Modal => "piecewise-exact modal".to_string(),
+                _ => format!("Newmark (gamma {}, beta {})", s.gamma, s.beta),
+            };
+            if s.method == Method::Auto {
+                let why = if loaded.run.speed_ramps.is_empty() {
+                    "constant speeds"
+                } else {
+                    "speed ramps"
+                };
+                format!("{how} (solver.method = \"auto\": {why})")
+            } else {
+                how
+            }
         }
     );
 }

@@ -36,6 +36,14 @@ pub struct RunConfig {
     pub daq: crate::daq::DaqConfig,
 }
 
+impl RunConfig {
+    /// The integration method that runs (`solver.method` with `auto`
+    /// resolved: modal without speed ramps, Newmark with them).
+    pub fn method(&self) -> Method {
+        self.solver.method.resolve(self.speed_ramps.is_empty())
+    }
+}
+
 /// A linear change of one shaft's speed between two times.
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
@@ -118,12 +126,38 @@ pub enum StartMode {
 #[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub enum Method {
-    /// Newmark-beta with `gamma` and `beta`, events located inside the step.
+    /// `Modal` when the shaft speeds are constant, else `Newmark` (the
+    /// default; see [`Method::resolve`]).
     #[default]
+    Auto,
+    /// Newmark-beta with `gamma` and `beta`, events located inside the step.
     Newmark,
     /// Piecewise-exact: in each contact state the closed-form solution in the
     /// state's complex modes (constant shaft speeds only).
     Modal,
+}
+
+impl Method {
+    /// The method that runs: `Auto` is `Modal` (exact between contact
+    /// events, every crossing inside a step found, several times faster)
+    /// when the speeds are constant, and `Newmark` when the run has speed
+    /// ramps, which the modal method cannot follow.
+    pub fn resolve(self, constant_speeds: bool) -> Method {
+        match self {
+            Method::Auto if constant_speeds => Method::Modal,
+            Method::Auto => Method::Newmark,
+            m => m,
+        }
+    }
+
+    /// Config spelling: `"auto"`, `"newmark"` or `"modal"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Auto => "auto",
+            Method::Newmark => "newmark",
+            Method::Modal => "modal",
+        }
+    }
 }
 
 /// Time-integration settings (eq. (12)); every field has a default.
@@ -137,8 +171,9 @@ pub struct SolverConfig {
     pub duration: f64,
     /// Simulated time discarded before output, s (default 1).
     pub run_in: f64,
-    /// Integration method (default `newmark`; `modal` is exact between
-    /// contact events and several times faster, for constant speeds).
+    /// Integration method (default `auto`: `modal`, exact between contact
+    /// events and several times faster, when the speeds are constant;
+    /// `newmark` for speed ramps).
     pub method: Method,
     /// Newmark gamma (default 1/2).
     pub gamma: f64,
@@ -159,7 +194,7 @@ impl Default for SolverConfig {
             dt: 1e-5,
             duration: 10.0,
             run_in: 1.0,
-            method: Method::Newmark,
+            method: Method::Auto,
             gamma: 0.5,
             beta: 0.25,
             start: StartMode::SteadyState,

@@ -149,12 +149,26 @@ pub const DELTA_SIGMA_ATTENUATION_DB: f64 = 100.0;
 /// 102 dB, normalized to unit DC gain. Odd length, symmetric (linear
 /// phase, delay (len - 1) / 2 steps).
 pub fn delta_sigma_taps(fs: f64, dt: f64) -> Vec<f64> {
+    kaiser_lowpass(0.5 * fs * dt, 2.0 * PI * 0.1 * fs * dt)
+}
+
+/// Taps of a lowpass FIR with its -6 dB point at `(pass + stop) / 2` and the
+/// transition band `pass .. stop` (Hz, at step `dt`), otherwise as
+/// [`delta_sigma_taps`]: >= [`DELTA_SIGMA_ATTENUATION_DB`] down from `stop`,
+/// passband ripple within 1e-5, odd length, unit DC gain.
+pub fn lowpass_taps(pass: f64, stop: f64, dt: f64) -> Vec<f64> {
+    kaiser_lowpass(0.5 * (pass + stop) * dt, 2.0 * PI * (stop - pass) * dt)
+}
+
+/// Kaiser-windowed sinc of cutoff `fc` (cycles per step) and transition
+/// width `dw` (rad per step) for 102 dB, by Kaiser's formulas for the
+/// window's beta and order (Oppenheim and Schafer, Discrete-Time Signal
+/// Processing, the Kaiser window method); even order, unit DC gain.
+fn kaiser_lowpass(fc: f64, dw: f64) -> Vec<f64> {
     let a = DELTA_SIGMA_ATTENUATION_DB + 2.0;
     let beta = 0.1102 * (a - 8.7);
-    let dw = 2.0 * PI * 0.1 * fs * dt;
     let mut m = ((a - 7.95) / (2.285 * dw)).ceil() as usize;
     m += m % 2;
-    let fc = 0.5 * fs * dt;
     let i0b = bessel_i0(beta);
     let mut h: Vec<f64> = (0..=m)
         .map(|i| {

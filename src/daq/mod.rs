@@ -380,20 +380,18 @@ impl Acquisition {
         }
     }
 
-    /// The model DOFs the sensors read, by quantity. An accelerometer
-    /// reads the velocity of its DOFs (differenced over the step) and, at
-    /// the very first push only, their acceleration.
+    /// The model DOFs the sensors read between steps, by quantity. An
+    /// accelerometer reads the velocity of its DOFs (differenced over the
+    /// step) and, at the very first push only, their acceleration, which
+    /// the first state a run observer is given holds for every DOF
+    /// ([`crate::solver::transient::RunObserver::dofs`]).
     pub fn state_dofs(&self) -> crate::solver::Watch {
         let mut w = crate::solver::Watch::default();
         for c in &self.channels {
             let dofs = c.grad[..c.ngrad].iter().map(|&(i, _)| i);
             match c.source {
                 Source::Displacement | Source::Pulse => w.u.extend(dofs),
-                Source::Velocity => w.v.extend(dofs),
-                Source::Acceleration => {
-                    w.v.extend(dofs.clone());
-                    w.a.extend(dofs);
-                }
+                Source::Velocity | Source::Acceleration => w.v.extend(dofs),
             }
         }
         w
@@ -775,7 +773,7 @@ fn boxcar(w: f64) -> (f64, f64) {
 
 /// `a . b` with four independent accumulators (lets the compiler vectorize).
 #[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     let mut acc = [0.0; 4];
     let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
     let tail: f64 = ca

@@ -80,7 +80,10 @@ pub struct RecorderOptions {
     pub chunk_size: u64,
     /// Acquisition time between flushes, s: the crash-loss bound.
     pub flush_interval_s: f64,
-    /// zstd level, 1..=22 (fixed, so output is reproducible).
+    /// zstd level, 1..=22 (fixed, so output is reproducible; default 1:
+    /// on the default simulated run, with its ground truth, level 1 wrote
+    /// 20.7 MB in about 1 s less than level 3's 22.3 MB; recordings of ADC
+    /// codes alone come out about 12 % larger than at level 3).
     pub compression_level: i32,
     /// Epoch of t = 0, ns (message log times are `start_time_ns + t`). Fixed,
     /// never the wall clock, unless the caller passes one.
@@ -94,7 +97,7 @@ impl Default for RecorderOptions {
         Self {
             chunk_size: 4 << 20,
             flush_interval_s: 1.0,
-            compression_level: 3,
+            compression_level: 1,
             start_time_ns: 0,
             overall: true,
         }

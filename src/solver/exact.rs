@@ -1017,6 +1017,17 @@ impl super::Integrator<'_> {
         self.modal = Some(mr);
     }
 
+    /// Brings every DOF of `u`, `v` and `a` up to date at `t` (what an
+    /// observer sees at its first step, whatever it watches).
+    pub fn expand_all(&mut self) {
+        let Some(mut mr) = self.modal.take() else {
+            return;
+        };
+        self.expand_into(&mut mr, true);
+        mr.expanded = true;
+        self.modal = Some(mr);
+    }
+
     /// Expands the watched DOFs (`all`: every DOF) into `u`, `v`, `a`.
     fn expand_into(&mut self, mr: &mut ModalRun, all: bool) {
         let b = self.states[self.cur]

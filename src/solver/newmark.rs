@@ -43,7 +43,8 @@ pub struct NewmarkParams {
     pub impact_velocity_min: f64,
     /// |u| beyond this (m or rad) is divergence (default 0.05).
     pub divergence_limit: f64,
-    /// Newmark-beta, or piecewise-exact modal stepping (default Newmark).
+    /// Newmark-beta, or piecewise-exact modal stepping (default Newmark;
+    /// `Auto` is modal when the speeds are constant).
     pub method: Method,
 }
 
@@ -224,7 +225,7 @@ impl<'a> Integrator<'a> {
         it.cur = it.state_index(&regimes);
         it.update_acceleration();
         it.check_finite()?;
-        if p.method == Method::Modal {
+        if p.method.resolve(it.speeds.is_constant()) == Method::Modal {
             it.start_modal()?;
         }
         Ok(it)

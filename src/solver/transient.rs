@@ -97,7 +97,9 @@ pub trait RunObserver {
         Ok(())
     }
     /// The DOFs whose `u`, `v`, `a` this observer reads (`None`: any). The
-    /// modal method keeps only these up to date between events.
+    /// modal method keeps only these up to date between events; the first
+    /// state an observer is given (its first run-in step, or t = 0) has
+    /// every DOF up to date.
     fn dofs(&self) -> Option<Watch> {
         None
     }
@@ -154,7 +156,7 @@ pub fn run_model(
         beta: s.beta,
         impact_velocity_min: s.impact_velocity_min,
         divergence_limit: s.divergence_limit,
-        method: s.method,
+        method: loaded.run.method(),
     };
     let run_in_steps = (s.run_in / s.dt).round() as u64;
     let t0 = -(run_in_steps as f64) * s.dt;
@@ -169,7 +171,11 @@ pub fn run_model(
     for k in 1..=run_in_steps {
         it.step()?;
         if run_in_from.is_some_and(|f| k >= f) && k < run_in_steps {
-            it.expand();
+            if run_in_from == Some(k) {
+                it.expand_all();
+            } else {
+                it.expand();
+            }
             obs.run_in_step(k, run_in_steps, &it)
                 .map_err(RunError::Output)?;
         }
@@ -178,7 +184,11 @@ pub fn run_model(
     it.max_lift.iter_mut().for_each(|m| *m = f64::NEG_INFINITY);
     it.lifted_off.iter_mut().for_each(|l| *l = false);
     it.t = 0.0;
-    it.expand();
+    if run_in_from.is_some_and(|f| f < run_in_steps) {
+        it.expand();
+    } else {
+        it.expand_all();
+    }
     obs.step(0.0, &it).map_err(RunError::Output)?;
     obs.sample(0.0, &it).map_err(RunError::Output)?;
     for k in 1..=out_steps {
