@@ -711,8 +711,15 @@ impl Recorder {
         t: f64,
         value: &(impl serde::Serialize + ?Sized),
     ) -> Result<(), RecordError> {
-        let data = serde_json::to_vec(value).map_err(|e| self.invalid(format!("{topic}: {e}")))?;
-        self.write_raw(topic, schema_name, schema_json, t, &data)
+        // serialized into the recorder's buffer: no allocation per message
+        let mut data = std::mem::take(&mut self.buf);
+        data.clear();
+        let written = match serde_json::to_writer(&mut data, value) {
+            Ok(()) => self.write_raw(topic, schema_name, schema_json, t, &data),
+            Err(e) => Err(self.invalid(format!("{topic}: {e}"))),
+        };
+        self.buf = data;
+        written
     }
 
     fn write_raw(
