@@ -209,7 +209,8 @@ impl Recording<'_> {
         for (p, ped) in self.model.pedestals.iter().enumerate() {
             #[derive(serde::Serialize)]
             struct Edge {
-                edge: String,
+                /// serialized as "A" / "B"
+                edge: crate::config::Side,
                 lift: f64,
                 regime: Regime,
             }
@@ -227,7 +228,7 @@ impl Recording<'_> {
                     .enumerate()
                     .filter(|(_, e)| e.pedestal == p)
                     .map(|(k, e)| Edge {
-                        edge: format!("{:?}", e.side),
+                        edge: e.side,
                         lift: lifts[k],
                         regime: it.regimes()[k],
                     })
