@@ -8,11 +8,35 @@
 //!     cargo bench --bench case1            # 3 runs each
 //!     ROTORDAQ_BENCH_RUNS=5 cargo bench --bench case1
 //!     ROTORDAQ_BENCH_METHOD=modal cargo bench --bench case1   # one method
+//!
+//! The reference is the dense NumPy prototype of the same rig
+//! (`benches/python/prototype.py`: Newmark-beta at the same dt on the model
+//! exported here, `benches/support/model_json.rs`). It runs when Python
+//! with numpy is found (`ROTORDAQ_PYTHON`, else `.venv/bin/python`, else
+//! `python3`), interleaved with the rotordaq runs (before the first method
+//! and after each), `ROTORDAQ_BENCH_PROTO_STEPS` steps each (default 1e5,
+//! 1 s simulated); the bench prints its median steps/s and the ratio of
+//! each rotordaq run's steps/s to it.
+//!
+//!     ROTORDAQ_PYTHON=/work/scratch/venv/bin/python cargo bench --bench case1
+
+#[path = "support/model_json.rs"]
+mod model_json;
 
 use rotordaq::config::{LoadedRun, Method};
 use rotordaq::pipeline::{PipelineOptions, simulate_to_mcap};
 use rotordaq::solver::transient::run_trace;
+use std::path::{Path, PathBuf};
+use std::process::Command;
 use std::time::Instant;
+
+/// One measured rotordaq run: label, steps, median wall and CPU times, s.
+struct Measured {
+    label: String,
+    steps: u64,
+    wall: f64,
+    cpu: f64,
+}
 
 /// CPU time (user + system) of the calling thread, s: on a shared machine
 /// the wall time includes the time other processes held the core.
@@ -29,7 +53,7 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-fn bench(name: &str, method: Method, runs: usize) -> f64 {
+fn bench(name: &str, method: Method, runs: usize, out: &mut Vec<Measured>) -> f64 {
     let mut loaded = LoadedRun::embedded(name).expect("embedded config");
     loaded.run.solver.method = method;
     let mut walls = Vec::new();
@@ -47,13 +71,19 @@ fn bench(name: &str, method: Method, runs: usize) -> f64 {
         stats = s.stats;
     }
     let m = median(walls.clone());
+    let cpu = median(cpus);
     let name = format!("{name} {method:?}");
     println!(
-        "{name:<34} {steps} steps, {events} contact events: median {m:.3} s wall ({:.3e} steps/s), {:.3} s CPU, runs {:?}",
+        "{name:<34} {steps} steps, {events} contact events: median {m:.3} s wall ({:.3e} steps/s), {cpu:.3} s CPU, runs {:?}",
         steps as f64 / m,
-        median(cpus),
         walls.iter().map(|w| format!("{w:.3}")).collect::<Vec<_>>()
     );
+    out.push(Measured {
+        label: name.clone(),
+        steps,
+        wall: m,
+        cpu,
+    });
     println!(
         "{:<34} {} event sub-steps, {} factorizations, {} location fallbacks",
         "", stats.event_solves, stats.factorizations, stats.locate_fallbacks
@@ -63,30 +93,184 @@ fn bench(name: &str, method: Method, runs: usize) -> f64 {
 
 /// The same run acquired (7 channels: 4 proximity probes, a pedestal
 /// accelerometer, 2 keyphasors) and recorded to MCAP with ground truth.
-fn bench_recorded(name: &str, method: Method, runs: usize) -> f64 {
+fn bench_recorded(name: &str, method: Method, runs: usize, out: &mut Vec<Measured>) -> f64 {
     let mut loaded = LoadedRun::embedded(name).expect("embedded config");
     loaded.run.solver.method = method;
-    let out = std::env::temp_dir().join(format!("rotordaq-bench-{}.mcap", std::process::id()));
+    let path = std::env::temp_dir().join(format!("rotordaq-bench-{}.mcap", std::process::id()));
     let mut walls = Vec::new();
     let mut cpus = Vec::new();
     let mut bytes = 0;
+    let mut steps = 0;
     for _ in 0..runs {
         let (t, c) = (Instant::now(), thread_cpu());
-        let s = simulate_to_mcap(&loaded, &out, &PipelineOptions::default()).expect("recorded run");
+        let s =
+            simulate_to_mcap(&loaded, &path, &PipelineOptions::default()).expect("recorded run");
         walls.push(t.elapsed().as_secs_f64());
         cpus.push(thread_cpu() - c);
         bytes = s.record.bytes;
+        steps = s.run.steps;
     }
-    let _ = std::fs::remove_file(&out);
+    let _ = std::fs::remove_file(&path);
     let m = median(walls.clone());
+    let cpu = median(cpus);
+    let label = format!("{name} {method:?} recorded");
     println!(
-        "{:<34} recorded to MCAP ({:.1} MB): median {m:.3} s wall, {:.3} s CPU, runs {:?}",
+        "{:<34} recorded to MCAP ({:.1} MB): median {m:.3} s wall, {cpu:.3} s CPU, runs {:?}",
         format!("{name} {method:?}"),
         bytes as f64 / 1e6,
-        median(cpus),
         walls.iter().map(|w| format!("{w:.3}")).collect::<Vec<_>>()
     );
+    out.push(Measured {
+        label,
+        steps,
+        wall: m,
+        cpu,
+    });
     m
+}
+
+/// Python with numpy for the prototype: `ROTORDAQ_PYTHON`, else
+/// `.venv/bin/python` (in the crate), else `python3`.
+fn python_with_numpy() -> Result<PathBuf, String> {
+    let py = if let Ok(p) = std::env::var("ROTORDAQ_PYTHON") {
+        PathBuf::from(p)
+    } else {
+        let venv = Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python");
+        if venv.exists() {
+            venv
+        } else {
+            PathBuf::from("python3")
+        }
+    };
+    match Command::new(&py).args(["-c", "import numpy"]).output() {
+        Ok(o) if o.status.success() => Ok(py),
+        Ok(_) => Err(format!("{} has no numpy", py.display())),
+        Err(e) => Err(format!("{}: {e}", py.display())),
+    }
+}
+
+/// The NumPy prototype on an exported model.
+struct Prototype {
+    python: PathBuf,
+    dir: PathBuf,
+    steps: u64,
+    /// Wall and CPU time of the stepping loop of each run, s.
+    runs: Vec<(f64, f64)>,
+}
+
+impl Prototype {
+    /// Exports the loose case 1 and finds Python; `None` (with a notice
+    /// printed) when either fails.
+    fn new() -> Option<Prototype> {
+        let python = match python_with_numpy() {
+            Ok(p) => p,
+            Err(e) => {
+                println!(
+                    "NumPy prototype: skipped ({e}; set ROTORDAQ_PYTHON to a Python with numpy)"
+                );
+                return None;
+            }
+        };
+        let dir = std::env::temp_dir().join(format!("rotordaq-proto-{}", std::process::id()));
+        let exported = std::fs::create_dir_all(&dir)
+            .map_err(|e| e.to_string())
+            .and_then(|_| {
+                model_json::write_model_json("paper_case1_loose.toml", &dir.join("model.json"))
+            });
+        if let Err(e) = exported {
+            println!("NumPy prototype: skipped (exporting the model: {e})");
+            return None;
+        }
+        let steps = std::env::var("ROTORDAQ_BENCH_PROTO_STEPS")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(100_000);
+        Some(Prototype {
+            python,
+            dir,
+            steps,
+            runs: Vec::new(),
+        })
+    }
+
+    /// One run of the prototype; prints its figures.
+    fn run(&mut self) {
+        let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("benches/python/prototype.py");
+        let out = Command::new(&self.python)
+            .arg(&script)
+            .arg(self.dir.join("model.json"))
+            .args(["--steps", &self.steps.to_string()])
+            .env("OPENBLAS_NUM_THREADS", "1")
+            .env("OMP_NUM_THREADS", "1")
+            .env("MKL_NUM_THREADS", "1")
+            .output();
+        let text = match out {
+            Ok(o) if o.status.success() => String::from_utf8_lossy(&o.stdout).into_owned(),
+            Ok(o) => {
+                println!(
+                    "NumPy prototype failed: {}",
+                    String::from_utf8_lossy(&o.stderr).trim()
+                );
+                return;
+            }
+            Err(e) => {
+                println!("NumPy prototype failed: {e}");
+                return;
+            }
+        };
+        let result = text
+            .lines()
+            .find_map(|l| l.strip_prefix("RESULT "))
+            .and_then(|j| serde_json::from_str::<serde_json::Value>(j).ok());
+        let (Some(wall), Some(cpu)) = (
+            result.as_ref().and_then(|r| r["wall"].as_f64()),
+            result.as_ref().and_then(|r| r["cpu"].as_f64()),
+        ) else {
+            println!("NumPy prototype: no RESULT line in its output:\n{text}");
+            return;
+        };
+        let impacts = result.as_ref().and_then(|r| r["impacts"].as_u64());
+        println!(
+            "{:<34} {} steps, {} impacts: {wall:.3} s wall ({:.3e} steps/s), {cpu:.3} s CPU ({:.3e} steps/s)",
+            "NumPy prototype (loose, dense)",
+            self.steps,
+            impacts.unwrap_or(0),
+            self.steps as f64 / wall,
+            self.steps as f64 / cpu,
+        );
+        self.runs.push((wall, cpu));
+    }
+
+    /// The ratio of each rotordaq run's steps/s to the prototype's median.
+    fn report(&self, measured: &[Measured]) {
+        if self.runs.is_empty() {
+            return;
+        }
+        let wall = median(self.runs.iter().map(|r| r.0).collect());
+        let cpu = median(self.runs.iter().map(|r| r.1).collect());
+        let (pw, pc) = (self.steps as f64 / wall, self.steps as f64 / cpu);
+        println!(
+            "NumPy prototype: median of {} runs {pw:.3e} steps/s wall, {pc:.3e} steps/s CPU ({} steps, {wall:.3} s wall, {cpu:.3} s CPU)",
+            self.runs.len(),
+            self.steps
+        );
+        println!("rotordaq / prototype, steps per second (wall; CPU):");
+        for m in measured {
+            let (w, c) = (m.steps as f64 / m.wall, m.steps as f64 / m.cpu);
+            println!(
+                "  {:<42} {w:.3e} steps/s: {:.1}x wall; {:.1}x CPU",
+                m.label,
+                w / pw,
+                c / pc
+            );
+        }
+    }
+}
+
+impl Drop for Prototype {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
 }
 
 fn main() {
@@ -101,6 +285,11 @@ fn main() {
     println!("paper case 1, 10 s output + 1 s run-in, dt 1e-5 s, one core");
     // ROTORDAQ_BENCH_METHOD=newmark|modal runs one method only
     let only = std::env::var("ROTORDAQ_BENCH_METHOD").ok();
+    let mut proto = Prototype::new();
+    if let Some(p) = proto.as_mut() {
+        p.run();
+    }
+    let mut measured = Vec::new();
     for method in [Method::Newmark, Method::Modal] {
         if only
             .as_deref()
@@ -108,16 +297,22 @@ fn main() {
         {
             continue;
         }
-        let loose = bench("paper_case1_loose.toml", method, runs);
-        let normal = bench("paper_case1_normal.toml", method, runs);
+        let loose = bench("paper_case1_loose.toml", method, runs, &mut measured);
+        let normal = bench("paper_case1_normal.toml", method, runs, &mut measured);
         println!(
             "{method:?}: loose / normal wall-time ratio: {:.2}",
             loose / normal
         );
-        let recorded = bench_recorded("paper_case1_loose.toml", method, runs);
+        let recorded = bench_recorded("paper_case1_loose.toml", method, runs, &mut measured);
         println!(
             "{method:?}: recorded / simulation-only wall-time ratio (loose): {:.3}",
             recorded / loose
         );
+        if let Some(p) = proto.as_mut() {
+            p.run();
+        }
+    }
+    if let Some(p) = &proto {
+        p.report(&measured);
     }
 }
