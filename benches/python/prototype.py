@@ -53,6 +53,16 @@ What it simplifies, against rotordaq's Newmark path:
   after a 1 s run-in the equilibrium start still carries a start-up
   transient.
 
+The missing event location is not harmless on this rig: an edge that changes
+regime a fraction of a step late does work against the 3.9e10 N/m contact
+(of order k (v dt)^2 / 2, comparable to the pedestal's kinetic energy), so
+the loosened edge bounces more and higher than in rotordaq. Measured
+(2026-12-17, 1 s run-in + 0.5 s, last 0.5 s): node 13 x RMS 11.7 um
+(steady start 11.3 um) against rotordaq Newmark's 8.1 um (1.44x, 1.40x);
+about 5000 impacts against 903; max lift of the loosened edge 65 um (57 um)
+against 32 um, of the bolted edge 1.5 um against 0.08 um. Same order, so a
+fair cost reference, but not a substitute for the located events.
+
 Prints steps/s (wall and CPU time of the stepping loop only) and, last, a
 line `RESULT {json}` that the bench parses.
 """
