@@ -676,14 +676,15 @@ pub fn simulate_to_mcap(
     }
     let truth_stride =
         ((opts.truth_interval.unwrap_or(loaded.run.output.interval) / dt).round() as u64).max(1);
+    // designed once: the metadata describes the filter that runs
+    let decimator = Decimator::new(truth_stride, dt);
     if opts.truth {
-        let dec = Decimator::new(truth_stride, dt);
         for (topic, schema, filtered) in [
             ("/truth/nodes", TRUTH_NODES, true),
             ("/truth/pedestal", TRUTH_PEDESTAL, true),
             ("/truth/contacts", TRUTH_CONTACTS, false),
         ] {
-            let meta = truth_metadata(&dec, truth_stride, dt, filtered);
+            let meta = truth_metadata(&decimator, truth_stride, dt, filtered);
             rec.add_json_channel(topic, schema.name, schema.json, &meta)?;
         }
     }
@@ -701,7 +702,7 @@ pub fn simulate_to_mcap(
         nodes,
         model: &model,
         truth_stride,
-        decimator: Decimator::new(truth_stride, dt),
+        decimator,
         scratch: Vec::new(),
         decimated: Vec::new(),
         dt,
