@@ -13,6 +13,7 @@ pub mod peaks;
 pub mod spectrum;
 pub mod speed;
 pub mod synchronous;
+pub mod vectors;
 pub mod waterfall;
 pub mod waveform;
 pub mod window;

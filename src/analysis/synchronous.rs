@@ -92,6 +92,23 @@ pub fn order_track(
     keyphasor: &[f64],
     samples_per_rev: usize,
 ) -> Result<Vec<Vec<f64>>, AnalysisError> {
+    Ok(
+        order_track_indexed(values, fs, t0, keyphasor, samples_per_rev)?
+            .into_iter()
+            .map(|(_, row)| row)
+            .collect(),
+    )
+}
+
+/// Like [`order_track`], each revolution with the index `k` of its first
+/// keyphasor time (the revolution from `keyphasor[k]` to `keyphasor[k + 1]`).
+pub fn order_track_indexed(
+    values: &[f64],
+    fs: f64,
+    t0: f64,
+    keyphasor: &[f64],
+    samples_per_rev: usize,
+) -> Result<Vec<(usize, Vec<f64>)>, AnalysisError> {
     if !(fs > 0.0 && fs.is_finite() && t0.is_finite()) {
         return invalid("sampling rate must be positive and t0 finite");
     }
@@ -106,7 +123,7 @@ pub fn order_track(
     }
     let last = (values.len() - 1) as f64;
     let mut revs = Vec::new();
-    for w in keyphasor.windows(2) {
+    for (i, w) in keyphasor.windows(2).enumerate() {
         let (a, b) = (w[0], w[1]);
         if !(b > a) || !a.is_finite() || !b.is_finite() {
             continue;
@@ -123,7 +140,7 @@ pub fn order_track(
                 values[k] * (1.0 - u) + values[k + 1] * u
             })
             .collect();
-        revs.push(row);
+        revs.push((i, row));
     }
     Ok(revs)
 }

@@ -3,7 +3,9 @@
 use super::common::{CliResult, apply_speeds, load};
 use rotordaq::config::LoadedRun;
 use rotordaq::model::Model;
-use rotordaq::solver::modal::{CampbellPoint, Mode, complex_modes, track_modes};
+use rotordaq::solver::modal::{
+    CampbellPoint, Mode, campbell_criticals, complex_modes, track_modes,
+};
 use rotordaq::solver::{SpeedProfile, static_equilibrium, unbalance_response};
 use std::path::PathBuf;
 
@@ -164,11 +166,17 @@ pub fn campbell(args: CampbellArgs) -> CliResult {
         });
     }
     track_modes(&mut points, args.count);
+    // 1X of each shaft against the forward branches
+    let criticals: Vec<(String, Vec<_>)> = ratios
+        .iter()
+        .map(|(k, r)| (k.clone(), campbell_criticals(&points, *r, 1.0)))
+        .collect();
     if args.json {
         let out = serde_json::json!({
             "swept_shaft": reference,
             "speed_ratios": ratios.iter().map(|(k, r)| (k.clone(), *r)).collect::<std::collections::BTreeMap<_, _>>(),
             "points": points,
+            "critical_speeds": criticals.iter().map(|(k, c)| (format!("1X {k}"), c)).collect::<std::collections::BTreeMap<_, _>>(),
         });
         println!("{}", serde_json::to_string(&out)?);
     } else {
@@ -195,6 +203,22 @@ pub fn campbell(args: CampbellArgs) -> CliResult {
                 ));
             }
             println!("{line}");
+        }
+        if !args.csv {
+            println!(
+                "critical speeds (1X of a shaft crossing a forward branch; linear between the points above):"
+            );
+            for (k, cs) in &criticals {
+                for c in cs {
+                    println!(
+                        "  1X {k}: {reference} {:.1} rpm ({k} {:.1} rpm), mode {} at {:.3} Hz",
+                        c.swept_rpm,
+                        c.exciting_rpm,
+                        c.branch + 1,
+                        c.frequency_hz
+                    );
+                }
+            }
         }
     }
     Ok(())

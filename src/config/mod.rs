@@ -47,6 +47,10 @@ pub const EMBEDDED: &[(&str, &str)] = &[
         "paper_case1_runup.toml",
         include_str!("../../configs/paper_case1_runup.toml"),
     ),
+    (
+        "paper_case1_runup_normal.toml",
+        include_str!("../../configs/paper_case1_runup_normal.toml"),
+    ),
 ];
 
 /// The run used when no config is given: the paper's case 1, loose.

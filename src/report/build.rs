@@ -880,6 +880,20 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
             .map_or(0.0, |a| a.report.spectrum.resolution_hz);
     let subharmonic_tests =
         super::subharmonic::subharmonic_tests(rec, &shafts, &sync_channels, tol_hz);
+    let vector_channels: Vec<(&str, &str, &[f64], f64, f64)> = analysed
+        .iter()
+        .map(|a| {
+            let n = a.report.name.as_str();
+            (
+                n,
+                a.report.unit.as_str(),
+                a.values.as_slice(),
+                a.fs,
+                t0_of(n),
+            )
+        })
+        .collect();
+    let vectors = super::vectors::vector_reports(rec, &shafts, &vector_channels);
     let waterfall = super::waterfall::speed_variation(rec);
 
     let channels: Vec<ChannelReport> = analysed.into_iter().map(|a| a.report).collect();
@@ -892,6 +906,7 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
     Ok(Report {
         bearings: bearing_reports,
         subharmonic_tests,
+        vectors,
         waterfall,
         report_version: 1,
         file,

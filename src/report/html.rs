@@ -596,6 +596,7 @@ pub fn render_html(report: &Report, rec: &Recording) -> Result<String, String> {
     }
 
     subharmonic_section(&mut s, report);
+    super::bode::vector_section(&mut s, report);
     let fs_max = report
         .channels
         .iter()

@@ -2,10 +2,12 @@
 //! `schemas/report.schema.json`) and its terminal rendering. [`build`]
 //! computes it from a [`crate::recording::Recording`].
 
+pub mod bode;
 pub mod build;
 pub mod html;
 pub mod speeds;
 pub mod subharmonic;
+pub mod vectors;
 pub mod waterfall;
 
 use crate::analysis::Spectrum;
@@ -33,6 +35,9 @@ pub struct Report {
     /// Keyphasor-synchronous tests of period 2 and 3 per shaft and channel
     /// (empty without keyphasor events).
     pub subharmonic_tests: Vec<subharmonic::SubharmonicTestReport>,
+    /// Filtered 1X and 2X vectors (amplitude, phase lag) per shaft with
+    /// keyphasor events and channel, with the Bode critical speeds.
+    pub vectors: Vec<vectors::VectorReport>,
     /// Speed variation seen in the keyphasor events; `Some` when it is
     /// large enough for the HTML report to draw a waterfall.
     pub waterfall: Option<waterfall::SpeedVariation>,
@@ -631,6 +636,49 @@ impl Report {
             let _ = writeln!(s, "\nsubharmonic tests (keyphasor-synchronous)");
             for t in &self.subharmonic_tests {
                 let _ = writeln!(s, "  {}", t.text);
+            }
+        }
+        if !self.vectors.is_empty() {
+            let _ = writeln!(
+                s,
+                "\nfiltered vectors (0-pk, phase lag from the keyphasor to the positive peak, deg; \
+                 delay removed)"
+            );
+            for v in &self.vectors {
+                let speed = if vectors::is_transient(v) {
+                    format!("{:.0}-{:.0} rpm", v.rpm_range[0], v.rpm_range[1])
+                } else {
+                    format!("{:.0} rpm", 0.5 * (v.rpm_range[0] + v.rpm_range[1]))
+                };
+                let _ = writeln!(
+                    s,
+                    "  {:<12} {:<4} {:>11.4e} {:<6} {:>6.1} deg  scatter {:>5.1} %  {} blocks, {}, delay {:.1} us ({})",
+                    v.channel,
+                    v.order,
+                    v.amplitude,
+                    v.unit,
+                    v.phase_deg,
+                    100.0 * v.scatter,
+                    v.blocks.len(),
+                    speed,
+                    1e6 * v.delay_s,
+                    v.delay_source
+                );
+                for c in &v.criticals {
+                    let _ = writeln!(
+                        s,
+                        "      critical speed {:.0} rpm ({}): peak {:.4e} {}, half-power {:.0}-{:.0} rpm, \
+                         amplification factor {:.1}, phase change {:.0} deg",
+                        c.rpm,
+                        v.shaft,
+                        c.amplitude,
+                        v.unit,
+                        c.half_power_rpm[0],
+                        c.half_power_rpm[1],
+                        c.amplification_factor,
+                        c.phase_change_deg
+                    );
+                }
             }
         }
         if let Some(w) = &self.waterfall {

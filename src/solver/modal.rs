@@ -213,6 +213,57 @@ pub struct CampbellPoint {
     pub modes: Vec<Mode>,
 }
 
+/// A critical speed read off a Campbell diagram: where the line of an
+/// excitation of `order` times a shaft's speed crosses a forward-whirl
+/// branch.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct CampbellCritical {
+    /// Branch index (after [`track_modes`]).
+    pub branch: usize,
+    /// Speed of the swept shaft at the crossing, rpm.
+    pub swept_rpm: f64,
+    /// Speed of the exciting shaft there, rpm (`ratio * swept_rpm`).
+    pub exciting_rpm: f64,
+    /// Damped natural frequency at the crossing, Hz.
+    pub frequency_hz: f64,
+}
+
+/// Crossings of the excitation line `f = order * ratio * rpm / 60` (the
+/// exciting shaft turning at `ratio` times the swept one) with the forward
+/// branches of tracked Campbell `points` (speeds increasing), by linear
+/// interpolation between points: the critical speeds a synchronous
+/// (unbalance, `order` 1) or harmonic excitation meets.
+pub fn campbell_criticals(
+    points: &[CampbellPoint],
+    ratio: f64,
+    order: f64,
+) -> Vec<CampbellCritical> {
+    let mut out = Vec::new();
+    for w in points.windows(2) {
+        let (a, b) = (&w[0], &w[1]);
+        for (j, (ma, mb)) in a.modes.iter().zip(&b.modes).enumerate() {
+            if ma.whirl != Whirl::Forward || mb.whirl != Whirl::Forward {
+                continue;
+            }
+            let line = |rpm: f64| order * ratio * rpm / 60.0;
+            let ga = ma.frequency_hz - line(a.speed_rpm);
+            let gb = mb.frequency_hz - line(b.speed_rpm);
+            if ga == 0.0 || ga * gb < 0.0 {
+                let u = ga / (ga - gb);
+                let rpm = a.speed_rpm + u * (b.speed_rpm - a.speed_rpm);
+                out.push(CampbellCritical {
+                    branch: j,
+                    swept_rpm: rpm,
+                    exciting_rpm: ratio * rpm,
+                    frequency_hz: ma.frequency_hz + u * (mb.frequency_hz - ma.frequency_hz),
+                });
+            }
+        }
+    }
+    out.sort_by(|x, y| x.swept_rpm.total_cmp(&y.swept_rpm));
+    out
+}
+
 /// Tracks modes across successive speed points by the modal assurance criterion (MAC) of
 /// shapes, so that mode index j of every point is the same physical branch.
 ///

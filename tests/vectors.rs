@@ -1,0 +1,216 @@
+//! Filtered vectors and the Bode critical speeds of `rotordaq analyze`
+//! against the model (issue 16): the 1X phase a probe's channel gives,
+//! with the stated filter delay removed, is the phase of the simulated
+//! displacement (the ground truth, which has no delay) within 2 degrees;
+//! the critical speeds the shipped slow run-up shows in its Bode plots are
+//! the Campbell diagram's within 2 %.
+
+use rotordaq::analysis::vectors::{VectorOptions, block_revs_for, filtered_vectors, wrap_deg};
+use rotordaq::config::{LoadedRun, Method};
+use rotordaq::model::Model;
+use rotordaq::pipeline::{PipelineOptions, simulate_to_mcap};
+use rotordaq::recording::Recording;
+use rotordaq::report::{AnalyzeOptions, analyze};
+use rotordaq::solver::modal::{CampbellPoint, campbell_criticals, complex_modes, track_modes};
+use rotordaq::solver::{SpeedProfile, static_equilibrium};
+use std::path::PathBuf;
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("rotordaq-vec-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d.join(name)
+}
+
+/// Paper case 1, normal: the probes' 1X1 and 1X2 vectors against the
+/// ground truth's at nodes 13 and 14, through the same keyphasor events,
+/// wherever the line is 0.1 um or more (the outer shaft's 1X at node 13 is
+/// 5 nm, below the ADC step of 0.04 um). The probe
+/// at angle a reads `x cos a + y sin a`; its anti-alias filter delays it by
+/// 318 us (8.0 deg of 1X1 at 4200 rpm, 10.3 deg of 1X2), which the report
+/// removes with the delay the log's `daq` metadata states.
+#[test]
+fn probe_phase_is_the_simulated_phase_once_the_filter_delay_is_removed() {
+    let mut l = LoadedRun::embedded("paper_case1_normal.toml").unwrap();
+    l.run.solver.duration = 3.0;
+    l.run.solver.method = Method::Modal;
+    l.revalidate().unwrap();
+    let out = tmp("normal.mcap");
+    simulate_to_mcap(&l, &out, &PipelineOptions::default()).unwrap();
+    let rec = Recording::open(&out).unwrap();
+    let report = analyze(&rec, &AnalyzeOptions::default()).unwrap();
+    // the truth at nodes 13 and 14, 10 kS/s
+    let nodes = rec.json_messages("/truth/nodes").unwrap();
+    let series = |node: u32, axis: &str| -> Vec<f64> {
+        nodes
+            .iter()
+            .map(|(_, m)| {
+                let n = m["nodes"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .find(|n| n["node"] == node)
+                    .unwrap();
+                n[axis].as_f64().unwrap()
+            })
+            .collect()
+    };
+    let t0 = nodes[0].1["time"].as_f64().unwrap();
+    let fs = 1.0 / (nodes[1].1["time"].as_f64().unwrap() - t0);
+    let mut checked = 0;
+    for (shaft, other) in [("inner", "outer"), ("outer", "inner")] {
+        let mut kp: Vec<f64> = rec.keyphasor_events()[shaft]
+            .iter()
+            .map(|e| e.at())
+            .collect();
+        kp.sort_by(f64::total_cmp);
+        let speed = |s: &str| {
+            report
+                .speeds
+                .shafts
+                .iter()
+                .find(|x| x.name == s)
+                .unwrap()
+                .rpm
+        };
+        let (block_revs, _) = block_revs_for(&[speed(other) / speed(shaft)]);
+        let o = VectorOptions {
+            block_revs,
+            ..VectorOptions::default()
+        };
+        for (ch, node, angle) in [
+            ("prox13x", 13, 0f64),
+            ("prox13y", 13, 90.0),
+            ("prox14x", 14, 0.0),
+            ("prox14y", 14, 90.0),
+        ] {
+            let (c, s) = (angle.to_radians().cos(), angle.to_radians().sin());
+            let truth: Vec<f64> = series(node, "x")
+                .iter()
+                .zip(&series(node, "y"))
+                .map(|(x, y)| c * x + s * y)
+                .collect();
+            let tv = filtered_vectors(&truth, fs, t0, &kp, 0.0, &o).unwrap();
+            let (ta, tp, _) = rotordaq::analysis::vectors::mean_vector(&tv[0].points).unwrap();
+            if ta < 1e-7 {
+                continue;
+            }
+            let v = report
+                .vectors
+                .iter()
+                .find(|v| v.channel == ch && v.shaft == shaft && v.n == 1)
+                .unwrap();
+            assert_eq!(v.delay_source, "daq metadata");
+            assert!((v.delay_s - 318e-6).abs() < 5e-6, "{}", v.delay_s);
+            let dp = wrap_deg(v.phase_deg - tp + 180.0) - 180.0;
+            eprintln!(
+                "{ch} 1X {shaft}: probe {:.4e} m at {:.2} deg, truth {ta:.4e} m at {tp:.2} deg \
+                 (difference {dp:.2} deg, delay {:.1} us removed)",
+                v.amplitude,
+                v.phase_deg,
+                v.delay_s * 1e6
+            );
+            assert!(dp.abs() < 2.0, "{ch} {shaft}: {dp} deg");
+            assert!((v.amplitude / ta - 1.0).abs() < 0.01, "{ch} {shaft}");
+            // without the delay removed, the phase is off by n Omega delay
+            let lag = (360.0 * speed(shaft) / 60.0 * v.delay_s).abs();
+            assert!(lag > 7.0, "{lag}");
+            checked += 1;
+        }
+    }
+    assert!(checked >= 5, "{checked} lines of 0.1 um or more");
+    let _ = std::fs::remove_file(&out);
+}
+
+/// Campbell diagram of `l`'s rig (static equilibrium, the run's speed
+/// ratio) with `inner` swept over `rpms`.
+fn campbell(l: &LoadedRun, rpms: &[f64]) -> (Vec<CampbellPoint>, f64) {
+    let model = Model::build(&l.rig, l.run.fault.as_ref()).unwrap();
+    let eq = static_equilibrium(&model).unwrap();
+    let k = model.stiffness_in(&eq.regimes);
+    let ratio = l.run.speeds["outer"] / l.run.speeds["inner"];
+    let mut points = Vec::new();
+    for &rpm in rpms {
+        let mut run = l.run.clone();
+        run.speeds.insert("inner".into(), rpm);
+        run.speeds.insert("outer".into(), rpm * ratio);
+        run.speed_ramps.clear();
+        let omegas = SpeedProfile::from_run(&run, &model).omegas(0.0);
+        let c = model.damping_at(&omegas);
+        points.push(CampbellPoint {
+            speed_rpm: rpm,
+            modes: complex_modes(&model.mass, &c, &k, &model.whirl_pairs()).unwrap(),
+        });
+    }
+    track_modes(&mut points, 6);
+    (points, ratio)
+}
+
+/// The shipped slow run-up (`configs/paper_case1_runup_normal.toml`,
+/// 110 rpm/s): every probe's 1X Bode plot of each shaft shows one critical
+/// speed between the run's limits, within 2 % of where that shaft's 1X
+/// line crosses the Campbell diagram's forward branch, and with the phase
+/// lag growing through it by 60 to 140 deg across the half-power band (90
+/// for one mode).
+#[test]
+fn runup_bode_critical_speeds_agree_with_the_campbell_diagram() {
+    let l = LoadedRun::embedded("paper_case1_runup_normal.toml").unwrap();
+    let rpms: Vec<f64> = (0..=40).map(|i| 1800.0 + 40.0 * i as f64).collect();
+    let (points, ratio) = campbell(&l, &rpms);
+    let inner = campbell_criticals(&points, 1.0, 1.0);
+    let outer = campbell_criticals(&points, ratio, 1.0);
+    assert_eq!((inner.len(), outer.len()), (1, 1), "{inner:?} {outer:?}");
+    let want = [
+        ("inner", inner[0].swept_rpm),
+        ("outer", outer[0].exciting_rpm),
+    ];
+    let out = tmp("runup.mcap");
+    let opts = PipelineOptions {
+        truth: false,
+        ..PipelineOptions::default()
+    };
+    simulate_to_mcap(&l, &out, &opts).unwrap();
+    let rec = Recording::open(&out).unwrap();
+    let report = analyze(&rec, &AnalyzeOptions::default()).unwrap();
+    let mut checked = 0;
+    for v in report
+        .vectors
+        .iter()
+        .filter(|v| v.n == 1 && v.channel.starts_with("prox"))
+    {
+        let &(_, w) = want.iter().find(|(s, _)| *s == v.shaft).unwrap();
+        assert!(rotordaq::report::vectors::is_transient(v), "{}", v.channel);
+        assert_eq!(
+            v.criticals.len(),
+            1,
+            "{} {}: {:?}",
+            v.channel,
+            v.order,
+            v.criticals
+        );
+        let c = &v.criticals[0];
+        eprintln!(
+            "{} {}: Bode {:.0} rpm, Campbell {w:.0} rpm ({:+.2} %), AF {:.1}, phase {:.0} deg",
+            v.channel,
+            v.order,
+            c.rpm,
+            100.0 * (c.rpm / w - 1.0),
+            c.amplification_factor,
+            c.phase_change_deg
+        );
+        assert!(
+            (c.rpm / w - 1.0).abs() < 0.02,
+            "{} {}: {c:?} vs {w}",
+            v.channel,
+            v.order
+        );
+        assert!(
+            (60.0..140.0).contains(&c.phase_change_deg),
+            "{} {}: {c:?}",
+            v.channel,
+            v.order
+        );
+        checked += 1;
+    }
+    assert_eq!(checked, 8, "4 probes x 2 shafts");
+    let _ = std::fs::remove_file(&out);
+}
