@@ -35,11 +35,17 @@ pub struct VectorReport {
     pub scatter: f64,
     /// Speed range of the blocks, rpm.
     pub rpm_range: [f64; 2],
-    /// One vector per block of [`VectorOptions::block_revs`] revolutions.
+    /// One vector per block of [`VectorOptions::block_revs`] revolutions
+    /// (run-ups and coast-downs: every block computed; steady speed: at
+    /// most [`STEADY_BLOCKS`] of them, evenly spaced, the mean still over
+    /// all).
     pub blocks: Vec<VectorPoint>,
     /// Resonances in the Bode plot (run-ups and coast-downs).
     pub criticals: Vec<BodeCritical>,
 }
+
+/// Blocks listed per series at steady speed.
+pub const STEADY_BLOCKS: usize = 40;
 
 /// Blocks per series, about: the hop between blocks grows beyond the
 /// default 3 revolutions on long records.
@@ -117,6 +123,13 @@ pub fn vector_reports(
                 let (lo, hi) = ov.points.iter().fold((f64::INFINITY, 0.0f64), |(l, h), p| {
                     (l.min(p.rpm), h.max(p.rpm))
                 });
+                let criticals = bode_criticals(&ov.points, o.block_revs.div_ceil(o.hop_revs));
+                let mut blocks = ov.points;
+                let transient = hi >= 1.1 * lo && blocks.len() >= 5;
+                if !transient && blocks.len() > STEADY_BLOCKS {
+                    let step = blocks.len().div_ceil(STEADY_BLOCKS);
+                    blocks = blocks.into_iter().step_by(step).collect();
+                }
                 out.push(VectorReport {
                     channel: name.to_string(),
                     shaft: s.name.clone(),
@@ -129,8 +142,8 @@ pub fn vector_reports(
                     phase_deg,
                     scatter,
                     rpm_range: [lo, hi],
-                    criticals: bode_criticals(&ov.points, o.block_revs.div_ceil(o.hop_revs)),
-                    blocks: ov.points,
+                    criticals,
+                    blocks,
                 });
             }
         }
@@ -141,4 +154,14 @@ pub fn vector_reports(
 /// Whether the vectors span a speed range worth a Bode and polar plot (10 %).
 pub fn is_transient(v: &VectorReport) -> bool {
     v.rpm_range[1] >= 1.1 * v.rpm_range[0] && v.blocks.len() >= 5
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn steady_series_list_a_few_blocks() {
+        let n = 230usize;
+        let step = n.div_ceil(super::STEADY_BLOCKS);
+        assert!((0..n).step_by(step).count() <= super::STEADY_BLOCKS);
+    }
 }
