@@ -76,6 +76,53 @@ fn campbell_branches_diverge_with_speed() {
     );
 }
 
+/// `campbell --html` writes the diagram as a page: one SVG, and the
+/// critical speeds of the shipped run-up's rig in its table (the inner
+/// shaft's 1X crossing the first forward branch near 2658 rpm, the
+/// outer's near 2620 rpm of the outer shaft, as `tests/vectors.rs` finds
+/// them in the Bode plots).
+#[test]
+fn campbell_html_page_marks_the_critical_speeds() {
+    let out = std::env::temp_dir().join(format!("rotordaq-campbell-{}.html", std::process::id()));
+    let (ok, text, err) = run(&[
+        "campbell",
+        "--config",
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/configs/paper_case1_runup_normal.toml"
+        ),
+        "--from",
+        "1800",
+        "--to",
+        "3400",
+        "--steps",
+        "33",
+        "--count",
+        "6",
+        "--html",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let page = std::fs::read_to_string(&out).unwrap();
+    let _ = std::fs::remove_file(&out);
+    assert_eq!(page.matches("<svg").count(), 1);
+    for (shaft, rpm) in [("inner", 2658.0), ("outer", 2620.0)] {
+        let row = page
+            .split("<tr>")
+            .find(|r| r.starts_with(&format!("<td>1X {shaft}</td>")))
+            .unwrap_or_else(|| panic!("no 1X {shaft} row"));
+        let v: f64 = row
+            .split("<td class=\"n\">")
+            .nth(1)
+            .and_then(|c| c.split('<').next())
+            .unwrap()
+            .parse()
+            .unwrap();
+        assert!((v / rpm - 1.0).abs() < 2e-3, "{shaft}: {v}");
+        assert!(text.contains(&format!("1X {shaft}:")), "{text}");
+    }
+}
+
 /// The unbalance response is largest near the disks and grows with the
 /// square of speed well below the first critical speed.
 #[test]

@@ -11,8 +11,7 @@ use rotordaq::model::Model;
 use rotordaq::pipeline::{PipelineOptions, simulate_to_mcap};
 use rotordaq::recording::Recording;
 use rotordaq::report::{AnalyzeOptions, analyze};
-use rotordaq::solver::modal::{CampbellPoint, campbell_criticals, complex_modes, track_modes};
-use rotordaq::solver::{SpeedProfile, static_equilibrium};
+use rotordaq::solver::modal::{CampbellSweep, campbell_criticals};
 use std::path::PathBuf;
 
 fn tmp(name: &str) -> PathBuf {
@@ -121,30 +120,6 @@ fn probe_phase_is_the_simulated_phase_once_the_filter_delay_is_removed() {
     let _ = std::fs::remove_file(&out);
 }
 
-/// Campbell diagram of `l`'s rig (static equilibrium, the run's speed
-/// ratio) with `inner` swept over `rpms`.
-fn campbell(l: &LoadedRun, rpms: &[f64]) -> (Vec<CampbellPoint>, f64) {
-    let model = Model::build(&l.rig, l.run.fault.as_ref()).unwrap();
-    let eq = static_equilibrium(&model).unwrap();
-    let k = model.stiffness_in(&eq.regimes);
-    let ratio = l.run.speeds["outer"] / l.run.speeds["inner"];
-    let mut points = Vec::new();
-    for &rpm in rpms {
-        let mut run = l.run.clone();
-        run.speeds.insert("inner".into(), rpm);
-        run.speeds.insert("outer".into(), rpm * ratio);
-        run.speed_ramps.clear();
-        let omegas = SpeedProfile::from_run(&run, &model).omegas(0.0);
-        let c = model.damping_at(&omegas);
-        points.push(CampbellPoint {
-            speed_rpm: rpm,
-            modes: complex_modes(&model.mass, &c, &k, &model.whirl_pairs()).unwrap(),
-        });
-    }
-    track_modes(&mut points, 6);
-    (points, ratio)
-}
-
 /// The shipped slow run-up (`configs/paper_case1_runup_normal.toml`,
 /// 110 rpm/s): every probe's 1X Bode plot of each shaft shows one critical
 /// speed between the run's limits, within 2 % of where that shaft's 1X
@@ -155,9 +130,11 @@ fn campbell(l: &LoadedRun, rpms: &[f64]) -> (Vec<CampbellPoint>, f64) {
 fn runup_bode_critical_speeds_agree_with_the_campbell_diagram() {
     let l = LoadedRun::embedded("paper_case1_runup_normal.toml").unwrap();
     let rpms: Vec<f64> = (0..=40).map(|i| 1800.0 + 40.0 * i as f64).collect();
-    let (points, ratio) = campbell(&l, &rpms);
-    let inner = campbell_criticals(&points, 1.0, 1.0);
-    let outer = campbell_criticals(&points, ratio, 1.0);
+    let model = Model::build(&l.rig, l.run.fault.as_ref()).unwrap();
+    let sweep = CampbellSweep::new(&model, &l.run, "inner", &rpms, 6).unwrap();
+    let ratio = l.run.speeds["outer"] / l.run.speeds["inner"];
+    let inner = campbell_criticals(&sweep.points, 1.0, 1.0);
+    let outer = campbell_criticals(&sweep.points, ratio, 1.0);
     assert_eq!((inner.len(), outer.len()), (1, 1), "{inner:?} {outer:?}");
     let want = [
         ("inner", inner[0].swept_rpm),
@@ -212,5 +189,17 @@ fn runup_bode_critical_speeds_agree_with_the_campbell_diagram() {
         checked += 1;
     }
     assert_eq!(checked, 8, "4 probes x 2 shafts");
+    // the report makes the same comparison from the log's own rig and run
+    let m = report.model_criticals.as_ref().expect("a simulated run-up");
+    for (shaft, w) in want {
+        let p = m.predicted.iter().find(|p| p.shaft == shaft).unwrap();
+        assert!((p.rpm / w - 1.0).abs() < 2e-3, "{shaft}: {} vs {w}", p.rpm);
+    }
+    assert!(m.comparisons.len() >= 8, "{:?}", m.comparisons);
+    assert!(
+        m.comparisons.iter().all(|c| c.deviation_pct.abs() < 2.0),
+        "{:?}",
+        m.comparisons
+    );
     let _ = std::fs::remove_file(&out);
 }

@@ -229,6 +229,43 @@ pub fn mean_vector(points: &[VectorPoint]) -> Option<(f64, f64, f64)> {
     Some((amp, wrap_deg((-mi.atan2(mr)).to_degrees()), scatter))
 }
 
+/// Slow-roll compensation: the complex mean of the `points` whose speed is
+/// within `[lo, hi]` rpm (the runout, electrical and mechanical, that the
+/// probe sees when the rotor turns too slowly to respond dynamically) is
+/// subtracted from every point. Returns the compensated points and the
+/// subtracted vector as (amplitude, phase lag deg, blocks averaged), or
+/// `None` when no point lies in the range.
+pub fn slow_roll_compensate(
+    points: &[VectorPoint],
+    lo: f64,
+    hi: f64,
+) -> Option<(Vec<VectorPoint>, (f64, f64, usize))> {
+    let inside: Vec<VectorPoint> = points
+        .iter()
+        .copied()
+        .filter(|p| p.rpm >= lo && p.rpm <= hi)
+        .collect();
+    let (a, ph, _) = mean_vector(&inside)?;
+    let z = |amp: f64, deg: f64| {
+        let r = -deg.to_radians();
+        (amp * r.cos(), amp * r.sin())
+    };
+    let sr = z(a, ph);
+    let out = points
+        .iter()
+        .map(|p| {
+            let q = z(p.amplitude, p.phase_deg);
+            let (re, im) = (q.0 - sr.0, q.1 - sr.1);
+            VectorPoint {
+                amplitude: re.hypot(im),
+                phase_deg: wrap_deg((-im.atan2(re)).to_degrees()),
+                ..*p
+            }
+        })
+        .collect();
+    Some((out, (a, ph, inside.len())))
+}
+
 /// A resonance seen in one channel's Bode plot.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct BodeCritical {
@@ -526,6 +563,77 @@ mod tests {
             })
             .collect();
         assert!(bode_criticals(&noise, 1).is_empty());
+    }
+
+    #[test]
+    fn slow_roll_compensation_removes_a_constant_runout_vector() {
+        let (nc, z) = (2650.0, 0.05);
+        let sdof = |rpm: f64| {
+            let r = rpm / nc;
+            let a = r * r / ((1.0 - r * r).powi(2) + (2.0 * z * r).powi(2)).sqrt();
+            (a, (2.0 * z * r).atan2(1.0 - r * r).to_degrees())
+        };
+        // runout 0.3 at 200 deg lag, constant with speed
+        let run = (
+            0.3 * (-200f64).to_radians().cos(),
+            0.3 * (-200f64).to_radians().sin(),
+        );
+        let pts: Vec<VectorPoint> = (0..200)
+            .map(|i| {
+                let rpm = 300.0 + 15.0 * i as f64;
+                let (a, d) = sdof(rpm);
+                let (re, im) = (
+                    a * (-d).to_radians().cos() + run.0,
+                    a * (-d).to_radians().sin() + run.1,
+                );
+                VectorPoint {
+                    time: i as f64,
+                    rpm,
+                    amplitude: re.hypot(im),
+                    phase_deg: wrap_deg((-im.atan2(re)).to_degrees()),
+                }
+            })
+            .collect();
+        let (c, (a, ph, n)) = slow_roll_compensate(&pts, 300.0, 500.0).expect("points in range");
+        assert_eq!(n, 14);
+        // the slow-roll vector is the runout plus the (small, r^2) response
+        // there, which the compensation then takes off every point too
+        let cz = |rpm: f64| {
+            let (a, d) = sdof(rpm);
+            (a * (-d).to_radians().cos(), a * (-d).to_radians().sin())
+        };
+        let m = pts[..14]
+            .iter()
+            .map(|p| cz(p.rpm))
+            .fold((0.0, 0.0), |s, z| (s.0 + z.0 / 14.0, s.1 + z.1 / 14.0));
+        let sr = (run.0 + m.0, run.1 + m.1);
+        assert!((a - sr.0.hypot(sr.1)).abs() < 1e-12, "{a}");
+        assert!(
+            (ph - wrap_deg((-sr.1.atan2(sr.0)).to_degrees())).abs() < 1e-9,
+            "{ph}"
+        );
+        assert!(
+            (a - 0.3).abs() < 0.03 && (ph - 200.0).abs() < 2.0,
+            "{a} {ph}"
+        );
+        for (p, q) in c.iter().zip(&pts) {
+            let z = cz(q.rpm);
+            let want = (z.0 - m.0).hypot(z.1 - m.1);
+            assert!(
+                (p.amplitude - want).abs() < 1e-9,
+                "{} {} vs {want}",
+                p.rpm,
+                p.amplitude
+            );
+        }
+        // at the critical the compensated amplitude is the response's within
+        // the slow-roll response (2 %)
+        let k = pts
+            .iter()
+            .position(|p| p.rpm >= 2650.0)
+            .expect("passes 2650");
+        assert!((c[k].amplitude / sdof(pts[k].rpm).0 - 1.0).abs() < 0.03);
+        assert!(slow_roll_compensate(&pts, 10.0, 20.0).is_none());
     }
 
     #[test]

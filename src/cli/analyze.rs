@@ -3,7 +3,7 @@
 
 use rotordaq::diagnosis::DiagnosisConfig;
 use rotordaq::recording::Recording;
-use rotordaq::report::{AnalyzeOptions, analyze, parse_speeds};
+use rotordaq::report::{AnalyzeOptions, analyze, parse_slow_roll, parse_speeds};
 use std::path::PathBuf;
 
 /// Arguments of `analyze`.
@@ -36,6 +36,11 @@ pub struct Args {
     /// The report is the same for any number.
     #[arg(long, default_value_t = 0)]
     threads: usize,
+    /// Slow-roll compensation, LO-HI in rpm (e.g. 300-600): the mean 1X and
+    /// 2X vectors of the blocks in that speed range (each shaft's own rpm)
+    /// are subtracted from the filtered vectors (runout removed).
+    #[arg(long = "slow-roll", value_name = "RPM-RANGE")]
+    slow_roll: Option<String>,
 }
 
 /// Runs `analyze`.
@@ -59,6 +64,7 @@ pub fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     for s in &args.speeds {
         speeds.extend(parse_speeds(s)?);
     }
+    let slow_roll = args.slow_roll.as_deref().map(parse_slow_roll).transpose()?;
     let rec = Recording::open(&args.file)?;
     for w in &rec.warnings {
         eprintln!("warning: {}: {w}", args.file.display());
@@ -75,6 +81,7 @@ pub fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         config,
         baseline: None,
         threads: args.threads,
+        slow_roll,
     };
     if let Some(b) = &args.baseline {
         let brec = Recording::open(b)?;

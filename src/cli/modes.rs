@@ -3,9 +3,7 @@
 use super::common::{CliResult, apply_speeds, load};
 use rotordaq::config::LoadedRun;
 use rotordaq::model::Model;
-use rotordaq::solver::modal::{
-    CampbellPoint, Mode, campbell_criticals, complex_modes, track_modes,
-};
+use rotordaq::solver::modal::{CampbellSweep, Mode, complex_modes};
 use rotordaq::solver::{SpeedProfile, static_equilibrium, unbalance_response};
 use std::path::PathBuf;
 
@@ -53,6 +51,10 @@ pub struct CampbellArgs {
     /// CSV output.
     #[arg(long)]
     csv: bool,
+    /// Also write the diagram as a self-contained HTML page (SVG plot and
+    /// the critical speeds) to this file.
+    #[arg(long)]
+    html: Option<PathBuf>,
 }
 
 /// Arguments of `unbalance-response`.
@@ -134,43 +136,30 @@ pub fn modes(args: ModesArgs) -> CliResult {
 
 /// Runs `campbell`.
 pub fn campbell(args: CampbellArgs) -> CliResult {
-    let mut loaded = load(&args.config)?;
+    let loaded = load(&args.config)?;
     let model = Model::build(&loaded.rig, loaded.run.fault.as_ref())?;
     let reference = args
         .shaft
         .clone()
         .unwrap_or_else(|| model.shafts[0].clone());
-    let ref_rpm = *loaded
-        .run
-        .speeds
-        .get(&reference)
-        .ok_or_else(|| format!("--shaft `{reference}`: no such shaft"))?;
+    if !loaded.run.speeds.contains_key(&reference) {
+        return Err(format!("--shaft `{reference}`: no such shaft").into());
+    }
     if args.steps < 2 || !(args.to > args.from) {
         return Err("campbell: need --steps >= 2 and --to > --from".into());
     }
-    let ratios: Vec<(String, f64)> = loaded
-        .run
-        .speeds
-        .iter()
-        .map(|(k, v)| (k.clone(), if ref_rpm != 0.0 { v / ref_rpm } else { 1.0 }))
+    let rpms: Vec<f64> = (0..args.steps)
+        .map(|i| args.from + (args.to - args.from) * i as f64 / (args.steps - 1) as f64)
         .collect();
-    let mut points = Vec::new();
-    for i in 0..args.steps {
-        let rpm = args.from + (args.to - args.from) * i as f64 / (args.steps - 1) as f64;
-        for (k, r) in &ratios {
-            loaded.run.speeds.insert(k.clone(), rpm * r);
-        }
-        points.push(CampbellPoint {
-            speed_rpm: rpm,
-            modes: modes_of(&loaded, &model)?,
-        });
+    let sweep = CampbellSweep::new(&model, &loaded.run, &reference, &rpms, args.count)
+        .map_err(|e| e.to_string())?;
+    if let Some(out) = &args.html {
+        let page = rotordaq::report::campbell::campbell_html(&sweep, &loaded.rig.name);
+        std::fs::write(out, page).map_err(|e| format!("{}: {e}", out.display()))?;
     }
-    track_modes(&mut points, args.count);
+    let (ratios, points) = (&sweep.ratios, &sweep.points);
     // 1X of each shaft against the forward branches
-    let criticals: Vec<(String, Vec<_>)> = ratios
-        .iter()
-        .map(|(k, r)| (k.clone(), campbell_criticals(&points, *r, 1.0)))
-        .collect();
+    let criticals = sweep.criticals_1x();
     if args.json {
         let out = serde_json::json!({
             "swept_shaft": reference,
@@ -193,7 +182,7 @@ pub fn campbell(args: CampbellArgs) -> CliResult {
             );
             println!("{head}");
         }
-        for p in &points {
+        for p in points {
             let mut line = format!("{:.1}", p.speed_rpm);
             for m in &p.modes {
                 line.push_str(&format!(

@@ -449,6 +449,7 @@ pub fn compare(
             config: opts.config.clone(),
             baseline: None,
             threads: 0,
+            slow_roll: None,
         },
     )
     .map_err(|e| format!("log A: {e}"))?;
@@ -460,6 +461,7 @@ pub fn compare(
             config: opts.config.clone(),
             baseline: None,
             threads: 0,
+            slow_roll: None,
         },
     )
     .map_err(|e| format!("log B: {e}"))?;

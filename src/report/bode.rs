@@ -49,6 +49,32 @@ pub fn vector_section(s: &mut String, report: &Report) {
         );
     }
     s.push_str("</table>");
+    let compensated: Vec<String> = report
+        .vectors
+        .iter()
+        .filter_map(|v| {
+            v.slow_roll.as_ref().map(|r| {
+                format!(
+                    "{} {} {} {} at {:.1} deg ({} blocks, {:.0}-{:.0} rpm)",
+                    v.channel,
+                    v.order,
+                    num(r.amplitude),
+                    v.unit,
+                    r.phase_deg,
+                    r.blocks,
+                    r.rpm_range[0],
+                    r.rpm_range[1]
+                )
+            })
+        })
+        .collect();
+    if !compensated.is_empty() {
+        let _ = write!(
+            s,
+            "<p>Slow-roll vectors subtracted (<code>--slow-roll</code>): {}.</p>",
+            escape(&compensated.join("; "))
+        );
+    }
     let transient: Vec<&VectorReport> = report
         .vectors
         .iter()
@@ -93,6 +119,53 @@ pub fn vector_section(s: &mut String, report: &Report) {
     if any {
         s.push_str(&crit);
     }
+    if let Some(m) = &report.model_criticals {
+        let _ = write!(
+            s,
+            "<p>Critical speeds of the log's own rig (Campbell diagram: modes linearized about \
+             static equilibrium, {} swept {:.0}-{:.0} rpm, each shaft's 1X against the forward \
+             branches): {}.</p>",
+            escape(&m.swept_shaft),
+            m.swept_rpm[0],
+            m.swept_rpm[1],
+            if m.predicted.is_empty() {
+                "none in range".to_string()
+            } else {
+                m.predicted
+                    .iter()
+                    .map(|p| {
+                        format!(
+                            "1X {} {:.0} rpm (mode {}, {:.2} Hz)",
+                            escape(&p.shaft),
+                            p.rpm,
+                            p.mode,
+                            p.frequency_hz
+                        )
+                    })
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            }
+        );
+        if !m.comparisons.is_empty() {
+            s.push_str(
+                "<table><tr><th>channel</th><th>order</th><th>Bode (rpm)</th>\
+                 <th>model (rpm)</th><th>deviation</th></tr>",
+            );
+            for c in &m.comparisons {
+                let _ = write!(
+                    s,
+                    "<tr><td>{}</td><td>{}</td><td class=\"n\">{:.0}</td><td class=\"n\">{:.0}</td>\
+                     <td class=\"n\">{:+.2} %</td></tr>",
+                    escape(&c.channel),
+                    escape(&c.order),
+                    c.bode_rpm,
+                    c.model_rpm,
+                    c.deviation_pct
+                );
+            }
+            s.push_str("</table>");
+        }
+    }
     for v in transient {
         let _ = write!(
             s,
@@ -104,7 +177,38 @@ pub fn vector_section(s: &mut String, report: &Report) {
         bode_svg(s, v);
         polar_svg(s, v);
         s.push_str("</div>");
+        apht_table(s, v);
     }
+}
+
+/// Amplitude, phase and speed against time (APHT), about 30 rows spread
+/// over the series, folded.
+fn apht_table(s: &mut String, v: &VectorReport) {
+    let step = v.blocks.len().div_ceil(30).max(1);
+    let _ = write!(
+        s,
+        "<details><summary>APHT table of {} {} (every {} of {} blocks)</summary><table>\
+         <tr><th>time (s)</th><th>rpm</th><th>0-pk</th><th>pk-pk</th><th>phase lag (deg)</th></tr>",
+        escape(&v.channel),
+        escape(&v.order),
+        step,
+        v.blocks.len()
+    );
+    for p in v.blocks.iter().step_by(step) {
+        let _ = write!(
+            s,
+            "<tr><td class=\"n\">{:.3}</td><td class=\"n\">{:.0}</td><td class=\"n\">{} {}</td>\
+             <td class=\"n\">{} {}</td><td class=\"n\">{:.1}</td></tr>",
+            p.time,
+            p.rpm,
+            num(p.amplitude),
+            escape(&v.unit),
+            num(2.0 * p.amplitude),
+            escape(&v.unit),
+            p.phase_deg
+        );
+    }
+    s.push_str("</table></details>");
 }
 
 /// Amplitude over phase lag against rpm, sharing the rpm axis.

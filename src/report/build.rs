@@ -68,6 +68,32 @@ pub struct AnalyzeOptions {
     /// every core, 1 for none besides the caller's. The report does not
     /// depend on it (each channel sees the same blocks in the same order).
     pub threads: usize,
+    /// Slow-roll speed range (rpm of each vector's shaft): its mean 1X and
+    /// 2X vectors are subtracted from the filtered vectors.
+    pub slow_roll: Option<(f64, f64)>,
+}
+
+/// Parses a slow-roll range `LO-HI` (rpm, `0 <= LO < HI`), e.g. `300-600`.
+pub fn parse_slow_roll(text: &str) -> Result<(f64, f64), String> {
+    let bad =
+        || format!("--slow-roll `{text}`: expected LO-HI in rpm with 0 <= LO < HI, e.g. 300-600");
+    let (a, b) = text.trim().split_once('-').ok_or_else(bad)?;
+    let lo: f64 = a
+        .trim()
+        .trim_end_matches("rpm")
+        .trim()
+        .parse()
+        .map_err(|_| bad())?;
+    let hi: f64 = b
+        .trim()
+        .trim_end_matches("rpm")
+        .trim()
+        .parse()
+        .map_err(|_| bad())?;
+    if !(lo >= 0.0 && hi > lo && hi.is_finite()) {
+        return Err(bad());
+    }
+    Ok((lo, hi))
 }
 
 /// A channel description from the `daq` metadata.
@@ -893,7 +919,21 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
             )
         })
         .collect();
-    let vectors = super::vectors::vector_reports(rec, &shafts, &vector_channels);
+    let vectors = super::vectors::vector_reports(
+        rec,
+        &shafts,
+        &vector_channels,
+        opts.slow_roll,
+        &mut warnings,
+    );
+    let model_criticals = match super::vectors::model_criticals(rec, &vectors) {
+        Some(Ok(m)) => Some(m),
+        Some(Err(e)) => {
+            warnings.push(format!("critical speeds not predicted: {e}"));
+            None
+        }
+        None => None,
+    };
     let waterfall = super::waterfall::speed_variation(rec);
 
     let channels: Vec<ChannelReport> = analysed.into_iter().map(|a| a.report).collect();
@@ -907,6 +947,7 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
         bearings: bearing_reports,
         subharmonic_tests,
         vectors,
+        model_criticals,
         waterfall,
         report_version: 1,
         file,

@@ -4,6 +4,7 @@
 
 pub mod bode;
 pub mod build;
+pub mod campbell;
 pub mod html;
 pub mod speeds;
 pub mod subharmonic;
@@ -15,7 +16,7 @@ use crate::diagnosis::Finding;
 use serde::Serialize;
 use std::fmt::Write;
 
-pub use build::{AnalyzeOptions, SpeedOverride, analyze, parse_speeds};
+pub use build::{AnalyzeOptions, SpeedOverride, analyze, parse_slow_roll, parse_speeds};
 
 /// The whole analysis of one log.
 #[derive(Debug, Clone, Serialize)]
@@ -38,6 +39,9 @@ pub struct Report {
     /// Filtered 1X and 2X vectors (amplitude, phase lag) per shaft with
     /// keyphasor events and channel, with the Bode critical speeds.
     pub vectors: Vec<vectors::VectorReport>,
+    /// For a simulated run-up or coast-down: the critical speeds the log's
+    /// own rig predicts (Campbell diagram) beside the Bode plots'.
+    pub model_criticals: Option<vectors::ModelCriticals>,
     /// Speed variation seen in the keyphasor events; `Some` when it is
     /// large enough for the HTML report to draw a waterfall.
     pub waterfall: Option<waterfall::SpeedVariation>,
@@ -679,6 +683,37 @@ impl Report {
                         c.phase_change_deg
                     );
                 }
+            }
+        }
+        if let Some(m) = &self.model_criticals {
+            let p: Vec<String> = m
+                .predicted
+                .iter()
+                .map(|p| {
+                    format!(
+                        "1X {} {:.0} rpm (mode {}, {:.2} Hz)",
+                        p.shaft, p.rpm, p.mode, p.frequency_hz
+                    )
+                })
+                .collect();
+            let _ = writeln!(
+                s,
+                "\ncritical speeds of the log's rig (Campbell diagram, {} {:.0}-{:.0} rpm): {}",
+                m.swept_shaft,
+                m.swept_rpm[0],
+                m.swept_rpm[1],
+                if p.is_empty() {
+                    "none in range".to_string()
+                } else {
+                    p.join(", ")
+                }
+            );
+            for c in &m.comparisons {
+                let _ = writeln!(
+                    s,
+                    "  {:<12} {:<4} Bode {:.0} rpm, model {:.0} rpm ({:+.2} %)",
+                    c.channel, c.order, c.bode_rpm, c.model_rpm, c.deviation_pct
+                );
             }
         }
         if let Some(w) = &self.waterfall {

@@ -6,7 +6,7 @@
 use super::ShaftSpeed;
 use crate::analysis::vectors::{
     BodeCritical, VectorOptions, VectorPoint, block_revs_for, bode_criticals, filtered_vectors,
-    mean_vector,
+    mean_vector, slow_roll_compensate,
 };
 use crate::recording::Recording;
 use serde::Serialize;
@@ -42,6 +42,19 @@ pub struct VectorReport {
     pub blocks: Vec<VectorPoint>,
     /// Resonances in the Bode plot (run-ups and coast-downs).
     pub criticals: Vec<BodeCritical>,
+    /// The slow-roll vector subtracted (`--slow-roll`), if any.
+    pub slow_roll: Option<SlowRoll>,
+}
+
+/// A subtracted slow-roll vector.
+#[derive(Debug, Clone, Serialize)]
+pub struct SlowRoll {
+    /// Speed range averaged, rpm.
+    pub rpm_range: [f64; 2],
+    pub amplitude: f64,
+    pub phase_deg: f64,
+    /// Blocks averaged.
+    pub blocks: usize,
 }
 
 /// Blocks listed per series at steady speed.
@@ -84,10 +97,16 @@ fn stated_delays(rec: &Recording) -> std::collections::BTreeMap<String, f64> {
 /// Vectors of the channels `(name, unit, values, fs, t0)` against every
 /// shaft's keyphasor (`shafts` in report order; shafts without enough
 /// events are skipped).
+/// With `slow_roll = Some((lo, hi))` (rpm of each series' own shaft), the
+/// mean vector of the blocks in that range is subtracted from every block
+/// before the mean and the criticals; a series with no block there is
+/// left as it is and named in `warnings`.
 pub fn vector_reports(
     rec: &Recording,
     shafts: &[ShaftSpeed],
     channels: &[(&str, &str, &[f64], f64, f64)],
+    slow_roll: Option<(f64, f64)>,
+    warnings: &mut Vec<String>,
 ) -> Vec<VectorReport> {
     let delays = stated_delays(rec);
     let mut out = Vec::new();
@@ -116,7 +135,30 @@ pub fn vector_reports(
             let Ok(orders) = filtered_vectors(values, fs, t0, &kp, delay, &o) else {
                 continue;
             };
-            for ov in orders {
+            for mut ov in orders {
+                let mut sr = None;
+                if let Some((lo, hi)) = slow_roll {
+                    match slow_roll_compensate(&ov.points, lo, hi) {
+                        Some((c, (a, p, n))) => {
+                            ov.points = c;
+                            sr = Some(SlowRoll {
+                                rpm_range: [lo, hi],
+                                amplitude: a,
+                                phase_deg: p,
+                                blocks: n,
+                            });
+                        }
+                        None if !ov.points.is_empty() => warnings.push(format!(
+                            "--slow-roll {lo}-{hi} rpm: {name} {}X against {}: no block in that range \
+                             (its blocks span {:.0}-{:.0} rpm); not compensated",
+                            ov.order,
+                            s.name,
+                            ov.points.iter().map(|p| p.rpm).fold(f64::INFINITY, f64::min),
+                            ov.points.iter().map(|p| p.rpm).fold(0.0, f64::max)
+                        )),
+                        None => {}
+                    }
+                }
                 let Some((amplitude, phase_deg, scatter)) = mean_vector(&ov.points) else {
                     continue;
                 };
@@ -144,6 +186,7 @@ pub fn vector_reports(
                     rpm_range: [lo, hi],
                     criticals,
                     blocks,
+                    slow_roll: sr,
                 });
             }
         }
@@ -164,4 +207,136 @@ mod tests {
         let step = n.div_ceil(super::STEADY_BLOCKS);
         assert!((0..n).step_by(step).count() <= super::STEADY_BLOCKS);
     }
+}
+
+/// The critical speeds the log's own rig predicts, for a simulated log
+/// with a speed ramp (the `rig` and `run` metadata, as `rotordaq campbell`
+/// computes them: modes linearized about static equilibrium, each shaft's
+/// 1X line against the forward branches), and each Bode critical beside
+/// the nearest prediction for its shaft.
+#[derive(Debug, Clone, Serialize)]
+pub struct ModelCriticals {
+    /// What was swept: shaft and rpm range.
+    pub swept_shaft: String,
+    pub swept_rpm: [f64; 2],
+    /// Predicted critical speeds: exciting shaft, its rpm, and the mode.
+    pub predicted: Vec<PredictedCritical>,
+    /// Bode critical speeds of the 1X series beside the nearest prediction
+    /// of the same shaft (within 15 %).
+    pub comparisons: Vec<CriticalComparison>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct PredictedCritical {
+    pub shaft: String,
+    pub rpm: f64,
+    pub frequency_hz: f64,
+    /// Branch number (1-based) of the Campbell diagram.
+    pub mode: usize,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct CriticalComparison {
+    pub channel: String,
+    pub order: String,
+    pub bode_rpm: f64,
+    pub model_rpm: f64,
+    /// `100 (bode / model - 1)`.
+    pub deviation_pct: f64,
+}
+
+/// Points of the sweep behind [`model_criticals`].
+const SWEEP_POINTS: usize = 41;
+
+/// [`ModelCriticals`] when the log carries its rig and run and has 1X
+/// series over a speed range; `Err` with the reason when it has the series
+/// but the model cannot be rebuilt (a warning for the report).
+pub fn model_criticals(
+    rec: &Recording,
+    vectors: &[VectorReport],
+) -> Option<Result<ModelCriticals, String>> {
+    let transient: Vec<&VectorReport> = vectors
+        .iter()
+        .filter(|v| v.n == 1 && is_transient(v))
+        .collect();
+    if transient.is_empty() {
+        return None;
+    }
+    let rig_json = rec.metadata.get("rig")?.get("json")?;
+    let run_json = rec.metadata.get("run")?.get("json")?;
+    Some(predict(rig_json, run_json, &transient))
+}
+
+fn predict(
+    rig_json: &str,
+    run_json: &str,
+    transient: &[&VectorReport],
+) -> Result<ModelCriticals, String> {
+    let rig: crate::config::RigConfig = serde_json::from_str(rig_json)
+        .map_err(|e| format!("rig metadata: not a rig config ({e})"))?;
+    let run: crate::config::RunConfig = serde_json::from_str(run_json)
+        .map_err(|e| format!("run metadata: not a run config ({e})"))?;
+    let model = crate::model::Model::build(&rig, run.fault.as_ref())
+        .map_err(|e| format!("rig metadata: {e}"))?;
+    let swept = model
+        .shafts
+        .first()
+        .cloned()
+        .ok_or("rig metadata: no shaft")?;
+    let ratio_of = |shaft: &str| -> Option<f64> {
+        let r = run.speeds.get(shaft)? / run.speeds.get(&swept)?;
+        r.is_finite().then_some(r)
+    };
+    // the swept shaft's range covering every series, 10 % wider
+    let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+    for v in transient {
+        if let Some(r) = ratio_of(&v.shaft).filter(|r| *r > 0.0) {
+            lo = lo.min(v.rpm_range[0] / r);
+            hi = hi.max(v.rpm_range[1] / r);
+        }
+    }
+    if !(hi > lo && lo.is_finite()) {
+        return Err("run metadata: no speed ratio for the keyphasor shafts".into());
+    }
+    let (lo, hi) = (0.9 * lo, 1.1 * hi);
+    let rpms: Vec<f64> = (0..SWEEP_POINTS)
+        .map(|i| lo + (hi - lo) * i as f64 / (SWEEP_POINTS - 1) as f64)
+        .collect();
+    let sweep = crate::solver::modal::CampbellSweep::new(&model, &run, &swept, &rpms, 10)
+        .map_err(|e| format!("Campbell sweep of the log's rig: {e}"))?;
+    let mut predicted = Vec::new();
+    for (shaft, cs) in sweep.criticals_1x() {
+        for c in cs {
+            predicted.push(PredictedCritical {
+                shaft: shaft.clone(),
+                rpm: c.exciting_rpm,
+                frequency_hz: c.frequency_hz,
+                mode: c.branch + 1,
+            });
+        }
+    }
+    let mut comparisons = Vec::new();
+    for v in transient {
+        for c in &v.criticals {
+            let near = predicted
+                .iter()
+                .filter(|p| p.shaft == v.shaft)
+                .min_by(|a, b| (a.rpm - c.rpm).abs().total_cmp(&(b.rpm - c.rpm).abs()));
+            if let Some(p) = near.filter(|p| (c.rpm / p.rpm - 1.0).abs() <= 0.15) {
+                comparisons.push(CriticalComparison {
+                    channel: v.channel.clone(),
+                    order: v.order.clone(),
+                    bode_rpm: c.rpm,
+                    model_rpm: p.rpm,
+                    deviation_pct: 100.0 * (c.rpm / p.rpm - 1.0),
+                });
+            }
+        }
+    }
+    Ok(ModelCriticals {
+        swept_shaft: swept,
+        swept_rpm: [lo, hi],
+        predicted,
+        comparisons,
+    })
 }

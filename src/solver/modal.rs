@@ -264,6 +264,69 @@ pub fn campbell_criticals(
     out
 }
 
+/// A Campbell diagram of a rig: `shaft` swept over `rpms`, every other
+/// shaft at its speed ratio to it in `run` (the run's initial speeds; its
+/// ramps are ignored), the modes linearized about static equilibrium and
+/// tracked into `count` branches.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct CampbellSweep {
+    pub swept_shaft: String,
+    /// Speed of each shaft over the swept one's.
+    pub ratios: Vec<(String, f64)>,
+    pub points: Vec<CampbellPoint>,
+}
+
+impl CampbellSweep {
+    /// Sweeps `shaft` of `model` (built from `run`'s rig and fault).
+    pub fn new(
+        model: &crate::model::Model,
+        run: &crate::config::RunConfig,
+        shaft: &str,
+        rpms: &[f64],
+        count: usize,
+    ) -> Result<Self, Box<dyn std::error::Error + Send + Sync>> {
+        let ref_rpm = *run
+            .speeds
+            .get(shaft)
+            .ok_or_else(|| format!("no shaft `{shaft}` in the run's speeds"))?;
+        let ratios: Vec<(String, f64)> = run
+            .speeds
+            .iter()
+            .map(|(k, v)| (k.clone(), if ref_rpm != 0.0 { v / ref_rpm } else { 1.0 }))
+            .collect();
+        let eq = super::static_equilibrium(model)?;
+        let k = model.stiffness_in(&eq.regimes);
+        let mut points = Vec::with_capacity(rpms.len());
+        let mut run = run.clone();
+        run.speed_ramps.clear();
+        for &rpm in rpms {
+            for (name, r) in &ratios {
+                run.speeds.insert(name.clone(), rpm * r);
+            }
+            let omegas = super::SpeedProfile::from_run(&run, model).omegas(0.0);
+            let c = model.damping_at(&omegas);
+            points.push(CampbellPoint {
+                speed_rpm: rpm,
+                modes: complex_modes(&model.mass, &c, &k, &model.whirl_pairs())?,
+            });
+        }
+        track_modes(&mut points, count);
+        Ok(CampbellSweep {
+            swept_shaft: shaft.to_string(),
+            ratios,
+            points,
+        })
+    }
+
+    /// Where each shaft's 1X line crosses a forward branch.
+    pub fn criticals_1x(&self) -> Vec<(String, Vec<CampbellCritical>)> {
+        self.ratios
+            .iter()
+            .map(|(k, r)| (k.clone(), campbell_criticals(&self.points, *r, 1.0)))
+            .collect()
+    }
+}
+
 /// Tracks modes across successive speed points by the modal assurance criterion (MAC) of
 /// shapes, so that mode index j of every point is the same physical branch.
 ///
