@@ -6,8 +6,9 @@ use crate::config::{LoadedRun, PedestalState};
 use crate::daq::{Acquisition, Block, DaqError, KeyphasorEvent};
 use crate::model::{Model, ModelError, Regime};
 use crate::record::{
-    ChannelId, JsonSchema, RecordError, RecordSummary, Recorder, RecorderOptions, SampleFormat,
-    TRUTH_CONTACTS, TRUTH_NODES, TRUTH_PEDESTAL, WaveformChannel, waveform_topic,
+    ChannelId, FOXGLOVE_LOG, JsonSchema, PREVIEW, RecordError, RecordSummary, Recorder,
+    RecorderOptions, SampleFormat, TRUTH_CONTACTS, TRUTH_NODES, TRUTH_PEDESTAL, WaveformChannel,
+    waveform_topic,
 };
 use crate::solver::transient::{RunError, RunObserver, RunSummary, run_model};
 use crate::solver::{Integrator, SpeedProfile, Watch};
@@ -70,7 +71,15 @@ pub struct PipelineOptions {
     pub recorder: RecorderOptions,
     /// Print `progress: t = X s` to stderr every simulated second.
     pub progress: bool,
+    /// Also write `<waveform topic>/preview`: every channel decimated by
+    /// [`PREVIEW_DECIMATION`] as one JSON number per message, for plotters
+    /// such as Foxglove's Plot panel (default false).
+    pub foxglove: bool,
 }
+
+/// Decimation of the `/preview` topics: 1280 S/s from 10.24 kS/s, flat to
+/// 576 Hz (8X of the inner shaft at the paper's 4200 rpm).
+pub const PREVIEW_DECIMATION: u64 = 8;
 
 impl Default for PipelineOptions {
     fn default() -> Self {
@@ -79,6 +88,7 @@ impl Default for PipelineOptions {
             truth_interval: None,
             recorder: RecorderOptions::new(),
             progress: false,
+            foxglove: false,
         }
     }
 }
@@ -98,6 +108,12 @@ struct Recording<'a> {
     dt: f64,
     steps: u64,
     impacts_done: usize,
+    /// Per channel: its preview topic and decimator (empty: no preview).
+    previews: Vec<(String, Decimator)>,
+    /// `/log` (foxglove.Log): impact events summarised so far (None: no
+    /// log), and how many of them were at t >= 0.
+    log_impacts: Option<usize>,
+    logged_impacts: usize,
     truth: bool,
     acquire: bool,
     progress: bool,
@@ -106,6 +122,9 @@ struct Recording<'a> {
 
 impl Recording<'_> {
     fn write(&mut self, blocks: Vec<Block>, events: Vec<KeyphasorEvent>) -> Result<(), String> {
+        for b in &blocks {
+            self.write_preview(b)?;
+        }
         for b in blocks {
             self.rec
                 .write_block(self.ids[b.channel], b.t0, b.dt, b.first_index, &b.codes)
@@ -115,6 +134,79 @@ impl Recording<'_> {
             self.rec
                 .write_keyphasor(&e.shaft, e.t, e.revolution, e.speed_rpm)
                 .map_err(|e| e.to_string())?;
+        }
+        Ok(())
+    }
+
+    /// A foxglove.Log message on `/log` at `t`.
+    fn log(&mut self, t: f64, level: u8, message: String) -> Result<(), String> {
+        let ns = (t.max(0.0) * 1e9).round() as u64;
+        let v = serde_json::json!({
+            "timestamp": {"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000},
+            "level": level, "message": message, "name": "rotordaq simulate",
+            "file": "", "line": 0,
+        });
+        self.rec
+            .write_json("/log", FOXGLOVE_LOG.name, FOXGLOVE_LOG.json, t, &v)
+            .map_err(|e| e.to_string())
+    }
+
+    /// One `/log` message per edge with impacts since the last call (level
+    /// WARNING: a loose pedestal), at `t`.
+    fn log_impacts(&mut self, t: f64, it: &Integrator) -> Result<(), String> {
+        let Some(done) = self.log_impacts else {
+            return Ok(());
+        };
+        let new = &it.impacts[done.min(it.impacts.len())..];
+        self.log_impacts = Some(it.impacts.len());
+        let mut per_edge: BTreeMap<usize, (usize, f64, f64)> = BTreeMap::new();
+        let t_from = (t - 1.0).max(0.0);
+        for ev in new.iter().filter(|e| e.t >= 0.0) {
+            self.logged_impacts += 1;
+            let e = per_edge.entry(ev.edge).or_insert((0, 0.0, 0.0));
+            e.0 += 1;
+            e.1 = e.1.max(ev.impulse.abs());
+            e.2 = e.2.max(ev.normal_velocity.0.abs());
+        }
+        for (edge, (n, impulse, speed)) in per_edge {
+            let e = &self.model.edges[edge];
+            let msg = format!(
+                "pedestal {} edge {:?}: {n} impact events in {t_from:.3}-{t:.3} s (largest impulse {impulse:.3e} N s, \
+                 largest approach speed {speed:.3e} m/s)",
+                self.model.pedestals[e.pedestal].name, e.side
+            );
+            self.log(t, 3, msg)?;
+        }
+        Ok(())
+    }
+
+    /// The preview samples block `b` completes.
+    fn write_preview(&mut self, b: &Block) -> Result<(), String> {
+        let Some((topic, dec)) = self.previews.get_mut(b.channel) else {
+            return Ok(());
+        };
+        let ch = &self.acq.channels()[b.channel];
+        let (scale, offset) = (ch.scale, ch.offset);
+        #[derive(serde::Serialize)]
+        struct Preview {
+            value: f64,
+        }
+        let mut y = Vec::with_capacity(1);
+        for (k, &code) in b.codes.iter().enumerate() {
+            let x = offset + scale * code as f64;
+            if let Some(j) = dec.push(b.first_index as i64 + k as i64, &[x], &mut y)
+                && j >= 0
+            {
+                self.rec
+                    .write_json(
+                        topic,
+                        PREVIEW.name,
+                        PREVIEW.json,
+                        j as f64 * b.dt,
+                        &Preview { value: y[0] },
+                    )
+                    .map_err(|e| e.to_string())?;
+            }
         }
         Ok(())
     }
@@ -328,8 +420,11 @@ impl RunObserver for Recording<'_> {
             }
         }
         self.steps += 1;
-        if self.progress && self.steps.is_multiple_of(self.steps_per_second) {
-            eprintln!("progress: t = {t:.3} s");
+        if self.steps.is_multiple_of(self.steps_per_second) {
+            if self.progress {
+                eprintln!("progress: t = {t:.3} s");
+            }
+            self.log_impacts(t, it)?;
         }
         if self.steps.is_multiple_of(256) {
             let (b, e) = self.acq.drain();
@@ -688,6 +783,32 @@ pub fn simulate_to_mcap(
             rec.add_json_channel(topic, schema.name, schema.json, &meta)?;
         }
     }
+    let mut previews = Vec::new();
+    if opts.foxglove && loaded.run.daq.enabled {
+        for ch in acq.channels() {
+            let topic = format!("{}/preview", waveform_topic(&ch.device, &ch.name));
+            let rate = ch.sample_rate / PREVIEW_DECIMATION as f64;
+            let meta: BTreeMap<String, String> = [
+                ("channel", ch.name.clone()),
+                ("unit", ch.unit.to_string()),
+                ("sample_rate_hz", rate.to_string()),
+                ("decimation", PREVIEW_DECIMATION.to_string()),
+                ("bandwidth_hz", (0.45 * rate).to_string()),
+                (
+                    "filter",
+                    "linear-phase FIR, delay removed; ripple within 2e-5 to 0.45 of the preview rate, >= 100 dB down from 0.55".to_string(),
+                ),
+            ]
+            .into_iter()
+            .map(|(k, v)| (k.to_string(), v))
+            .collect();
+            rec.add_json_channel(&topic, PREVIEW.name, PREVIEW.json, &meta)?;
+            previews.push((
+                topic,
+                Decimator::new(PREVIEW_DECIMATION, 1.0 / ch.sample_rate),
+            ));
+        }
+    }
     let nodes = loaded
         .run
         .output
@@ -708,11 +829,24 @@ pub fn simulate_to_mcap(
         dt,
         steps: 0,
         impacts_done: 0,
+        previews,
+        log_impacts: opts.foxglove.then_some(0),
+        logged_impacts: 0,
         truth: opts.truth,
         acquire: loaded.run.daq.enabled,
         progress: opts.progress,
         steps_per_second: ((1.0 / dt).round() as u64).max(1),
     };
+    if opts.foxglove {
+        let msg = format!(
+            "run start: {} ({} solver; {})",
+            loaded.run.case,
+            loaded.run.method().name(),
+            run_metadata(loaded, seed)["fault_state"]
+        );
+        obs.log(0.0, 2, msg)
+            .map_err(|e| PipelineError::Run(RunError::Output(e)))?;
+    }
     let result = run_model(loaded, &model, &mut obs);
     let truth_tail = if obs.truth && result.is_ok() {
         obs.finish_truth()
@@ -728,6 +862,20 @@ pub fn simulate_to_mcap(
         .map(|c| c.name.clone())
         .zip(obs.acq.clipped_counts())
         .collect();
+    let log_end = if obs.log_impacts.is_some() {
+        let msg = match &result {
+            Ok(_) => format!(
+                "run end: {} pedestal impact events in the output",
+                obs.logged_impacts
+            ),
+            Err(e) => format!("run failed: {e}"),
+        };
+        let level = if result.is_ok() { 2 } else { 4 };
+        obs.log(loaded.run.solver.duration, level, msg)
+    } else {
+        Ok(())
+    };
+    let tail = tail.and(log_end);
     let mut acq_meta = BTreeMap::new();
     for (name, n) in &clipped {
         acq_meta.insert(format!("clipped_samples.{name}"), n.to_string());

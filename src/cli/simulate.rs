@@ -41,6 +41,11 @@ pub struct Args {
     /// Leave the `/truth/...` topics out of the MCAP file.
     #[arg(long)]
     no_truth: bool,
+    /// Also write `<waveform topic>/preview`: each channel decimated by 8
+    /// (1280 S/s from 10.24 kS/s) as one number per message, which
+    /// Foxglove's Plot panel draws (message path `.../preview.value`).
+    #[arg(long)]
+    foxglove: bool,
     /// Report the simulated time on stderr every simulated second.
     #[arg(long)]
     progress: bool,
@@ -265,6 +270,7 @@ impl Drop for Partial {
 fn run_mcap(loaded: &LoadedRun, args: &Args) -> CliResult {
     let opts = PipelineOptions {
         truth: !args.no_truth,
+        foxglove: args.foxglove,
         progress: args.progress,
         ..PipelineOptions::default()
     };

@@ -51,6 +51,17 @@ pub const OVERALL: JsonSchema = JsonSchema {
     name: "rotordaq.Overall",
     json: include_str!("../../schemas/overall.json"),
 };
+/// Decimated waveform preview for one-number-per-message plotters,
+/// `<waveform topic>/preview`.
+pub const PREVIEW: JsonSchema = JsonSchema {
+    name: "rotordaq.Preview",
+    json: include_str!("../../schemas/preview.json"),
+};
+/// Foxglove's well-known log message (`/log`).
+pub const FOXGLOVE_LOG: JsonSchema = JsonSchema {
+    name: "foxglove.Log",
+    json: include_str!("../../schemas/foxglove_log.json"),
+};
 /// Simulation ground truth (not measured): node displacements, `/truth/nodes`.
 pub const TRUTH_NODES: JsonSchema = JsonSchema {
     name: "rotordaq.TruthNodes",
