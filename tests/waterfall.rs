@@ -65,7 +65,7 @@ fn run_up_has_a_waterfall_constant_speed_has_none() {
         "ramp",
         "[[speed_ramps]]\nshaft = \"inner\"\nto_rpm = 4200.0\nstart = 0.0\nend = 2.0\n",
     );
-    assert!(html.contains("<h2>Waterfall</h2>"), "no waterfall section");
+    assert!(html.contains(">Waterfall</h2>"), "no waterfall section");
     assert!(html.contains("waterfall</title>"));
     let w = &r["waterfall"];
     let inner = w["shafts"]
@@ -86,5 +86,5 @@ fn run_up_has_a_waterfall_constant_speed_has_none() {
     // Slices capped: at most 80 columns per channel plot.
     let (html_c, r_c) = run("const", "");
     assert!(r_c["waterfall"].is_null());
-    assert!(!html_c.contains("<h2>Waterfall</h2>"));
+    assert!(!html_c.contains(">Waterfall</h2>"));
 }

@@ -330,9 +330,15 @@ fn polar_svg(s: &mut String, v: &VectorReport) {
         let _ = write!(s, "{x:.1},{y:.1} ");
     }
     s.push_str("\"/>");
+    // about 6 labelled points; none within 28 px of a labelled one
     let step = (v.blocks.len() / 6).max(1);
+    let mut placed: Vec<(f64, f64)> = Vec::new();
     for p in v.blocks.iter().step_by(step) {
         let (x, y) = pt(p);
+        if placed.iter().any(|&(a, b)| (a - x).hypot(b - y) < 28.0) {
+            continue;
+        }
+        placed.push((x, y));
         let _ = write!(
             s,
             "<circle cx=\"{x:.1}\" cy=\"{y:.1}\" r=\"2.5\" class=\"peak\"/>\

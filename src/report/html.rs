@@ -458,7 +458,7 @@ fn fmax_of(report: &Report, fs: f64) -> f64 {
 pub(crate) const CSS: &str = "body{font-family:system-ui,Segoe UI,Helvetica,Arial,sans-serif;margin:24px;color:#222;max-width:1000px}\
 h1{font-size:1.5em}h2{font-size:1.25em;border-bottom:1px solid #ccc;margin-top:2em}h3{font-size:1.05em}\
 table{border-collapse:collapse;margin:8px 0}td,th{border:1px solid #ccc;padding:3px 8px;text-align:left;font-size:.9em}\
-th{background:#f2f2f2}td.n{text-align:right;font-variant-numeric:tabular-nums}\
+th{background:#f2f2f2}td.n{text-align:right;font-variant-numeric:tabular-nums}td.nw{white-space:nowrap}\
 .pass{color:#1a7f37}.fail{color:#b42318}.na{color:#888}.warn{color:#9a6700}\
 .fault{font-weight:bold}.fault-normal{color:#1a7f37}.fault-other{color:#b42318}\
 svg{display:block;margin:6px 0;max-width:100%;height:auto}\
@@ -480,7 +480,7 @@ pub fn render_html(report: &Report, rec: &Recording) -> Result<String, String> {
          <title>{}</title><style>{CSS}</style></head><body>",
         escape(&title)
     );
-    let _ = write!(s, "<h1>{}</h1>", escape(&title));
+    let _ = write!(s, "<h1>{}</h1>{TOC_MARK}", escape(&title));
     if report.truncated {
         s.push_str("<p class=\"warn\">warning: truncated file: analysed as far as it goes</p>");
     }
@@ -638,7 +638,36 @@ pub fn render_html(report: &Report, rec: &Recording) -> Result<String, String> {
         }
     }
     s.push_str("</body></html>\n");
-    Ok(s)
+    Ok(with_contents(s))
+}
+
+/// Where [`with_contents`] puts the table of contents.
+const TOC_MARK: &str = "<!--toc-->";
+
+/// The page with an id on every `<h2>` and, at [`TOC_MARK`], a table of
+/// contents linking to them.
+fn with_contents(page: String) -> String {
+    let mut out = String::with_capacity(page.len() + 2048);
+    let mut toc = String::from("<nav><p><b>Contents:</b> ");
+    let mut rest = page.as_str();
+    let mut n = 0;
+    while let Some(i) = rest.find("<h2>") {
+        let Some(j) = rest[i..].find("</h2>") else {
+            break;
+        };
+        let heading = &rest[i + 4..i + j];
+        n += 1;
+        out.push_str(&rest[..i]);
+        let _ = write!(out, "<h2 id=\"s{n}\">{heading}</h2>");
+        if n > 1 {
+            toc.push_str(" &middot; ");
+        }
+        let _ = write!(toc, "<a href=\"#s{n}\">{heading}</a>");
+        rest = &rest[i + j + 5..];
+    }
+    out.push_str(rest);
+    toc.push_str("</p></nav>");
+    out.replacen(TOC_MARK, if n > 1 { &toc } else { "" }, 1)
 }
 
 /// The keyphasor-synchronous subharmonic tests, when there are any.
@@ -854,7 +883,7 @@ pub(crate) fn diagnosis_table(s: &mut String, report: &Report) {
             };
             let _ = write!(
                 s,
-                "<tr><td>{}{}</td><td class=\"n\">{}</td><td>{} {}</td><td class=\"{cls}\">{res}</td>\
+                "<tr><td>{}{}</td><td class=\"n\">{}</td><td class=\"nw\">{} {}</td><td class=\"{cls}\">{res}</td>\
                  <td>{}</td><td class=\"n\">{}</td></tr>",
                 escape(&e.signature),
                 if e.required { " (required)" } else { "" },
@@ -1111,5 +1140,24 @@ mod tests {
         assert!(pts.len() <= 202, "{}", pts.len());
         let hi = pts.iter().map(|p| p.1).fold(f64::MIN, f64::max);
         assert!(hi > 0.99);
+    }
+}
+
+#[cfg(test)]
+mod contents_tests {
+    #[test]
+    fn contents_link_every_section() {
+        let page = format!(
+            "<h1>t</h1>{}<h2>Diagnosis</h2><p>x</p><h2>Orbits</h2>",
+            super::TOC_MARK
+        );
+        let out = super::with_contents(page);
+        assert!(out.contains("<h2 id=\"s1\">Diagnosis</h2>"), "{out}");
+        assert!(out.contains("<h2 id=\"s2\">Orbits</h2>"), "{out}");
+        assert!(out.contains("<a href=\"#s1\">Diagnosis</a> &middot; <a href=\"#s2\">Orbits</a>"));
+        assert!(!out.contains(super::TOC_MARK));
+        // one section: no contents
+        let one = super::with_contents(format!("{}<h2>A</h2>", super::TOC_MARK));
+        assert_eq!(one, "<h2 id=\"s1\">A</h2>");
     }
 }
