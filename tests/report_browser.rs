@@ -50,3 +50,107 @@ fn report_renders_in_headless_chromium() {
         bytes.len()
     );
 }
+
+/// The run-up pages in the browser: headless Chromium loads the HTML report
+/// of a short run-up of the bolted rig and `campbell --html`; the DOM it
+/// builds holds the Bode and polar plots of every probe and shaft, the APHT
+/// tables and the Campbell diagram with its critical speeds, and the
+/// screenshots are not blank.
+#[test]
+fn runup_and_campbell_pages_render_in_headless_chromium() {
+    if Command::new("chromium").arg("--version").output().is_err() {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI: chromium must be installed (.ci/run does it)"
+        );
+        eprintln!("skipped: chromium not installed (apt-get install -y chromium)");
+        return;
+    }
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = std::env::temp_dir().join(format!("rotordaq_browser_ru_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bin = env!("CARGO_BIN_EXE_rotordaq");
+    let config = root.join("configs/paper_case1_runup_normal.toml");
+    let (log, html, camp) = (dir.join("ru.mcap"), dir.join("ru.html"), dir.join("c.html"));
+    // 4 s of the ramp: inner 1900 -> 2340 rpm, a 23 % span
+    let o = Command::new(bin)
+        .args(["simulate", "--no-truth", "--duration", "4", "--config"])
+        .arg(&config)
+        .arg("--out")
+        .arg(&log)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = Command::new(bin)
+        .arg("analyze")
+        .arg(&log)
+        .arg("--html")
+        .arg(&html)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = Command::new(bin)
+        .args([
+            "campbell", "--from", "1500", "--to", "3500", "--steps", "21", "--config",
+        ])
+        .arg(&config)
+        .arg("--html")
+        .arg(&camp)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let dom = |page: &Path| -> String {
+        let profile = dir.join("profile");
+        let o = Command::new("chromium")
+            .args([
+                "--headless",
+                "--no-sandbox",
+                "--disable-gpu",
+                "--no-first-run",
+                "--disable-background-networking",
+                "--disable-component-update",
+                "--disable-sync",
+            ])
+            .arg(format!("--user-data-dir={}", profile.display()))
+            .arg("--dump-dom")
+            .arg(format!("file://{}", page.display()))
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stdout).to_string()
+    };
+    let d = dom(&html);
+    assert!(d.contains(">Bode and polar plots</h2>"), "no Bode section");
+    // 4 probes and the accelerometer, against each of the 2 shafts
+    assert_eq!(d.matches("<title>Bode plot of").count(), 10);
+    assert_eq!(d.matches("<title>Polar plot of").count(), 10);
+    assert_eq!(d.matches("<summary>APHT table of").count(), 10);
+    assert!(
+        d.contains("<nav>") && d.contains("href=\"#s1\""),
+        "no contents"
+    );
+    let c = dom(&camp);
+    assert_eq!(c.matches("<svg").count(), 1);
+    assert!(c.contains("<td>1X inner</td>") && c.contains("<td>1X outer</td>"));
+    for (page, size) in [(&html, "1400,6000"), (&camp, "900,900")] {
+        let png = page.with_extension("png");
+        let o = Command::new("sh")
+            .arg(root.join("scripts/render_report.sh"))
+            .arg(page)
+            .arg(&png)
+            .arg(size)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let bytes = std::fs::read(&png).unwrap();
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "not a PNG");
+        // a blank page of that size compresses to a few kB
+        assert!(
+            bytes.len() > 40_000,
+            "{}: {} bytes",
+            png.display(),
+            bytes.len()
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
