@@ -6,14 +6,23 @@
 use std::path::Path;
 use std::process::Command;
 
+/// Whether chromium runs; outside CI its absence skips the test with a
+/// message, under CI it fails.
+fn chromium_present() -> bool {
+    if Command::new("chromium").arg("--version").output().is_ok() {
+        return true;
+    }
+    assert!(
+        std::env::var_os("CI").is_none(),
+        "CI: chromium must be installed (.ci/run does it)"
+    );
+    eprintln!("skipped: chromium not installed (apt-get install -y chromium)");
+    false
+}
+
 #[test]
 fn report_renders_in_headless_chromium() {
-    if Command::new("chromium").arg("--version").output().is_err() {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "CI: chromium must be installed (.ci/run does it)"
-        );
-        eprintln!("skipped: chromium not installed (apt-get install -y chromium)");
+    if !chromium_present() {
         return;
     }
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -58,12 +67,7 @@ fn report_renders_in_headless_chromium() {
 /// screenshots are not blank.
 #[test]
 fn runup_and_campbell_pages_render_in_headless_chromium() {
-    if Command::new("chromium").arg("--version").output().is_err() {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "CI: chromium must be installed (.ci/run does it)"
-        );
-        eprintln!("skipped: chromium not installed (apt-get install -y chromium)");
+    if !chromium_present() {
         return;
     }
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
