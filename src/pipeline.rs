@@ -659,19 +659,23 @@ fn truth_metadata(
     m
 }
 
-/// The `run` metadata entries.
-fn run_metadata(loaded: &LoadedRun, seed: u64) -> BTreeMap<String, String> {
-    let run = &loaded.run;
-    let mut m = BTreeMap::new();
-    m.insert("case".into(), run.case.clone());
-    let state = match &run.fault {
+/// The pedestal state in words, e.g. `loose (inner_roller_pedestal side B)`.
+fn fault_state(run: &crate::config::RunConfig) -> String {
+    match &run.fault {
         Some(f) if f.state == PedestalState::Loose => {
             format!("loose ({} side {:?})", f.pedestal, f.loose_side)
         }
         Some(f) => format!("normal ({})", f.pedestal),
         None => "normal".into(),
-    };
-    m.insert("fault_state".into(), state);
+    }
+}
+
+/// The `run` metadata entries.
+fn run_metadata(loaded: &LoadedRun, seed: u64) -> BTreeMap<String, String> {
+    let run = &loaded.run;
+    let mut m = BTreeMap::new();
+    m.insert("case".into(), run.case.clone());
+    m.insert("fault_state".into(), fault_state(run));
     m.insert("simulated".into(), "true".into());
     m.insert("source".into(), "rotordaq simulate".into());
     m.insert("software_version".into(), env!("CARGO_PKG_VERSION").into());
@@ -842,7 +846,7 @@ pub fn simulate_to_mcap(
             "run start: {} ({} solver; {})",
             loaded.run.case,
             loaded.run.method().name(),
-            run_metadata(loaded, seed)["fault_state"]
+            fault_state(&loaded.run)
         );
         obs.log(0.0, 2, msg)
             .map_err(|e| PipelineError::Run(RunError::Output(e)))?;

@@ -79,8 +79,9 @@ fn campbell_branches_diverge_with_speed() {
 /// `campbell --html` writes the diagram as a page: one SVG, and the
 /// critical speeds of the shipped run-up's rig in its table (the inner
 /// shaft's 1X crossing the first forward branch near 2658 rpm, the
-/// outer's near 2620 rpm of the outer shaft, as `tests/vectors.rs` finds
-/// them in the Bode plots).
+/// outer's near 2620 rpm of the outer shaft: where the steady-state
+/// `unbalance-response` of the same rig peaks, 2660 +- 10 rpm inner, and
+/// as `tests/vectors.rs` finds them in the Bode plots).
 #[test]
 fn campbell_html_page_marks_the_critical_speeds() {
     let out = std::env::temp_dir().join(format!("rotordaq-campbell-{}.html", std::process::id()));
@@ -111,14 +112,19 @@ fn campbell_html_page_marks_the_critical_speeds() {
             .split("<tr>")
             .find(|r| r.starts_with(&format!("<td>1X {shaft}</td>")))
             .unwrap_or_else(|| panic!("no 1X {shaft} row"));
-        let v: f64 = row
+        let cells: Vec<f64> = row
             .split("<td class=\"n\">")
-            .nth(1)
-            .and_then(|c| c.split('<').next())
-            .unwrap()
-            .parse()
-            .unwrap();
+            .skip(1)
+            .map(|c| c.split('<').next().unwrap().parse().unwrap())
+            .collect();
+        let v = cells[0];
         assert!((v / rpm - 1.0).abs() < 2e-3, "{shaft}: {v}");
+        // a crossing of the 1X line: the branch's frequency is the shaft's
+        // speed there
+        assert!(
+            (cells[3] / (v / 60.0) - 1.0).abs() < 1e-3,
+            "{shaft}: {cells:?}"
+        );
         assert!(text.contains(&format!("1X {shaft}:")), "{text}");
     }
 }

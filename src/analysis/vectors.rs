@@ -96,6 +96,25 @@ pub struct VectorPoint {
     pub phase_deg: f64,
 }
 
+impl VectorPoint {
+    /// The vector as a complex number `A e^{-i phi}`: (re, im).
+    pub fn complex(&self) -> (f64, f64) {
+        let a = -self.phase_deg.to_radians();
+        (self.amplitude * a.cos(), self.amplitude * a.sin())
+    }
+}
+
+/// Amplitude and phase lag (deg, `[0, 360)`) of the complex `A e^{-i phi}`.
+pub fn polar(re: f64, im: f64) -> (f64, f64) {
+    (re.hypot(im), wrap_deg((-im.atan2(re)).to_degrees()))
+}
+
+/// Whether `n` points over `lo..=hi` rpm are a speed sweep (run-up or
+/// coast-down): 5 points or more over 10 % of speed or more.
+pub fn is_speed_sweep(lo: f64, hi: f64, n: usize) -> bool {
+    n >= 5 && hi >= 1.1 * lo
+}
+
 /// The vectors of one order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct OrderVectors {
@@ -186,13 +205,12 @@ pub fn filtered_vectors(
                     im += wx * sn;
                 }
             }
-            let (re, im) = (2.0 * re / wsum, 2.0 * im / wsum);
-            let lag = -im.atan2(re) - ov.order as f64 * omega * delay;
+            let (amplitude, lag) = polar(2.0 * re / wsum, 2.0 * im / wsum);
             ov.points.push(VectorPoint {
                 time: 0.5 * (ta + tb),
                 rpm,
-                amplitude: re.hypot(im),
-                phase_deg: wrap_deg(lag.to_degrees()),
+                amplitude,
+                phase_deg: wrap_deg(lag - (ov.order as f64 * omega * delay).to_degrees()),
             });
         }
     }
@@ -207,18 +225,14 @@ pub fn mean_vector(points: &[VectorPoint]) -> Option<(f64, f64, f64)> {
         return None;
     }
     let n = points.len() as f64;
-    let z = |p: &VectorPoint| {
-        let a = -p.phase_deg.to_radians();
-        (p.amplitude * a.cos(), p.amplitude * a.sin())
-    };
     let (mr, mi) = points
         .iter()
-        .map(z)
+        .map(VectorPoint::complex)
         .fold((0.0, 0.0), |(a, b), (r, i)| (a + r / n, b + i / n));
-    let amp = mr.hypot(mi);
+    let (amp, phase) = polar(mr, mi);
     let ss: f64 = points
         .iter()
-        .map(z)
+        .map(VectorPoint::complex)
         .map(|(r, i)| (r - mr).powi(2) + (i - mi).powi(2))
         .sum();
     let scatter = if amp > 0.0 {
@@ -226,7 +240,7 @@ pub fn mean_vector(points: &[VectorPoint]) -> Option<(f64, f64, f64)> {
     } else {
         0.0
     };
-    Some((amp, wrap_deg((-mi.atan2(mr)).to_degrees()), scatter))
+    Some((amp, phase, scatter))
 }
 
 /// Slow-roll compensation: the complex mean of the `points` whose speed is
@@ -246,19 +260,20 @@ pub fn slow_roll_compensate(
         .filter(|p| p.rpm >= lo && p.rpm <= hi)
         .collect();
     let (a, ph, _) = mean_vector(&inside)?;
-    let z = |amp: f64, deg: f64| {
-        let r = -deg.to_radians();
-        (amp * r.cos(), amp * r.sin())
-    };
-    let sr = z(a, ph);
+    let sr = VectorPoint {
+        amplitude: a,
+        phase_deg: ph,
+        ..inside[0]
+    }
+    .complex();
     let out = points
         .iter()
         .map(|p| {
-            let q = z(p.amplitude, p.phase_deg);
-            let (re, im) = (q.0 - sr.0, q.1 - sr.1);
+            let q = p.complex();
+            let (amplitude, phase_deg) = polar(q.0 - sr.0, q.1 - sr.1);
             VectorPoint {
-                amplitude: re.hypot(im),
-                phase_deg: wrap_deg((-im.atan2(re)).to_degrees()),
+                amplitude,
+                phase_deg,
                 ..*p
             }
         })
@@ -318,16 +333,12 @@ pub const MIN_AMPLIFICATION_FACTOR: f64 = 2.5;
 /// 6.6e-4 on the reference rig): compare with a prediction only for slow
 /// ramps, or average a run-up with a coast-down.
 pub fn bode_criticals(points: &[VectorPoint], lag: usize) -> Vec<BodeCritical> {
-    let z = |q: &VectorPoint| {
-        let a = -q.phase_deg.to_radians();
-        (q.amplitude * a.cos(), q.amplitude * a.sin())
-    };
     let lag = lag.max(1);
     let mut diffs: Vec<f64> = points
         .iter()
         .zip(points.iter().skip(lag))
         .map(|(a, b)| {
-            let (za, zb) = (z(a), z(b));
+            let (za, zb) = (a.complex(), b.complex());
             (za.0 - zb.0).hypot(za.1 - zb.1) / 2f64.sqrt()
         })
         .filter(|d| d.is_finite())
@@ -341,7 +352,7 @@ pub fn bode_criticals(points: &[VectorPoint], lag: usize) -> Vec<BodeCritical> {
         .collect();
     p.sort_by(|a, b| a.rpm.total_cmp(&b.rpm));
     let n = p.len();
-    if n < 5 || p[n - 1].rpm < 1.1 * p[0].rpm {
+    if n == 0 || !is_speed_sweep(p[0].rpm, p[n - 1].rpm, n) {
         return Vec::new();
     }
     // phase unwrapped along speed

@@ -104,6 +104,9 @@ struct ChannelMeta {
     pedestal: Option<String>,
     shaft: Option<String>,
     angle_deg: f64,
+    /// Stated delay of the samples behind the motion, s (`filter_delay -
+    /// sample_delay`).
+    delay: Option<f64>,
 }
 
 fn channel_meta(rec: &Recording) -> BTreeMap<String, ChannelMeta> {
@@ -130,6 +133,11 @@ fn channel_meta(rec: &Recording) -> BTreeMap<String, ChannelMeta> {
                 pedestal: c.get("pedestal").and_then(Value::as_str).map(String::from),
                 shaft: c.get("shaft").and_then(Value::as_str).map(String::from),
                 angle_deg: c.get("angle_deg").and_then(Value::as_f64).unwrap_or(0.0),
+                delay: c
+                    .get("filter_delay")
+                    .and_then(Value::as_f64)
+                    .map(|f| f - c.get("sample_delay").and_then(Value::as_f64).unwrap_or(0.0))
+                    .filter(|d| d.is_finite()),
             },
         );
     }
@@ -906,17 +914,15 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
             .map_or(0.0, |a| a.report.spectrum.resolution_hz);
     let subharmonic_tests =
         super::subharmonic::subharmonic_tests(rec, &shafts, &sync_channels, tol_hz);
-    let vector_channels: Vec<(&str, &str, &[f64], f64, f64)> = analysed
+    let vector_channels: Vec<super::vectors::VectorChannel> = analysed
         .iter()
-        .map(|a| {
-            let n = a.report.name.as_str();
-            (
-                n,
-                a.report.unit.as_str(),
-                a.values.as_slice(),
-                a.fs,
-                t0_of(n),
-            )
+        .map(|a| super::vectors::VectorChannel {
+            name: &a.report.name,
+            unit: &a.report.unit,
+            values: &a.values,
+            fs: a.fs,
+            t0: t0_of(&a.report.name),
+            delay: a.meta.delay,
         })
         .collect();
     let vectors = super::vectors::vector_reports(

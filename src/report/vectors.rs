@@ -6,7 +6,7 @@
 use super::ShaftSpeed;
 use crate::analysis::vectors::{
     BodeCritical, VectorOptions, VectorPoint, block_revs_for, bode_criticals, filtered_vectors,
-    mean_vector, slow_roll_compensate,
+    is_speed_sweep, mean_vector, slow_roll_compensate,
 };
 use crate::recording::Recording;
 use serde::Serialize;
@@ -64,39 +64,21 @@ pub const STEADY_BLOCKS: usize = 40;
 /// default 3 revolutions on long records.
 pub const MAX_BLOCKS: usize = 400;
 
-/// The stated delay of each channel from the `daq` metadata's `channels`
-/// table (`filter_delay - sample_delay`, s).
-fn stated_delays(rec: &Recording) -> std::collections::BTreeMap<String, f64> {
-    let mut out = std::collections::BTreeMap::new();
-    let Some(table) = rec
-        .metadata
-        .get("daq")
-        .and_then(|d| d.get("channels"))
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(t).ok())
-    else {
-        return out;
-    };
-    for ch in table.as_array().into_iter().flatten() {
-        let (Some(name), Some(fd)) = (
-            ch.get("name").and_then(|v| v.as_str()),
-            ch.get("filter_delay").and_then(|v| v.as_f64()),
-        ) else {
-            continue;
-        };
-        let sd = ch
-            .get("sample_delay")
-            .and_then(|v| v.as_f64())
-            .unwrap_or(0.0);
-        if (fd - sd).is_finite() {
-            out.insert(name.to_string(), fd - sd);
-        }
-    }
-    out
+/// One channel as [`vector_reports`] reads it.
+pub struct VectorChannel<'a> {
+    pub name: &'a str,
+    pub unit: &'a str,
+    pub values: &'a [f64],
+    pub fs: f64,
+    /// Time of the first sample, s.
+    pub t0: f64,
+    /// The delay the log states for the channel (`filter_delay -
+    /// sample_delay` of the `daq` metadata), s.
+    pub delay: Option<f64>,
 }
 
-/// Vectors of the channels `(name, unit, values, fs, t0)` against every
-/// shaft's keyphasor (`shafts` in report order; shafts without enough
-/// events are skipped).
+/// Vectors of the `channels` against every shaft's keyphasor (`shafts` in
+/// report order; shafts without enough events are skipped).
 /// With `slow_roll = Some((lo, hi))` (rpm of each series' own shaft), the
 /// mean vector of the blocks in that range is subtracted from every block
 /// before the mean and the criticals; a series with no block there is
@@ -104,11 +86,10 @@ fn stated_delays(rec: &Recording) -> std::collections::BTreeMap<String, f64> {
 pub fn vector_reports(
     rec: &Recording,
     shafts: &[ShaftSpeed],
-    channels: &[(&str, &str, &[f64], f64, f64)],
+    channels: &[VectorChannel],
     slow_roll: Option<(f64, f64)>,
     warnings: &mut Vec<String>,
 ) -> Vec<VectorReport> {
-    let delays = stated_delays(rec);
     let mut out = Vec::new();
     for s in shafts {
         let kp = super::subharmonic::keyphasor_times(rec, &s.name);
@@ -127,15 +108,19 @@ pub fn vector_reports(
         }
         // at most about MAX_BLOCKS blocks per series
         o.hop_revs = o.hop_revs.max(kp.len().div_ceil(MAX_BLOCKS));
-        for &(name, unit, values, fs, t0) in channels {
-            let (delay, source) = match delays.get(name) {
-                Some(&d) => (d, "daq metadata"),
+        for c in channels {
+            let name = c.name;
+            let (delay, source) = match c.delay {
+                Some(d) => (d, "daq metadata"),
                 None => (0.0, "not stated"),
             };
-            let Ok(orders) = filtered_vectors(values, fs, t0, &kp, delay, &o) else {
+            let Ok(orders) = filtered_vectors(c.values, c.fs, c.t0, &kp, delay, &o) else {
                 continue;
             };
             for mut ov in orders {
+                let (lo, hi) = ov.points.iter().fold((f64::INFINITY, 0.0f64), |(l, h), p| {
+                    (l.min(p.rpm), h.max(p.rpm))
+                });
                 let mut sr = None;
                 if let Some((lo, hi)) = slow_roll {
                     match slow_roll_compensate(&ov.points, lo, hi) {
@@ -150,11 +135,9 @@ pub fn vector_reports(
                         }
                         None if !ov.points.is_empty() => warnings.push(format!(
                             "--slow-roll {lo}-{hi} rpm: {name} {}X against {}: no block in that range \
-                             (its blocks span {:.0}-{:.0} rpm); not compensated",
+                             (its blocks span {lo:.0}-{hi:.0} rpm); not compensated",
                             ov.order,
                             s.name,
-                            ov.points.iter().map(|p| p.rpm).fold(f64::INFINITY, f64::min),
-                            ov.points.iter().map(|p| p.rpm).fold(0.0, f64::max)
                         )),
                         None => {}
                     }
@@ -162,22 +145,18 @@ pub fn vector_reports(
                 let Some((amplitude, phase_deg, scatter)) = mean_vector(&ov.points) else {
                     continue;
                 };
-                let (lo, hi) = ov.points.iter().fold((f64::INFINITY, 0.0f64), |(l, h), p| {
-                    (l.min(p.rpm), h.max(p.rpm))
-                });
                 let criticals = bode_criticals(&ov.points, o.block_revs.div_ceil(o.hop_revs));
-                let mut blocks = ov.points;
-                let transient = hi >= 1.1 * lo && blocks.len() >= 5;
-                if !transient && blocks.len() > STEADY_BLOCKS {
-                    let step = blocks.len().div_ceil(STEADY_BLOCKS);
-                    blocks = blocks.into_iter().step_by(step).collect();
-                }
+                let blocks = if is_speed_sweep(lo, hi, ov.points.len()) {
+                    ov.points
+                } else {
+                    thinned(ov.points, STEADY_BLOCKS)
+                };
                 out.push(VectorReport {
                     channel: name.to_string(),
                     shaft: s.name.clone(),
                     order: format!("{}{}", ov.order, s.label),
                     n: ov.order,
-                    unit: unit.to_string(),
+                    unit: c.unit.to_string(),
                     delay_s: delay,
                     delay_source: source.into(),
                     amplitude,
@@ -194,19 +173,19 @@ pub fn vector_reports(
     out
 }
 
-/// Whether the vectors span a speed range worth a Bode and polar plot (10 %).
-pub fn is_transient(v: &VectorReport) -> bool {
-    v.rpm_range[1] >= 1.1 * v.rpm_range[0] && v.blocks.len() >= 5
+/// At most `max` of `blocks`, evenly spaced from the first.
+fn thinned(blocks: Vec<VectorPoint>, max: usize) -> Vec<VectorPoint> {
+    if blocks.len() <= max {
+        return blocks;
+    }
+    let step = blocks.len().div_ceil(max);
+    blocks.into_iter().step_by(step).collect()
 }
 
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn steady_series_list_a_few_blocks() {
-        let n = 230usize;
-        let step = n.div_ceil(super::STEADY_BLOCKS);
-        assert!((0..n).step_by(step).count() <= super::STEADY_BLOCKS);
-    }
+/// Whether the vectors span a speed range worth a Bode and polar plot
+/// ([`is_speed_sweep`]).
+pub fn is_transient(v: &VectorReport) -> bool {
+    is_speed_sweep(v.rpm_range[0], v.rpm_range[1], v.blocks.len())
 }
 
 /// The critical speeds the log's own rig predicts, for a simulated log
@@ -339,4 +318,29 @@ fn predict(
         predicted,
         comparisons,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn steady_series_list_a_few_blocks() {
+        let p = crate::analysis::vectors::VectorPoint {
+            time: 0.0,
+            rpm: 4200.0,
+            amplitude: 1.0,
+            phase_deg: 0.0,
+        };
+        let blocks: Vec<_> = (0..230)
+            .map(|i| crate::analysis::vectors::VectorPoint {
+                time: i as f64,
+                ..p
+            })
+            .collect();
+        let kept = super::thinned(blocks, super::STEADY_BLOCKS);
+        assert!(kept.len() <= super::STEADY_BLOCKS);
+        // evenly spaced from the first
+        assert_eq!(kept[0].time, 0.0);
+        let step = kept[1].time - kept[0].time;
+        assert!(kept.windows(2).all(|w| w[1].time - w[0].time == step));
+    }
 }
