@@ -263,6 +263,39 @@ fn non_mcap_input_fails_naming_the_file() {
     assert!(err.contains("not_a_log.mcap"), "{err}");
 }
 
+/// `--units` and `--fmax` name what they expect, and need `--html`.
+#[test]
+fn bad_display_options_are_named() {
+    let log = sample("paper_case1_loose.mcap");
+    let html = tmp("units.html");
+    for (args, want) in [
+        (vec!["--units", "furlong"], "unknown unit `furlong`"),
+        (vec!["--fmax=-3"], "--fmax `-3`: expected `aa`"),
+        (vec!["--fmax", "lots"], "--fmax `lots`"),
+    ] {
+        let o = bin()
+            .arg("analyze")
+            .arg(&log)
+            .args(&args)
+            .arg("--html")
+            .arg(&html)
+            .output()
+            .unwrap();
+        assert!(!o.status.success(), "{args:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(want), "{args:?}: {err}");
+        assert!(!html.exists(), "{args:?}: no page on bad options");
+    }
+    let o = bin()
+        .arg("analyze")
+        .arg(&log)
+        .args(["--units", "imperial"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("give --html"));
+}
+
 #[test]
 fn truncated_file_is_analysed_with_a_warning() {
     let bytes = std::fs::read(sample("paper_case1_loose.mcap")).unwrap();

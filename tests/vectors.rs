@@ -2,14 +2,16 @@
 //! against the model (issue 16): the 1X phase a probe's channel gives,
 //! with the stated filter delay removed, is the phase of the simulated
 //! displacement (the ground truth, which has no delay) within 2 degrees;
-//! the critical speeds the shipped slow run-up shows in its Bode plots are
-//! the Campbell diagram's within 2 %.
+//! the critical speeds the shipped slow run-up shows in its Bode plots and
+//! its cascades are the Campbell diagram's within 2 %.
 
 use rotordaq::analysis::vectors::{VectorOptions, block_revs_for, filtered_vectors, wrap_deg};
 use rotordaq::config::{LoadedRun, Method};
 use rotordaq::model::Model;
 use rotordaq::pipeline::{PipelineOptions, simulate_to_mcap};
 use rotordaq::recording::Recording;
+use rotordaq::report::cascade::{full_cascade, min_line_gap, order_peak, rpm_cascade};
+use rotordaq::report::waterfall::speed_history;
 use rotordaq::report::{AnalyzeOptions, analyze};
 use rotordaq::solver::modal::{CampbellSweep, campbell_criticals};
 use std::path::PathBuf;
@@ -201,5 +203,59 @@ fn runup_bode_critical_speeds_agree_with_the_campbell_diagram() {
         "{:?}",
         m.comparisons
     );
+    // The cascade: each probe's 1X line of each shaft peaks (in its own
+    // shaft's rpm) within 2 % of the same Campbell crossing.
+    let hist = |shaft: &str| -> Vec<(f64, f64)> {
+        speed_history(&rec, shaft).into_iter().skip(1).collect()
+    };
+    let (hi, ho) = (hist("inner"), hist("outer"));
+    let gap = min_line_gap(&[&hi, &ho]);
+    for ch in ["prox13x", "prox13y", "prox14x", "prox14y"] {
+        let rows = rpm_cascade(&rec, ch, &hi, 250.0, gap).unwrap();
+        assert!(rows.len() >= 12, "{ch}: {} rows", rows.len());
+        for (shaft, own, other, w) in [
+            ("inner", &hi, &ho, want[0].1),
+            ("outer", &ho, &hi, want[1].1),
+        ] {
+            let p = order_peak(&rows, own, 1.0, &[other.as_slice()])
+                .unwrap_or_else(|| panic!("{ch} 1X {shaft}: no cascade peak"));
+            eprintln!(
+                "{ch} 1X {shaft}: cascade {:.0} rpm, Campbell {w:.0} rpm ({:+.2} %)",
+                p.shaft_rpm,
+                100.0 * (p.shaft_rpm / w - 1.0)
+            );
+            assert!(
+                (p.shaft_rpm / w - 1.0).abs() < 0.02,
+                "{ch} {shaft}: {p:?} vs {w}"
+            );
+        }
+    }
+    // The full-spectrum cascade: unbalance whirls forward, so in every row
+    // the inner rotor's +1X circle is larger than its -1X one at node 13.
+    let pair = report
+        .orbits
+        .iter()
+        .find(|o| o.x_channel == "prox13x")
+        .unwrap();
+    let rows = full_cascade(&rec, pair, &hi, 250.0, gap).unwrap();
+    assert!(rows.len() >= 12);
+    for r in &rows {
+        let f = r.rpm / 60.0;
+        let at = |g: f64| {
+            r.freqs
+                .iter()
+                .zip(&r.amplitude)
+                .filter(|(x, _)| (**x - g).abs() < 3.0)
+                .map(|(_, a)| *a)
+                .fold(0.0f64, f64::max)
+        };
+        assert!(
+            at(f) > 3.0 * at(-f),
+            "{:.0} rpm: +1X {} -1X {}",
+            r.rpm,
+            at(f),
+            at(-f)
+        );
+    }
     let _ = std::fs::remove_file(&out);
 }

@@ -3,6 +3,8 @@
 
 use rotordaq::diagnosis::DiagnosisConfig;
 use rotordaq::recording::Recording;
+use rotordaq::report::html::{HtmlOptions, SpectrumMax, render_html_with};
+use rotordaq::report::units::DisplayUnits;
 use rotordaq::report::{AnalyzeOptions, analyze, parse_slow_roll, parse_speeds};
 use std::path::PathBuf;
 
@@ -41,6 +43,17 @@ pub struct Args {
     /// are subtracted from the filtered vectors (runout removed).
     #[arg(long = "slow-roll", value_name = "RPM-RANGE")]
     slow_roll: Option<String>,
+    /// Display units of the HTML page: a preset, `metric` (the default: µm
+    /// pk-pk, mm/s RMS, m/s² 0-pk), `imperial` (mil pk-pk, in/s 0-pk, g
+    /// 0-pk) or `si` (the channels' own units, 0-pk, as in the JSON), and/or
+    /// per-quantity units, e.g. `imperial,mm/s-rms` or `um-pp,g`.
+    #[arg(long, value_name = "UNITS")]
+    units: Option<String>,
+    /// Upper end of the HTML page's spectra: `aa` (the default: the
+    /// alias-free band, fs/2.56), a frequency (`500`, `500hz`) or orders of
+    /// the fastest shaft (`12x`).
+    #[arg(long, value_name = "FMAX")]
+    fmax: Option<String>,
 }
 
 /// Runs `analyze`.
@@ -65,6 +78,19 @@ pub fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         speeds.extend(parse_speeds(s)?);
     }
     let slow_roll = args.slow_roll.as_deref().map(parse_slow_roll).transpose()?;
+    let html_opts = HtmlOptions {
+        units: match &args.units {
+            Some(u) => DisplayUnits::parse(u)?,
+            None => DisplayUnits::default(),
+        },
+        spectrum_max: match &args.fmax {
+            Some(f) => SpectrumMax::parse(f)?,
+            None => SpectrumMax::default(),
+        },
+    };
+    if args.html.is_none() && (args.units.is_some() || args.fmax.is_some()) {
+        return Err("--units and --fmax set the HTML page: give --html OUT.html too".into());
+    }
     let rec = Recording::open(&args.file)?;
     for w in &rec.warnings {
         eprintln!("warning: {}: {w}", args.file.display());
@@ -113,7 +139,7 @@ pub fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     }
     let report = analyze(&rec, &opts)?;
     if let Some(p) = &args.html {
-        write_html(&report, &rec, p)?;
+        write_html(&report, &rec, p, &html_opts)?;
     }
     let to_stdout = args.json.as_deref() == Some(std::path::Path::new("-"));
     if to_stdout {
@@ -133,13 +159,14 @@ pub fn write_html(
     report: &rotordaq::report::Report,
     rec: &Recording,
     path: &std::path::Path,
+    opts: &HtmlOptions,
 ) -> Result<(), Box<dyn std::error::Error>> {
-    let html = match rotordaq::report::html::render_html(report, rec) {
+    let html = match render_html_with(report, rec, opts) {
         Ok(h) => h,
         // A damaged chunk the summary scan did not check (the analysis has
         // already warned about it): plot from the log read chunk by chunk.
         Err(e) => match rec.rescan_after_failure() {
-            Some(again) => rotordaq::report::html::render_html(report, &again?)?,
+            Some(again) => render_html_with(report, &again?, opts)?,
             None => return Err(e.into()),
         },
     };

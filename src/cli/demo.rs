@@ -50,7 +50,7 @@ pub fn run(args: Args) -> CliResult {
         println!("== case 1, {state} pedestal ==");
         print!("{}", report.render_text());
         println!();
-        write_html(&report, &rec, &html)?;
+        write_html(&report, &rec, &html, &Default::default())?;
         written.push(mcap);
         written.push(html);
     }

@@ -543,9 +543,11 @@ fn overlay_svg(
             continue;
         }
         placed.push((x, half, ty));
+        // Inside the frame: a label near an edge is shifted, not clipped.
+        let tx = x.clamp(ML + half, (ML + f.w - half).max(ML + half));
         let _ = write!(
             s,
-            "<text x=\"{x:.1}\" y=\"{ty:.1}\" class=\"{}\" text-anchor=\"middle\">{}</text>",
+            "<text x=\"{tx:.1}\" y=\"{ty:.1}\" class=\"{}\" text-anchor=\"middle\">{}</text>",
             if is_a { "la" } else { "lb" },
             escape(&text)
         );

@@ -6,21 +6,22 @@
 
 use super::Report;
 use super::html::{Frame, MB, ML, MR, MT, axes, escape, num, polyline, svg_open};
+use super::units::{Display, DisplayUnits};
 use super::vectors::{VectorReport, is_transient};
 use std::fmt::Write;
 
 /// The vector table and the transient plots, when there are vectors.
-pub fn vector_section(s: &mut String, report: &Report) {
+pub fn vector_section(s: &mut String, report: &Report, units: &DisplayUnits) {
     if report.vectors.is_empty() {
         return;
     }
     s.push_str(
-        "<h2>Filtered vectors</h2><p>Amplitude (0-pk and pk-pk) and phase lag of each \
+        "<h2>Filtered vectors</h2><p>Amplitude (display units) and phase lag of each \
          order against its shaft's keyphasor: degrees of the order's cycle from the \
          keyphasor event to the next positive peak (Bently Nevada / API 670 practice), \
          block by block of revolutions and averaged as complex numbers; the channel's \
          stated filter delay is removed (docs/analysis.md).</p><table><tr><th>channel</th>\
-         <th>order</th><th>0-pk</th><th>pk-pk</th><th>phase lag (deg)</th><th>scatter</th>\
+         <th>order</th><th>amplitude</th><th>phase lag (deg)</th><th>scatter</th>\
          <th>rpm</th><th>blocks</th><th>delay removed</th></tr>",
     );
     for v in &report.vectors {
@@ -29,17 +30,16 @@ pub fn vector_section(s: &mut String, report: &Report) {
         } else {
             format!("{:.0}", 0.5 * (v.rpm_range[0] + v.rpm_range[1]))
         };
+        let d = units.for_unit(&v.unit);
         let _ = write!(
             s,
-            "<tr><td>{}</td><td>{}</td><td class=\"n\">{} {}</td><td class=\"n\">{} {}</td>\
+            "<tr><td>{}</td><td>{}</td><td class=\"n\">{} {}</td>\
              <td class=\"n\">{:.1}</td><td class=\"n\">{:.1} %</td><td class=\"n\">{}</td>\
              <td class=\"n\">{}</td><td class=\"n\">{:.1} us ({})</td></tr>",
             escape(&v.channel),
             escape(&v.order),
-            num(v.amplitude),
-            escape(&v.unit),
-            num(2.0 * v.amplitude),
-            escape(&v.unit),
+            num(d.line(v.amplitude)),
+            escape(&d.line_unit()),
             v.phase_deg,
             100.0 * v.scatter,
             rpm,
@@ -58,8 +58,8 @@ pub fn vector_section(s: &mut String, report: &Report) {
                     "{} {} {} {} at {:.1} deg ({} blocks, {:.0}-{:.0} rpm)",
                     v.channel,
                     v.order,
-                    num(r.amplitude),
-                    v.unit,
+                    num(units.for_unit(&v.unit).line(r.amplitude)),
+                    units.for_unit(&v.unit).line_unit(),
                     r.phase_deg,
                     r.blocks,
                     r.rpm_range[0],
@@ -92,7 +92,7 @@ pub fn vector_section(s: &mut String, report: &Report) {
     );
     let mut crit = String::from(
         "<table><tr><th>channel</th><th>order</th><th>critical speed (rpm)</th>\
-         <th>peak (0-pk)</th><th>half-power band (rpm)</th><th>amplification factor</th>\
+         <th>peak</th><th>half-power band (rpm)</th><th>amplification factor</th>\
          <th>phase change (deg)</th></tr>",
     );
     let mut any = false;
@@ -106,8 +106,8 @@ pub fn vector_section(s: &mut String, report: &Report) {
                 escape(&v.channel),
                 escape(&v.order),
                 c.rpm,
-                num(c.amplitude),
-                escape(&v.unit),
+                num(units.for_unit(&v.unit).line(c.amplitude)),
+                escape(&units.for_unit(&v.unit).line_unit()),
                 c.half_power_rpm[0],
                 c.half_power_rpm[1],
                 c.amplification_factor,
@@ -174,37 +174,36 @@ pub fn vector_section(s: &mut String, report: &Report) {
             escape(&v.order),
             escape(&v.shaft)
         );
-        bode_svg(s, v);
-        polar_svg(s, v);
+        let d = units.for_unit(&v.unit);
+        bode_svg(s, v, &d);
+        polar_svg(s, v, &d);
         s.push_str("</div>");
-        apht_table(s, v);
+        apht_table(s, v, &d);
     }
 }
 
 /// Amplitude, phase and speed against time (APHT), about 30 rows spread
 /// over the series, folded.
-fn apht_table(s: &mut String, v: &VectorReport) {
+fn apht_table(s: &mut String, v: &VectorReport, d: &Display) {
     let step = v.blocks.len().div_ceil(30).max(1);
     let _ = write!(
         s,
         "<details><summary>APHT table of {} {} (every {} of {} blocks)</summary><table>\
-         <tr><th>time (s)</th><th>rpm</th><th>0-pk</th><th>pk-pk</th><th>phase lag (deg)</th></tr>",
+         <tr><th>time (s)</th><th>rpm</th><th>amplitude ({})</th><th>phase lag (deg)</th></tr>",
         escape(&v.channel),
         escape(&v.order),
         step,
-        v.blocks.len()
+        v.blocks.len(),
+        escape(&d.line_unit())
     );
     for p in v.blocks.iter().step_by(step) {
         let _ = write!(
             s,
-            "<tr><td class=\"n\">{:.3}</td><td class=\"n\">{:.0}</td><td class=\"n\">{} {}</td>\
-             <td class=\"n\">{} {}</td><td class=\"n\">{:.1}</td></tr>",
+            "<tr><td class=\"n\">{:.3}</td><td class=\"n\">{:.0}</td><td class=\"n\">{}</td>\
+             <td class=\"n\">{:.1}</td></tr>",
             p.time,
             p.rpm,
-            num(p.amplitude),
-            escape(&v.unit),
-            num(2.0 * p.amplitude),
-            escape(&v.unit),
+            num(d.line(p.amplitude)),
             p.phase_deg
         );
     }
@@ -212,12 +211,15 @@ fn apht_table(s: &mut String, v: &VectorReport) {
 }
 
 /// Amplitude over phase lag against rpm, sharing the rpm axis.
-fn bode_svg(s: &mut String, v: &VectorReport) {
+fn bode_svg(s: &mut String, v: &VectorReport, d: &Display) {
     let (w, h) = (460.0, 150.0);
     let mut pts = v.blocks.clone();
     pts.sort_by(|a, b| a.rpm.total_cmp(&b.rpm));
     let (x0, x1) = (v.rpm_range[0], v.rpm_range[1]);
-    let amax = pts.iter().map(|p| p.amplitude).fold(0.0f64, f64::max);
+    let amax = pts
+        .iter()
+        .map(|p| d.line(p.amplitude))
+        .fold(0.0f64, f64::max);
     let height = 2.0 * (h + MT + MB);
     svg_open(
         s,
@@ -234,8 +236,8 @@ fn bode_svg(s: &mut String, v: &VectorReport) {
         h,
         log_y: false,
     };
-    axes(s, &fa, "", &format!("1X amplitude, {} 0-pk", v.unit));
-    let a: Vec<(f64, f64)> = pts.iter().map(|p| (p.rpm, p.amplitude)).collect();
+    axes(s, &fa, "", &format!("1X amplitude, {}", d.line_unit()));
+    let a: Vec<(f64, f64)> = pts.iter().map(|p| (p.rpm, d.line(p.amplitude))).collect();
     polyline(s, &fa, &a, "trace");
     // the phase frame below: shift by one plot height
     let _ = write!(s, "<g transform=\"translate(0 {:.1})\">", h + MT + MB);
@@ -276,7 +278,7 @@ fn bode_svg(s: &mut String, v: &VectorReport) {
 /// The 1X vector in the plane: radius the amplitude, angle the phase lag
 /// (0 at the right, lag growing clockwise, as on a Bently polar plot with
 /// the probe at the right), a few points labelled with their rpm.
-fn polar_svg(s: &mut String, v: &VectorReport) {
+fn polar_svg(s: &mut String, v: &VectorReport, d: &Display) {
     let size = 300.0;
     let r = 0.5 * size - 30.0;
     let (cx, cy) = (0.5 * size, 0.5 * size);
@@ -286,7 +288,11 @@ fn polar_svg(s: &mut String, v: &VectorReport) {
         size,
         &format!("Polar plot of {} {}", v.channel, v.order),
     );
-    let amax = v.blocks.iter().map(|p| p.amplitude).fold(0.0f64, f64::max);
+    let amax = v
+        .blocks
+        .iter()
+        .map(|p| d.line(p.amplitude))
+        .fold(0.0f64, f64::max);
     let scale = if amax > 0.0 { r / amax } else { 1.0 };
     for k in 1..=4 {
         let _ = write!(
@@ -313,15 +319,15 @@ fn polar_svg(s: &mut String, v: &VectorReport) {
     }
     let _ = write!(
         s,
-        "<text x=\"6\" y=\"14\" class=\"tl\">outer ring {} {} 0-pk</text>",
+        "<text x=\"6\" y=\"14\" class=\"tl\">outer ring {} {}</text>",
         num(amax),
-        escape(&v.unit)
+        escape(&d.line_unit())
     );
     let pt = |p: &crate::analysis::vectors::VectorPoint| {
         let a = p.phase_deg.to_radians();
         (
-            cx + scale * p.amplitude * a.cos(),
-            cy + scale * p.amplitude * a.sin(),
+            cx + scale * d.line(p.amplitude) * a.cos(),
+            cy + scale * d.line(p.amplitude) * a.sin(),
         )
     };
     let _ = write!(s, "<polyline class=\"trace\" points=\"");

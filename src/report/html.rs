@@ -3,19 +3,20 @@
 //! as one file.
 //!
 //! Per analysed channel: a short waveform window (5 revolutions of the
-//! slower shaft), the amplitude spectrum with the report's labelled peaks on
-//! linear and log amplitude axes; per X-Y probe pair: the orbit (raw and
-//! 1X-filtered per shaft) and the full spectrum (forward whirl up, reverse
-//! whirl down). Then the speeds used and the diagnosis with its evidence.
+//! slower shaft, keyphasor events marked), the amplitude spectrum with the
+//! report's labelled peaks on linear and log amplitude axes; per X-Y probe
+//! pair: the orbit (raw and 1X-filtered per shaft, keyphasor dots) and the
+//! full spectrum (forward whirl up, reverse whirl down). Then the diagnosis,
+//! the filtered vectors (Bode, polar), waterfall and cascades when the speed
+//! varies, the overall trend and the shaft centreline (DC probes). Display
+//! units and the spectrum range are [`HtmlOptions`].
 //!
 //! The spectra are recomputed from the recording with the settings the
 //! report states (Welch, Hann, segment length) so the page shows what the
 //! analysis saw. Polylines are decimated to a min/max pair per pixel column,
 //! which keeps every peak visible and the file small.
-//!
-//! Not done yet: a waterfall (spectra over time) for runs whose speed
-//! varies; the page shows one averaged spectrum per channel.
 
+use super::units::{Display, DisplayUnits};
 use super::{Report, build};
 use crate::analysis::{
     Average, Detrend, ProbePair, Scaling, Spectrum, WelchOptions, Window, filtered_orbit,
@@ -112,6 +113,52 @@ fn tick_label(v: f64, step: f64, vmax: f64) -> String {
     }
 }
 
+/// The power of ten (a multiple of 3) that an axis's labels are divided
+/// by: 0 when its largest tick `vmax` reads well as it is (1e-2 to 1e5),
+/// else the one that brings it into [1, 1000).
+fn eng_exponent(vmax: f64) -> i32 {
+    if !(vmax > 0.0 && vmax.is_finite()) || (1e-2..1e5).contains(&vmax) {
+        return 0;
+    }
+    3 * (vmax.log10() / 3.0).floor() as i32
+}
+
+/// `10` with `e` as a superscript, e.g. `10⁻⁶`.
+pub(crate) fn pow10_label(e: i32) -> String {
+    const SUP: [char; 10] = ['⁰', '¹', '²', '³', '⁴', '⁵', '⁶', '⁷', '⁸', '⁹'];
+    let mut out = String::from("10");
+    if e < 0 {
+        out.push('⁻');
+    }
+    for c in e.unsigned_abs().to_string().chars() {
+        out.push(SUP[c.to_digit(10).unwrap_or(0) as usize]);
+    }
+    out
+}
+
+/// Tick positions and labels of a linear axis over `[lo, hi]`, with the
+/// engineering factor (`10ⁿ`, n a multiple of 3) the labels are in.
+fn linear_ticks(lo: f64, hi: f64, n: usize) -> (Vec<(f64, String)>, i32) {
+    let (t, st) = ticks(lo, hi, n);
+    let vmax = t.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let e = eng_exponent(vmax);
+    let k = 10f64.powi(-e);
+    let labels = t
+        .iter()
+        .map(|v| (*v, tick_label(v * k, st * k, vmax * k)))
+        .collect();
+    (labels, e)
+}
+
+/// An axis label with its engineering factor, e.g. `amplitude (V) ×10⁻³`.
+fn with_factor(label: &str, e: i32) -> String {
+    if e == 0 {
+        label.to_string()
+    } else {
+        format!("{label} ×{}", pow10_label(e))
+    }
+}
+
 /// Coordinate mapping of one plot area.
 pub(crate) struct Frame {
     pub(crate) x0: f64,
@@ -158,9 +205,8 @@ pub(crate) fn axes(s: &mut String, f: &Frame, xlabel: &str, ylabel: &str) {
         "<rect x=\"{xl:.1}\" y=\"{yt:.1}\" width=\"{:.1}\" height=\"{:.1}\" class=\"frame\"/>",
         f.w, f.h
     );
-    let (xt, xs) = ticks(f.x0, f.x1, ((f.w / 80.0) as usize).clamp(3, 10));
-    let xm = xt.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    for v in xt {
+    let (xt, xe) = linear_ticks(f.x0, f.x1, ((f.w / 80.0) as usize).clamp(3, 10));
+    for (v, label) in xt {
         let x = f.px(v);
         let _ = write!(
             s,
@@ -169,21 +215,22 @@ pub(crate) fn axes(s: &mut String, f: &Frame, xlabel: &str, ylabel: &str) {
              <text x=\"{x:.1}\" y=\"{:.1}\" class=\"tl\" text-anchor=\"middle\">{}</text>",
             yb + 5.0,
             yb + 17.0,
-            escape(&tick_label(v, xs, xm))
+            escape(&label)
         );
     }
+    let mut ye = 0;
     let yticks: Vec<(f64, String)> = if f.log_y {
         let lo = f.y0.ceil() as i32;
         let hi = f.y1.floor() as i32;
         let every = ((hi - lo) / 6 + 1).max(1);
         (lo..=hi)
             .filter(|k| (k - lo) % every == 0)
-            .map(|k| (10f64.powi(k), format!("1e{k}")))
+            .map(|k| (10f64.powi(k), pow10_label(k)))
             .collect()
     } else {
-        let (t, st) = ticks(f.y0, f.y1, 6);
-        let ym = t.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        t.into_iter().map(|v| (v, tick_label(v, st, ym))).collect()
+        let (t, e) = linear_ticks(f.y0, f.y1, 6);
+        ye = e;
+        t
     };
     for (v, label) in yticks {
         let y = f.py(v);
@@ -205,10 +252,10 @@ pub(crate) fn axes(s: &mut String, f: &Frame, xlabel: &str, ylabel: &str) {
          transform=\"rotate(-90 14 {:.1})\">{}</text>",
         ML + 0.5 * f.w,
         yb + 34.0,
-        escape(xlabel),
+        escape(&with_factor(xlabel, xe)),
         MT + 0.5 * f.h,
         MT + 0.5 * f.h,
-        escape(ylabel)
+        escape(&with_factor(ylabel, ye))
     );
 }
 
@@ -282,7 +329,13 @@ fn range(v: impl Iterator<Item = f64>) -> (f64, f64) {
 }
 
 /// The waveform over the first [`REVOLUTIONS`] revolutions of the slower shaft.
-fn waveform_svg(s: &mut String, wf: &Waveform, slow_hz: f64) {
+fn waveform_svg(
+    s: &mut String,
+    wf: &Waveform,
+    slow_hz: f64,
+    d: &Display,
+    marks: &[(String, Vec<usize>)],
+) {
     let n_all = wf.values.len();
     let fs = 1.0 / wf.dt;
     let n = if slow_hz > 0.0 {
@@ -291,7 +344,7 @@ fn waveform_svg(s: &mut String, wf: &Waveform, slow_hz: f64) {
         n_all
     }
     .min(n_all);
-    let v = &wf.values[..n];
+    let v: Vec<f64> = wf.values[..n].iter().map(|x| d.value(*x)).collect();
     let (y0, y1) = range(v.iter().copied());
     let t_end = (n.max(2) - 1) as f64 * wf.dt * 1e3;
     let f = Frame {
@@ -309,7 +362,7 @@ fn waveform_svg(s: &mut String, wf: &Waveform, slow_hz: f64) {
         s,
         &f,
         &format!("time from t0 = {:.3} s (ms)", wf.t0),
-        &format!("{} ({})", wf.name, wf.unit),
+        &format!("{} ({})", wf.name, d.unit),
     );
     let pts = decimate(
         &f,
@@ -318,7 +371,63 @@ fn waveform_svg(s: &mut String, wf: &Waveform, slow_hz: f64) {
             .map(|(k, y)| (k as f64 * wf.dt * 1e3, *y)),
     );
     polyline(s, &f, &pts, "trace");
+    // Keyphasor events: a triangle under the top edge per event, one row
+    // per shaft.
+    let mut legend = Vec::new();
+    for (i, (name, ks)) in marks.iter().enumerate() {
+        let color = if i == 0 { "#d9480f" } else { "#2b8a3e" };
+        let y = MT + 2.0 + 9.0 * i as f64;
+        let shown: Vec<&usize> = ks.iter().filter(|k| **k < n).collect();
+        for &&k in &shown {
+            let x = f.px(k as f64 * wf.dt * 1e3);
+            let _ = write!(
+                s,
+                "<path d=\"M{:.1},{y:.1}h7l-3.5,7z\" fill=\"{color}\" class=\"kpm\"/>",
+                x - 3.5
+            );
+        }
+        if !shown.is_empty() {
+            legend.push(format!("{} keyphasor", name));
+        }
+    }
+    if !legend.is_empty() {
+        let _ = write!(
+            s,
+            "<text x=\"{:.1}\" y=\"{:.1}\" class=\"legend\" text-anchor=\"end\">triangles: {}</text>",
+            ML + f.w - 4.0,
+            MT + f.h - 6.0,
+            escape(&legend.join(", "))
+        );
+    }
     s.push_str("</svg>");
+}
+
+/// Sample indices (below `n`, from a record starting at `t0` with step
+/// `dt`) of each shaft's keyphasor events, by shaft label in the
+/// report's order.
+pub(crate) fn keyphasor_marks(
+    rec: &Recording,
+    report: &Report,
+    t0: f64,
+    dt: f64,
+    n: usize,
+) -> Vec<(String, Vec<usize>)> {
+    let events = rec.keyphasor_events();
+    report
+        .speeds
+        .shafts
+        .iter()
+        .filter_map(|sh| {
+            let ev = events.get(&sh.name)?;
+            let ks: Vec<usize> = ev
+                .iter()
+                .map(|e| (e.at() - t0) / dt)
+                .filter(|k| k.is_finite() && *k >= 0.0 && (k.round() as usize) < n)
+                .map(|k| k.round() as usize)
+                .collect();
+            Some((sh.label.clone(), ks))
+        })
+        .collect()
 }
 
 /// Spectrum of a channel with the report's settings.
@@ -375,13 +484,15 @@ fn spectrum_svg(
     peaks: &[super::PeakReport],
     ylabel: &str,
     log_y: bool,
+    d: &Display,
 ) {
     let kmax = spec
         .freqs
         .iter()
         .position(|f| *f > fmax)
         .unwrap_or(spec.freqs.len());
-    let vals = &spec.values[..kmax];
+    let vals: Vec<f64> = spec.values[..kmax].iter().map(|v| d.line(*v)).collect();
+    let vals = &vals[..];
     let f = spectrum_frame(vals.iter().copied(), fmax, log_y, 1.15);
     svg_open(
         s,
@@ -402,7 +513,7 @@ fn spectrum_svg(
     order.sort_by(|a, b| b.amplitude.total_cmp(&a.amplitude));
     let mut placed: Vec<(f64, f64, f64)> = Vec::new();
     for p in order {
-        let (x, y) = (f.px(p.frequency_hz), f.py(p.amplitude));
+        let (x, y) = (f.px(p.frequency_hz), f.py(d.line(p.amplitude)));
         let _ = write!(
             s,
             "<circle cx=\"{x:.1}\" cy=\"{y:.1}\" r=\"3\" class=\"peak\"/>"
@@ -424,35 +535,15 @@ fn spectrum_svg(
             continue;
         }
         placed.push((x, half, ty));
+        // Inside the frame: a label near an edge is shifted, not clipped.
+        let tx = x.clamp(ML + half, (ML + f.w - half).max(ML + half));
         let _ = write!(
             s,
-            "<text x=\"{x:.1}\" y=\"{ty:.1}\" class=\"pl\" text-anchor=\"middle\">{}</text>",
+            "<text x=\"{tx:.1}\" y=\"{ty:.1}\" class=\"pl\" text-anchor=\"middle\">{}</text>",
             escape(l)
         );
     }
     s.push_str("</svg>");
-}
-
-/// Frequency range of the spectra: up to 12 times the fastest shaft or a
-/// bit past the highest peak, within Nyquist.
-fn fmax_of(report: &Report, fs: f64) -> f64 {
-    let fast = report
-        .speeds
-        .shafts
-        .iter()
-        .map(|s| s.hz)
-        .fold(0.0f64, f64::max);
-    let pk = report
-        .channels
-        .iter()
-        .flat_map(|c| c.peaks.iter().map(|p| p.frequency_hz))
-        .fold(0.0f64, f64::max);
-    let want = (12.0 * fast).max(1.1 * pk);
-    if want > 0.0 {
-        want.min(0.5 * fs)
-    } else {
-        0.5 * fs
-    }
 }
 
 pub(crate) const CSS: &str = "body{font-family:system-ui,Segoe UI,Helvetica,Arial,sans-serif;margin:24px;color:#222;max-width:1000px}\
@@ -468,10 +559,100 @@ svg{display:block;margin:6px 0;max-width:100%;height:auto}\
 .trace3{fill:none;stroke:#2b8a3e;stroke-width:1.6}.rev{fill:none;stroke:#d9480f;stroke-width:1}\
 .peak{fill:#b42318}.zero{stroke:#444;stroke-width:1}.legend{font-size:11px}\
 .pair{display:flex;flex-wrap:wrap;gap:12px}\
-.order{fill:none;stroke:#fff;stroke-width:1.2;stroke-dasharray:5 3}.ol{font-size:11px;fill:#fff;font-weight:bold}";
+.order{fill:none;stroke:#fff;stroke-width:1.2;stroke-dasharray:5 3}.ol{font-size:11px;fill:#fff;font-weight:bold}\
+.casc{fill:#fff;stroke:#1f5fbf;stroke-width:.8}.col{font-size:11px;font-weight:bold}.kpm{stroke-width:.8}.tr{fill:none;stroke-width:1.3}\
+.cbar{font-size:10px;fill:#333}";
 
 /// Renders the report and plots of `rec` as one self-contained HTML page.
 pub fn render_html(report: &Report, rec: &Recording) -> Result<String, String> {
+    render_html_with(report, rec, &HtmlOptions::default())
+}
+
+/// Options of the HTML page (`analyze --units`, `--fmax`).
+#[derive(Debug, Clone, Default)]
+pub struct HtmlOptions {
+    /// Display units of the plots and tables.
+    pub units: DisplayUnits,
+    /// Upper end of the spectra.
+    pub spectrum_max: SpectrumMax,
+}
+
+/// Upper end of the spectrum plots.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum SpectrumMax {
+    /// The alias-free band, `fs / 2.56` (the DSA and LabVIEW convention
+    /// for a record sampled 2.56 times its analysis bandwidth).
+    #[default]
+    AntiAlias,
+    /// A frequency, Hz (capped at Nyquist).
+    Hz(f64),
+    /// Times the fastest shaft's speed (capped at Nyquist).
+    Orders(f64),
+}
+
+impl SpectrumMax {
+    /// Parses `--fmax`: `aa` (the alias-free band), `HZ` (e.g. `500` or
+    /// `500hz`) or `NX` (e.g. `12x`, orders of the fastest shaft).
+    pub fn parse(text: &str) -> Result<SpectrumMax, String> {
+        let t = text.trim().to_ascii_lowercase();
+        let bad = || {
+            format!(
+                "--fmax `{text}`: expected `aa` (the alias-free band fs/2.56), a frequency in Hz \
+                 (e.g. 500 or 500hz) or orders of the fastest shaft (e.g. 12x), positive"
+            )
+        };
+        if t == "aa" {
+            return Ok(SpectrumMax::AntiAlias);
+        }
+        let (num, orders) = if let Some(n) = t.strip_suffix('x') {
+            (n, true)
+        } else {
+            (t.strip_suffix("hz").unwrap_or(&t), false)
+        };
+        let v: f64 = num.trim().parse().map_err(|_| bad())?;
+        if !(v > 0.0 && v.is_finite()) {
+            return Err(bad());
+        }
+        Ok(if orders {
+            SpectrumMax::Orders(v)
+        } else {
+            SpectrumMax::Hz(v)
+        })
+    }
+
+    /// The upper frequency for a channel sampled at `fs`, Hz.
+    pub fn hz(self, report: &Report, fs: f64) -> f64 {
+        let nyq = 0.5 * fs;
+        let fast = report
+            .speeds
+            .shafts
+            .iter()
+            .map(|s| s.hz)
+            .fold(0.0f64, f64::max);
+        match self {
+            SpectrumMax::AntiAlias => fs / 2.56,
+            SpectrumMax::Hz(f) => f.min(nyq),
+            SpectrumMax::Orders(k) if fast > 0.0 => (k * fast).min(nyq),
+            SpectrumMax::Orders(_) => fs / 2.56,
+        }
+    }
+
+    /// The upper frequency of the waterfall and cascades: the option when
+    /// given, else 5 times the fastest shaft (order lines stay readable).
+    pub fn hz_for_orders(self, report: &Report, fs: f64) -> f64 {
+        match self {
+            SpectrumMax::AntiAlias => SpectrumMax::Orders(5.0).hz(report, fs),
+            o => o.hz(report, fs),
+        }
+    }
+}
+
+/// [`render_html`] with options.
+pub fn render_html_with(
+    report: &Report,
+    rec: &Recording,
+    opts: &HtmlOptions,
+) -> Result<String, String> {
     let mut s = String::with_capacity(1 << 20);
     let title = format!("rotordaq analyze: {}", report.file);
     let _ = write!(
@@ -538,44 +719,53 @@ pub fn render_html(report: &Report, rec: &Recording) -> Result<String, String> {
             c.samples
         );
         let w = &c.waveform;
+        let d = opts.units.for_unit(&c.unit);
         let _ = write!(
             s,
-            "<p>waveform: rms {} pk-pk {} crest {} asymmetry {} plateau low {} high {} \
+            "<p>waveform: rms {} {u} pk-pk {} {u} crest {} asymmetry {} plateau low {} high {} \
              (first {REVOLUTIONS} revolutions of the slower shaft shown)</p>",
-            num(w.rms),
-            num(w.peak_to_peak),
+            num(d.value(w.rms)),
+            num(d.value(w.peak_to_peak)),
             num(w.crest_factor),
             num(w.peak_asymmetry),
             num(w.plateau_share_low),
-            num(w.plateau_share_high)
+            num(w.plateau_share_high),
+            u = escape(&d.unit)
         );
-        waveform_svg(&mut s, &wf, slow_hz);
+        let marks = keyphasor_marks(rec, report, wf.t0, wf.dt, wf.values.len());
+        waveform_svg(&mut s, &wf, slow_hz, &d, &marks);
         // The analysis's own spectrum (the whole record); from the samples
         // shown for a report that does not carry it.
         let spec = match &c.spectrum_data {
             Some(sp) => sp.clone(),
             None => spectrum_of(&wf.values, fs, c.spectrum.segment_len)?,
         };
-        let fmax = fmax_of(report, fs);
+        let fmax = opts.spectrum_max.hz(report, fs);
         let _ = write!(
             s,
-            "<p>amplitude spectrum: Welch {} x {} samples, {} window, {}, df {:.3} Hz</p>",
+            "<p>amplitude spectrum: Welch {} x {} samples, {} window, {}, df {:.3} Hz, \
+             shown to {:.0} Hz</p>",
             c.spectrum.segments,
             c.spectrum.segment_len,
             escape(&c.spectrum.window),
             escape(&c.spectrum.scaling),
-            c.spectrum.resolution_hz
+            c.spectrum.resolution_hz,
+            fmax
         );
-        let ylabel = format!("amplitude ({} 0-pk)", c.unit);
-        spectrum_svg(&mut s, &spec, fmax, &c.peaks, &ylabel, false);
-        spectrum_svg(&mut s, &spec, fmax, &c.peaks, &ylabel, true);
-        s.push_str("<table><tr><th>f (Hz)</th><th>amplitude</th><th>labels</th></tr>");
+        let ylabel = format!("amplitude ({})", d.line_unit());
+        spectrum_svg(&mut s, &spec, fmax, &c.peaks, &ylabel, false, &d);
+        spectrum_svg(&mut s, &spec, fmax, &c.peaks, &ylabel, true, &d);
+        let _ = write!(
+            s,
+            "<table><tr><th>f (Hz)</th><th>amplitude ({})</th><th>labels</th></tr>",
+            escape(&d.line_unit())
+        );
         for p in &c.peaks {
             let _ = write!(
                 s,
                 "<tr><td class=\"n\">{:.3}</td><td class=\"n\">{}</td><td>{}</td></tr>",
                 p.frequency_hz,
-                num(p.amplitude),
+                num(d.line(p.amplitude)),
                 escape(&p.labels.join(" = "))
             );
         }
@@ -596,20 +786,24 @@ pub fn render_html(report: &Report, rec: &Recording) -> Result<String, String> {
     }
 
     subharmonic_section(&mut s, report);
-    super::bode::vector_section(&mut s, report);
+    super::bode::vector_section(&mut s, report, &opts.units);
     let fs_max = report
         .channels
         .iter()
         .map(|c| c.sample_rate_hz)
         .fold(0.0f64, f64::max);
-    super::waterfall::waterfall_section(&mut s, report, rec, fmax_of(report, fs_max))?;
+    let fmax_orders = opts.spectrum_max.hz_for_orders(report, fs_max);
+    super::waterfall::waterfall_section(&mut s, report, rec, fmax_orders, &opts.units)?;
+    super::cascade::cascade_section(&mut s, report, rec, fmax_orders, &opts.units)?;
+    super::trend::trend_section(&mut s, report, rec, &opts.units)?;
 
     if !report.orbits.is_empty() {
         s.push_str("<h2>Orbits</h2>");
     }
     for o in &report.orbits {
-        orbit_section(&mut s, report, rec, o, slow_hz)?;
+        orbit_section(&mut s, report, rec, o, slow_hz, opts)?;
     }
+    super::trend::centreline_section(&mut s, report, rec, &opts.units)?;
 
     if let Some(b) = &report.baseline {
         let _ = write!(
@@ -618,19 +812,20 @@ pub fn render_html(report: &Report, rec: &Recording) -> Result<String, String> {
             escape(&b.file)
         );
         for c in &b.channels {
+            let d = opts.units.for_unit(&c.unit);
             let _ = write!(
                 s,
                 "<h3>{}</h3><table><tr><th>line</th><th>current ({u})</th><th>baseline ({u})</th><th>ratio</th></tr>",
                 escape(&c.channel),
-                u = escape(&c.unit)
+                u = escape(&d.line_unit())
             );
             for l in &c.lines {
                 let _ = write!(
                     s,
-                    "<tr><td>{}</td><td>{:.3e}</td><td>{:.3e}</td><td>{:.2}</td></tr>",
+                    "<tr><td>{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">{:.2}</td></tr>",
                     escape(&l.label),
-                    l.current,
-                    l.baseline,
+                    num(d.line(l.current)),
+                    num(d.line(l.baseline)),
                     l.ratio
                 );
             }
@@ -906,6 +1101,7 @@ fn orbit_section(
     rec: &Recording,
     o: &super::OrbitReport,
     slow_hz: f64,
+    opts: &HtmlOptions,
 ) -> Result<(), String> {
     let a = rec
         .waveform_head(&o.x_channel, build::TIME_DOMAIN_SAMPLES)
@@ -919,36 +1115,41 @@ fn orbit_section(
         angle_1_deg: o.angles_deg[0],
         angle_2_deg: o.angles_deg[1],
     };
+    let d = opts.units.for_unit(&a.unit);
     let (x, y) = pp
         .to_xy(&a.values[..n], &b.values[..n])
         .map_err(|e| e.to_string())?;
+    let x: Vec<f64> = x.iter().map(|v| d.value(*v)).collect();
+    let y: Vec<f64> = y.iter().map(|v| d.value(*v)).collect();
     let _ = write!(
         s,
         "<h3>{} ({} at {:.0} deg / {} at {:.0} deg)</h3>\
-         <p>unfiltered: major {} minor {} ratio {} inclination {:.1} deg</p>",
+         <p>unfiltered: major {} minor {} {} (semi-axes) ratio {} inclination {:.1} deg</p>",
         escape(&o.location),
         escape(&o.x_channel),
         o.angles_deg[0],
         escape(&o.y_channel),
         o.angles_deg[1],
-        num(o.major),
-        num(o.minor),
+        num(d.value(o.major)),
+        num(d.value(o.minor)),
+        escape(&d.unit),
         num(o.ratio),
         o.inclination_deg
     );
     for f in &o.filtered {
         let _ = write!(
             s,
-            "<p>1X {} ({:.3} Hz): semi-major {} ratio {} inclination {:.1} deg, {} whirl</p>",
+            "<p>1X {} ({:.3} Hz): semi-major {} {} ratio {} inclination {:.1} deg, {} whirl</p>",
             escape(&f.shaft),
             f.frequency_hz,
-            num(f.semi_major),
+            num(d.value(f.semi_major)),
+            escape(&d.unit),
             num(f.ratio),
             f.inclination_deg,
             escape(&f.whirl)
         );
     }
-    let unit = a.unit.clone();
+    let unit = d.unit.clone();
 
     // Orbit plot: equal scales, centred on the mean.
     let m = if slow_hz > 0.0 {
@@ -957,7 +1158,7 @@ fn orbit_section(
         n
     }
     .min(n);
-    let (mx, my) = (o.mean_x, o.mean_y);
+    let (mx, my) = (d.value(o.mean_x), d.value(o.mean_y));
     let raw: Vec<(f64, f64)> = (0..m).map(|k| (x[k] - mx, y[k] - my)).collect();
     let mut ellipses = Vec::new();
     for sh in &report.speeds.shafts {
@@ -1003,6 +1204,21 @@ fn orbit_section(
     let step = raw.len().div_ceil(2000).max(1);
     let thin: Vec<(f64, f64)> = raw.iter().step_by(step).copied().collect();
     polyline(s, &f, &thin, "trace");
+    // Keyphasor marks: the orbit's point at each once-per-turn event of
+    // each shaft (Bently's blank-bright dot; the rotor's phase in the orbit).
+    let marks = keyphasor_marks(rec, report, a.t0, a.dt, m);
+    for (i, (name, ks)) in marks.iter().enumerate() {
+        let color = if i == 0 { "#d9480f" } else { "#2b8a3e" };
+        for &k in ks {
+            let (px, py) = (f.px(raw[k].0), f.py(raw[k].1));
+            let _ = write!(
+                s,
+                "<circle cx=\"{px:.1}\" cy=\"{py:.1}\" r=\"3.5\" fill=\"{color}\" stroke=\"#fff\" \
+                 class=\"kpm\"><title>keyphasor {}</title></circle>",
+                escape(name)
+            );
+        }
+    }
     for (i, (name, pts)) in ellipses.iter().enumerate() {
         let cls = if i == 0 { "trace2" } else { "trace3" };
         polyline(s, &f, pts, cls);
@@ -1018,15 +1234,23 @@ fn orbit_section(
     let _ = write!(
         s,
         "<text x=\"{:.1}\" y=\"{:.1}\" class=\"legend\">raw, first {REVOLUTIONS} rev. of the slower shaft (blue); \
-         1X filtered</text>",
+         1X filtered</text><text x=\"{:.1}\" y=\"{:.1}\" class=\"legend\">dots: keyphasor events</text>",
         ML + 6.0,
-        MT + 14.0
+        MT + 14.0,
+        ML + 6.0,
+        MT + 14.0 * (ellipses.len() as f64 + 2.0)
     );
     s.push_str("</svg>");
 
     // Full spectrum: forward whirl up, reverse whirl down.
     let full = full_spectrum(&x, &y, fs, Window::Hann).map_err(|e| e.to_string())?;
-    let fmax = fmax_of(report, fs);
+    // The full spectrum's lines sit at low orders: 12X of the fastest
+    // shaft unless a range is asked for.
+    let fmax = match opts.spectrum_max {
+        SpectrumMax::AntiAlias => SpectrumMax::Orders(12.0),
+        o => o,
+    }
+    .hz(report, fs);
     let kmax = full
         .freqs
         .iter()
@@ -1058,7 +1282,7 @@ fn orbit_section(
         s,
         &f2,
         "frequency (Hz)",
-        &format!("reverse (down) / forward (up), {unit}"),
+        &format!("reverse (down) / forward (up), {unit} (circle radius)"),
     );
     let _ = write!(
         s,

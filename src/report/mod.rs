@@ -5,9 +5,12 @@
 pub mod bode;
 pub mod build;
 pub mod campbell;
+pub mod cascade;
 pub mod html;
 pub mod speeds;
 pub mod subharmonic;
+pub mod trend;
+pub mod units;
 pub mod vectors;
 pub mod waterfall;
 

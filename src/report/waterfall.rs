@@ -40,7 +40,7 @@ pub struct SpeedVariation {
 }
 
 /// `(time s, speed Hz)` of a shaft's keyphasor events.
-fn speed_history(rec: &Recording, shaft: &str) -> Vec<(f64, f64)> {
+pub fn speed_history(rec: &Recording, shaft: &str) -> Vec<(f64, f64)> {
     rec.keyphasor_events()
         .get(shaft)
         .map(|events| {
@@ -86,6 +86,47 @@ pub fn speed_variation(rec: &Recording) -> Option<SpeedVariation> {
         })
 }
 
+/// Width kept right of a waterfall for its colour bar, px.
+const COLOUR_BAR: f64 = 70.0;
+
+/// The colour bar right of the plot area of `f`: the ramp from
+/// -[`DB_RANGE`] to 0 dB re the plot's maximum `vmax` (stated in `unit`).
+fn colour_bar(s: &mut String, f: &Frame, vmax: f64, unit: &str) {
+    let x = ML + f.w + 14.0;
+    let (top, h) = (MT, f.h);
+    let steps = 24;
+    for k in 0..steps {
+        let u = (k as f64 + 0.5) / steps as f64;
+        let y = top + h * (1.0 - (k + 1) as f64 / steps as f64);
+        let _ = write!(
+            s,
+            "<rect x=\"{x:.1}\" y=\"{y:.1}\" width=\"12\" height=\"{:.1}\" fill=\"{}\"/>",
+            h / steps as f64 + 0.3,
+            colour(u)
+        );
+    }
+    for db in [0.0, -20.0, -40.0, -60.0] {
+        let y = top + h * (-db / DB_RANGE);
+        let _ = write!(
+            s,
+            "<text x=\"{:.1}\" y=\"{:.1}\" class=\"cbar\">{db:.0}</text>",
+            x + 15.0,
+            y + 3.5
+        );
+    }
+    let _ = write!(
+        s,
+        "<text x=\"{:.1}\" y=\"{:.1}\" class=\"cbar\" text-anchor=\"middle\">dB re</text>\
+         <text x=\"{:.1}\" y=\"{:.1}\" class=\"cbar\" text-anchor=\"middle\">{} {}</text>",
+        x + 16.0,
+        top + h + 14.0,
+        x + 12.0,
+        top + h + 26.0,
+        super::html::num(vmax),
+        escape(unit)
+    );
+}
+
 /// A perceptually ordered colour ramp (viridis anchors) at `u` in [0, 1].
 fn colour(u: f64) -> String {
     const A: [(f64, f64, f64); 5] = [
@@ -110,6 +151,7 @@ pub fn waterfall_section(
     report: &Report,
     rec: &Recording,
     fmax: f64,
+    units: &super::units::DisplayUnits,
 ) -> Result<(), String> {
     let Some(var) = &report.waterfall else {
         return Ok(());
@@ -185,11 +227,12 @@ pub fn waterfall_section(
             x1: t1,
             y0: 0.0,
             y1: wf.freqs[wf.freqs.len() - 1],
-            w: W - ML - MR,
+            w: W - ML - MR - COLOUR_BAR,
             h: H + 80.0 - MT - MB,
             log_y: false,
         };
         let title = format!("{} waterfall", c.name);
+        let _ = write!(s, "<h3>{}</h3>", escape(&title));
         svg_open(s, W, H + 80.0, &title);
         let _ = write!(
             s,
@@ -247,12 +290,9 @@ pub fn waterfall_section(
                 emit(s, prev);
             }
         }
-        axes(
-            s,
-            &f,
-            "time (s)",
-            &format!("frequency (Hz); colour: {} 0-pk, dB re max", c.unit),
-        );
+        axes(s, &f, "time (s)", "frequency (Hz)");
+        let d = units.for_unit(&c.unit);
+        colour_bar(s, &f, d.line(vmax), &d.line_unit());
         for (label, hist) in &lines {
             for k in [1.0, 2.0] {
                 let pts: Vec<(f64, f64)> = hist
