@@ -6,7 +6,7 @@ use crate::config::{LoadedRun, PedestalState};
 use crate::daq::{Acquisition, Block, DaqError, KeyphasorEvent};
 use crate::model::{Model, ModelError, Regime};
 use crate::record::{
-    ChannelId, FOXGLOVE_LOG, JsonSchema, PREVIEW, RecordError, RecordSummary, Recorder,
+    ChannelId, JsonSchema, LogLevel, PREVIEW, RecordError, RecordSummary, Recorder,
     RecorderOptions, SampleFormat, TRUTH_CONTACTS, TRUTH_NODES, TRUTH_PEDESTAL, WaveformChannel,
     waveform_topic,
 };
@@ -42,6 +42,9 @@ pub enum PipelineError {
     /// Writing the file failed.
     #[error(transparent)]
     Record(#[from] RecordError),
+    /// A config value changed after validation does not hold.
+    #[error(transparent)]
+    Config(#[from] crate::config::ConfigError),
 }
 
 /// What a recorded run produced.
@@ -139,15 +142,9 @@ impl Recording<'_> {
     }
 
     /// A foxglove.Log message on `/log` at `t`.
-    fn log(&mut self, t: f64, level: u8, message: String) -> Result<(), String> {
-        let ns = (t.max(0.0) * 1e9).round() as u64;
-        let v = serde_json::json!({
-            "timestamp": {"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000},
-            "level": level, "message": message, "name": "rotordaq simulate",
-            "file": "", "line": 0,
-        });
+    fn log(&mut self, t: f64, level: LogLevel, message: String) -> Result<(), String> {
         self.rec
-            .write_json("/log", FOXGLOVE_LOG.name, FOXGLOVE_LOG.json, t, &v)
+            .write_log("/log", t.max(0.0), level, "rotordaq simulate", &message)
             .map_err(|e| e.to_string())
     }
 
@@ -175,7 +172,7 @@ impl Recording<'_> {
                  largest approach speed {speed:.3e} m/s)",
                 self.model.pedestals[e.pedestal].name, e.side
             );
-            self.log(t, 3, msg)?;
+            self.log(t, LogLevel::Warning, msg)?;
         }
         Ok(())
     }
@@ -671,9 +668,12 @@ fn fault_state(run: &crate::config::RunConfig) -> String {
 }
 
 /// The `run` metadata entries.
-fn run_metadata(loaded: &LoadedRun, seed: u64) -> BTreeMap<String, String> {
+fn run_metadata(loaded: &LoadedRun, seed: u64, start_ns: u64) -> BTreeMap<String, String> {
     let run = &loaded.run;
     let mut m = BTreeMap::new();
+    // t = 0 of the message times (`docs/recording.md`, "Timeline")
+    m.insert("start_time".into(), run.start_time.clone());
+    m.insert("start_time_ns".into(), start_ns.to_string());
     m.insert("case".into(), run.case.clone());
     m.insert("fault_state".into(), fault_state(run));
     m.insert("simulated".into(), "true".into());
@@ -721,7 +721,13 @@ pub fn simulate_to_mcap(
             source,
         }
     })?;
-    let mut rec = Recorder::create(out, opts.recorder.clone())?;
+    let start_ns = loaded.run.start_time_ns().map_err(|e| {
+        loaded.run_source.invalid(
+            "start_time",
+            format!("{} ({e})", crate::config::timestamp::EXPECTED),
+        )
+    })?;
+    let mut rec = Recorder::create(out, opts.recorder.clone().start_time_ns(start_ns))?;
     // Rolling-element bearings with a geometry: `rig.bearings` as the
     // import writes it (validated with the rig).
     let rolling: Vec<_> = loaded
@@ -747,14 +753,14 @@ pub fn simulate_to_mcap(
         serde_json::to_string(&loaded.run.daq).unwrap_or_default(),
     );
     rec.add_metadata("daq", daq_meta)?;
-    rec.add_metadata("run", run_metadata(loaded, seed))?;
+    rec.add_metadata("run", run_metadata(loaded, seed, start_ns))?;
     for src in [&loaded.run_source, &loaded.rig_source] {
         let name = src
             .path
             .file_name()
             .map(|n| n.to_string_lossy().to_string())
             .unwrap_or_else(|| "config.toml".into());
-        rec.add_attachment(&name, "application/toml", src.text.as_bytes(), 0)?;
+        rec.add_attachment(&name, "application/toml", src.text.as_bytes(), start_ns)?;
     }
     let mut ids = Vec::new();
     for ch in acq.channels().iter().filter(|_| loaded.run.daq.enabled) {
@@ -848,7 +854,7 @@ pub fn simulate_to_mcap(
             loaded.run.method().name(),
             fault_state(&loaded.run)
         );
-        obs.log(0.0, 2, msg)
+        obs.log(0.0, LogLevel::Info, msg)
             .map_err(|e| PipelineError::Run(RunError::Output(e)))?;
     }
     let result = run_model(loaded, &model, &mut obs);
@@ -874,7 +880,11 @@ pub fn simulate_to_mcap(
             ),
             Err(e) => format!("run failed: {e}"),
         };
-        let level = if result.is_ok() { 2 } else { 4 };
+        let level = if result.is_ok() {
+            LogLevel::Info
+        } else {
+            LogLevel::Error
+        };
         obs.log(loaded.run.solver.duration, level, msg)
     } else {
         Ok(())

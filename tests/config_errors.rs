@@ -263,3 +263,55 @@ fn malformed_toml() {
         "{err}"
     );
 }
+
+/// `start_time` not in the RFC 3339 UTC form: the error names the key, its
+/// line, the accepted form and the value; `simulate` writes no file.
+#[test]
+fn start_time_not_rfc3339_utc() {
+    for (value, why) in [
+        ("2026-01-01T00:00:00+02:00", "offset `+02:00` is not UTC"),
+        ("2026-01-01 00:00:00", "expected `T` at character 11"),
+        ("2023-02-29T00:00:00Z", "day 29 of 2023-02"),
+        ("1969-12-31T23:59:59Z", "year 1969"),
+    ] {
+        let run = write_case(
+            "start-time",
+            None,
+            Some((
+                "seed = 1\n",
+                &format!("seed = 1\nstart_time = \"{value}\"\n"),
+            )),
+        );
+        let line = line_of(RUN, "seed = 1", 0) + 1;
+        expect_error(
+            &run,
+            "run.toml",
+            line,
+            &[
+                "key `start_time`",
+                "RFC 3339 UTC timestamp",
+                "e.g. `2026-01-01T00:00:00Z`",
+                why,
+                &format!("found `{value}`"),
+            ],
+        );
+        let out = run.with_file_name("out.mcap");
+        let o = Command::new(env!("CARGO_BIN_EXE_rotordaq"))
+            .args(["simulate", "--duration", "0.1", "--config"])
+            .arg(&run)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            !o.status.success() && err.contains("key `start_time`"),
+            "{err}"
+        );
+        assert!(
+            !out.exists(),
+            "simulate wrote {} for a bad start_time",
+            out.display()
+        );
+    }
+}

@@ -41,6 +41,11 @@ pub struct Args {
     /// are subtracted from the filtered vectors (runout removed).
     #[arg(long = "slow-roll", value_name = "RPM-RANGE")]
     slow_roll: Option<String>,
+    /// Also write the diagnosis findings as foxglove.Log messages on
+    /// `/diagnosis` to this MCAP file, on the log's timeline (open both
+    /// files together in Foxglove; docs/recording.md).
+    #[arg(long = "foxglove-log", value_name = "OUT.mcap")]
+    foxglove_log: Option<PathBuf>,
 }
 
 /// Runs `analyze`.
@@ -54,6 +59,7 @@ pub fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         &[
             ("--json", args.json.as_deref()),
             ("--html", args.html.as_deref()),
+            ("--foxglove-log", args.foxglove_log.as_deref()),
         ],
     )?;
     let config = match &args.config {
@@ -114,6 +120,9 @@ pub fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     let report = analyze(&rec, &opts)?;
     if let Some(p) = &args.html {
         write_html(&report, &rec, p)?;
+    }
+    if let Some(p) = &args.foxglove_log {
+        rotordaq::report::foxglove::write_diagnosis_log(&report, &rec, p)?;
     }
     let to_stdout = args.json.as_deref() == Some(std::path::Path::new("-"));
     if to_stdout {

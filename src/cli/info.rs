@@ -50,6 +50,12 @@ fn print_text(rec: &Recording, args: &Args) {
             get("software_version")
         );
     }
+    if rec.start_time_ns != 0 {
+        println!(
+            "  start     {} (times below are s from it)",
+            rotordaq::config::timestamp::format_rfc3339_utc(rec.start_time_ns)
+        );
+    }
     if !rec.waveforms.is_empty() {
         println!("  waveforms");
         println!(

@@ -8,6 +8,7 @@
 mod error;
 mod rig;
 mod run;
+pub mod timestamp;
 mod validate;
 
 pub use error::ConfigError;

@@ -30,13 +30,33 @@ pub struct RunConfig {
     /// Master seed for everything random in the run (noise, draws).
     #[serde(default)]
     pub seed: u64,
+    /// Wall-clock time of t = 0 (the start of output), RFC 3339 UTC, e.g.
+    /// `2026-01-01T00:00:00Z`: the log's message times are this plus t.
+    /// Fixed, never the wall clock, so the same config and seed give the
+    /// same bytes (default [`DEFAULT_START_TIME`]).
+    #[serde(default = "default_start_time")]
+    pub start_time: String,
     /// The acquisition chain (default: the reference proximity-probe setup,
     /// `docs/acquisition.md`).
     #[serde(default)]
     pub daq: crate::daq::DaqConfig,
 }
 
+/// Default `start_time`: a fixed instant, so that logs are dated
+/// (not 1970-01-01) and still reproducible.
+pub const DEFAULT_START_TIME: &str = "2026-01-01T00:00:00Z";
+
+fn default_start_time() -> String {
+    DEFAULT_START_TIME.to_string()
+}
+
 impl RunConfig {
+    /// `start_time` in ns since the Unix epoch (validated with the config,
+    /// see [`super::timestamp::parse_rfc3339_utc`]).
+    pub fn start_time_ns(&self) -> Result<u64, String> {
+        super::timestamp::parse_rfc3339_utc(&self.start_time)
+    }
+
     /// The integration method that runs (`solver.method` with `auto`
     /// resolved: modal without speed ramps, Newmark with them).
     pub fn method(&self) -> Method {

@@ -414,6 +414,16 @@ fn restitution(src: &Source, key: &str, e: f64) -> R {
 }
 
 pub(super) fn run(run: &RunConfig, rig: &RigConfig, src: &Source) -> R {
+    if let Err(e) = run.start_time_ns() {
+        return Err(src.invalid(
+            "start_time",
+            format!(
+                "{} ({e}), found `{}`",
+                super::timestamp::EXPECTED,
+                run.start_time
+            ),
+        ));
+    }
     for name in run.speeds.keys() {
         if !rig.shafts.iter().any(|s| &s.name == name) {
             return Err(src.invalid(

@@ -78,6 +78,16 @@ pub const TRUTH_CONTACTS: JsonSchema = JsonSchema {
     json: include_str!("../../schemas/truth_contacts.json"),
 };
 
+/// The level of a [`FOXGLOVE_LOG`] message (foxglove.LogLevel).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LogLevel {
+    Debug = 1,
+    Info = 2,
+    Warning = 3,
+    Error = 4,
+    Fatal = 5,
+}
+
 /// The waveform topic of a channel: `/daq/<device>/<channel>`.
 pub fn waveform_topic(device: &str, channel: &str) -> String {
     format!("/daq/{device}/{channel}")
@@ -674,6 +684,27 @@ impl Recorder {
         });
         let topic = format!("/daq/keyphasor/{shaft}");
         self.write_json(&topic, KEYPHASOR.name, KEYPHASOR.json, t, &value)
+    }
+
+    /// A [`FOXGLOVE_LOG`] message on `topic` at time `t` (s since the run
+    /// start), from process `name`; its `timestamp` is its log time
+    /// (`start_time_ns + t`), so Foxglove's Log panel places it on the
+    /// recording's timeline.
+    pub fn write_log(
+        &mut self,
+        topic: &str,
+        t: f64,
+        level: LogLevel,
+        name: &str,
+        message: &str,
+    ) -> Result<(), RecordError> {
+        let ns = self.time_ns(t)?;
+        let value = serde_json::json!({
+            "timestamp": {"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000},
+            "level": level as u8, "message": message, "name": name,
+            "file": "", "line": 0,
+        });
+        self.write_json(topic, FOXGLOVE_LOG.name, FOXGLOVE_LOG.json, t, &value)
     }
 
     /// Closes the open chunk and flushes the file now.

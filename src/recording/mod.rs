@@ -358,6 +358,11 @@ pub struct Recording {
     pub bytes: u64,
     /// Problems met while reading (truncation, damaged records).
     pub warnings: Vec<String>,
+    /// The log's t = 0 in ns since the Unix epoch: the `run` metadata's
+    /// `start_time_ns` ([`START_TIME_KEY`]), 0 when absent (other
+    /// writers' logs keep their times). Every time this type gives (topic
+    /// times, waveform `t0`, keyphasor and JSON log times) is in s from it.
+    pub start_time_ns: u64,
     /// JSON topics: their messages held when small, else where to read
     /// them ([`json_messages`](Self::json_messages)).
     json: BTreeMap<String, JsonIndex>,
@@ -397,9 +402,24 @@ struct Scan {
     json_held: u64,
 }
 
-fn ns_to_s(ns: u64) -> f64 {
-    ns as f64 * 1e-9
+/// A log time (ns) as s from `origin_ns`, the difference taken in integers
+/// before the conversion, so that an absolute timeline (1.8e18 ns, where
+/// an f64 step is 256 ns) costs no precision: the seconds are exactly
+/// those of the same log recorded from 0.
+fn ns_to_s(ns: u64, origin_ns: u64) -> f64 {
+    (i128::from(ns) - i128::from(origin_ns)) as f64 * 1e-9
 }
+
+/// A protobuf timestamp as s from `origin_ns` (the difference in integer
+/// ns, then whole seconds plus nanoseconds, as from 0).
+fn timestamp_to_s(t: &prost_types::Timestamp, origin_ns: u64) -> f64 {
+    let ns = i128::from(t.seconds) * 1_000_000_000 + i128::from(t.nanos) - i128::from(origin_ns);
+    ns.div_euclid(1_000_000_000) as f64 + ns.rem_euclid(1_000_000_000) as f64 * 1e-9
+}
+
+/// Metadata record and key of the log's t = 0, ns since the Unix epoch
+/// (`rotordaq simulate` writes it from the run's `start_time`).
+pub const START_TIME_KEY: (&str, &str) = ("run", "start_time_ns");
 
 /// Shortest sample interval accepted in a waveform block, s (1e8 Hz).
 pub const MIN_DT: f64 = 1e-8;
@@ -934,7 +954,7 @@ impl Recording {
         // In file order, as a decompressing scan meets them.
         entries.sort_unstable();
         for (at, log_time, ti) in entries {
-            let t = ns_to_s(log_time);
+            let t = ns_to_s(log_time, self.start_time_ns);
             let topic = &mut self.topics[ti];
             topic.messages += 1;
             if topic.first_time.is_nan() {
@@ -1086,7 +1106,7 @@ impl Recording {
                     }
                     return Ok(());
                 };
-                let t = ns_to_s(log_time);
+                let t = ns_to_s(log_time, self.start_time_ns);
                 let topic = &mut self.topics[ti];
                 topic.messages += 1;
                 if topic.first_time.is_nan() {
@@ -1130,7 +1150,7 @@ impl Recording {
                             samples: n as u64,
                             t_start: block
                                 .t0
-                                .map(|t| t.seconds as f64 + t.nanos as f64 * 1e-9)
+                                .map(|t0| timestamp_to_s(&t0, self.start_time_ns))
                                 .unwrap_or(t),
                         }),
                     }
@@ -1156,6 +1176,11 @@ impl Recording {
             framing::OP_METADATA => {
                 // (metadata records sit in the data section only once)
                 let (name, entries) = framing::metadata(body)?;
+                if name == START_TIME_KEY.0
+                    && let Some(v) = entries.get(START_TIME_KEY.1)
+                {
+                    self.take_start_time(v);
+                }
                 self.metadata.insert(name, entries);
             }
             framing::OP_ATTACHMENT => {
@@ -1165,6 +1190,27 @@ impl Recording {
             _ => {}
         }
         Ok(())
+    }
+
+    /// Sets the time origin from the `run` metadata's `start_time_ns`
+    /// text, unless it is not a number or messages came before it (their
+    /// times are taken already; rotordaq writes the metadata first).
+    fn take_start_time(&mut self, v: &str) {
+        let Ok(ns) = v.trim().parse::<u64>() else {
+            self.warnings.push(format!(
+                "metadata {}.{} = `{v}` is not a whole number of ns: times are read from 0",
+                START_TIME_KEY.0, START_TIME_KEY.1
+            ));
+            return;
+        };
+        if self.topics.iter().any(|t| t.messages > 0) {
+            self.warnings.push(format!(
+                "metadata {}.{} comes after messages: times are read from 0, not from it",
+                START_TIME_KEY.0, START_TIME_KEY.1
+            ));
+            return;
+        }
+        self.start_time_ns = ns;
     }
 
     /// Registers a JSON message that parsed: where it is, and its bytes
@@ -1305,7 +1351,7 @@ impl Recording {
                 return Ok(true);
             }
             Ok::<_, String>(match serde_json::from_slice::<serde_json::Value>(data) {
-                Ok(v) => each(k, ns_to_s(log_time), &v),
+                Ok(v) => each(k, ns_to_s(log_time, self.start_time_ns), &v),
                 Err(_) => true,
             })
         };

@@ -5,6 +5,7 @@
 pub mod bode;
 pub mod build;
 pub mod campbell;
+pub mod foxglove;
 pub mod html;
 pub mod speeds;
 pub mod subharmonic;

@@ -81,11 +81,12 @@ class Waveform:
     topic: str
     blocks: List[Block] = field(default_factory=list)
 
-    def series(self) -> Tuple[List[float], List[float]]:
-        """(times in s of the epoch used by the file, values in unit)."""
+    def series(self, origin_ns: int = 0) -> Tuple[List[float], List[float]]:
+        """(times in s from origin_ns, values in unit); the difference is
+        taken in integer ns, so an absolute timeline loses no precision."""
         ts, vs = [], []
         for b in self.blocks:
-            t0 = b.t0_ns * 1e-9
+            t0 = (b.t0_ns - origin_ns) * 1e-9
             ts.extend(t0 + k * b.dt for k in range(len(b.codes)))
             vs.extend(b.values())
         return ts, vs
@@ -101,6 +102,11 @@ class Recording:
     json_topics: Dict[str, List[Tuple[int, Any]]] = field(default_factory=dict)  # (log_time, obj)
     metadata: Dict[str, Dict[str, str]] = field(default_factory=dict)
     attachments: Dict[str, Tuple[str, bytes]] = field(default_factory=dict)
+
+    def origin_ns(self) -> int:
+        """The run's t = 0 on the file's timeline: `run` metadata
+        `start_time_ns` (rotordaq simulate), else 0."""
+        return int(self.metadata.get("run", {}).get("start_time_ns", "0"))
 
 
 def _codes(fmt: str, data: bytes) -> Optional[List[int]]:
@@ -208,9 +214,10 @@ def check(rec: Recording, expect: List[str]) -> List[str]:
                 bad.append(f"{where}: t0 {b.t0_ns} vs log {b.log_time} publish {b.publish_time}")
             if b.first_index != next_index:
                 bad.append(f"{where}: first_index {b.first_index}, expected {next_index}")
-            want = first.t0_ns + (b.first_index - first.first_index) * b.dt * 1e9
-            if abs(b.t0_ns - want) > 1.0 + 1e-12 * abs(want):
-                bad.append(f"{where}: t0 {b.t0_ns} ns, expected {want:.0f} from first_index and dt")
+            # (from the first block, in integer ns: exact on an absolute timeline)
+            want = (b.first_index - first.first_index) * b.dt * 1e9
+            if abs((b.t0_ns - first.t0_ns) - want) > 1.0 + 1e-12 * abs(want):
+                bad.append(f"{where}: t0 {b.t0_ns} ns, expected {first.t0_ns} + {want:.0f} from first_index and dt")
             if (b.scale, b.offset, b.unit, b.channel) != (first.scale, first.offset, first.unit, first.channel):
                 bad.append(f"{where}: scale/offset/unit/channel changed")
             next_index = b.first_index + len(b.codes)
@@ -254,10 +261,11 @@ def compare(rec: Recording, wave_topic: str, truth_topic: str, path: str, delay:
     message's log time inside the waveform's span. The waveform lags the
     truth by `delay` s (the group delay of the acquisition filters, stored in
     the `daq` metadata), so it is read at truth time + delay."""
-    ts, vs = rec.waveforms[wave_topic].series()
+    origin = rec.origin_ns()
+    ts, vs = rec.waveforms[wave_topic].series(origin)
     diffs = []
     for log_time, obj in rec.json_topics.get(truth_topic, []):
-        t = log_time * 1e-9 + delay
+        t = (log_time - origin) * 1e-9 + delay
         i = bisect.bisect_right(ts, t)
         if i == 0 or i >= len(ts):
             continue
@@ -295,7 +303,7 @@ def main() -> int:
         print(f"  {topic:40s} {enc:9s} {schema:24s} {n} messages")
     for topic, w in sorted(rec.waveforms.items()):
         b = w.blocks[0]
-        ts, vs = w.series()
+        ts, vs = w.series(rec.origin_ns())
         mean = sum(vs) / len(vs)
         print(
             f"  {topic}: {b.channel} {b.format} dt={b.dt:g} s, {len(vs)} samples, "
