@@ -149,3 +149,73 @@ fn default_start_time_is_2026() {
     assert_eq!(l.run.start_time, "2026-01-01T00:00:00Z");
     assert_eq!(l.run.start_time_ns(), Ok(1_767_225_600 * 1_000_000_000));
 }
+
+/// `analyze --foxglove-log`'s sidecar, read back: one foxglove.Log message
+/// per finding on `/diagnosis`, at the analysed span's start on the log's
+/// timeline, the loose pedestal at ERROR (severe).
+#[test]
+fn diagnosis_sidecar_is_on_the_log_timeline() {
+    let log =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("sample_logs/paper_case1_loose.mcap");
+    let rec = Recording::open(&log).unwrap();
+    assert_eq!(rec.start_time_ns, 1_767_225_600 * 1_000_000_000);
+    let report = analyze(&rec, &AnalyzeOptions::default()).unwrap();
+    let side = out("side.mcap");
+    rotordaq::report::foxglove::write_diagnosis_log(&report, &rec, &side).unwrap();
+    let t0 = rotordaq::report::foxglove::span_start(&report, &rec);
+    let first = rec
+        .waveforms
+        .iter()
+        .map(|w| w.t_start)
+        .fold(f64::INFINITY, f64::min);
+    assert_eq!(t0, first);
+    // raw: log times on the log's timeline
+    let bytes = std::fs::read(&side).unwrap();
+    let want_ns = rec.start_time_ns + (t0 * 1e9).round() as u64;
+    let raw = messages(&bytes);
+    assert_eq!(raw.len(), report.diagnosis.len());
+    assert!(
+        raw.iter()
+            .all(|m| m.0 == "/diagnosis" && m.1 == want_ns && m.2 == want_ns)
+    );
+    // through the reader: the same origin, the findings in order
+    let s = Recording::open(&side).unwrap();
+    assert_eq!(s.start_time_ns, rec.start_time_ns);
+    assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+    assert_eq!(s.topics[0].schema, "foxglove.Log");
+    let msgs = s.json_messages("/diagnosis").unwrap();
+    for ((t, v), f) in msgs.iter().zip(&report.diagnosis) {
+        assert_eq!(*t, t0);
+        let ts = &v["timestamp"];
+        let ns = ts["sec"].as_u64().unwrap() * 1_000_000_000 + ts["nsec"].as_u64().unwrap();
+        assert_eq!(ns, want_ns);
+        let text = v["message"].as_str().unwrap();
+        assert!(text.starts_with(&format!("{} ({} shaft): {}", f.location, f.shaft, f.fault)));
+        let level = v["level"].as_u64().unwrap();
+        match f.fault.as_str() {
+            "normal" | "not_assessed" => assert_eq!(level, 2, "{text}"),
+            _ if f.severity.as_deref() == Some("severe") => assert_eq!(level, 4, "{text}"),
+            _ => assert_eq!(level, 3, "{text}"),
+        }
+    }
+    let ped = msgs
+        .iter()
+        .find(|(_, v)| {
+            v["message"].as_str().unwrap().starts_with(
+                "pedestal inner_roller_pedestal (inner shaft): pedestal_looseness, severe",
+            )
+        })
+        .expect("the loose pedestal's finding");
+    assert_eq!(ped.1["level"], 4);
+    assert!(
+        ped.1["message"]
+            .as_str()
+            .unwrap()
+            .contains("key evidence: 2X/1X")
+    );
+    assert_eq!(
+        s.metadata["diagnosis"]["start_time"],
+        "2026-01-01T00:00:00Z"
+    );
+    let _ = std::fs::remove_file(&side);
+}

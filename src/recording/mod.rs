@@ -359,7 +359,8 @@ pub struct Recording {
     /// Problems met while reading (truncation, damaged records).
     pub warnings: Vec<String>,
     /// The log's t = 0 in ns since the Unix epoch: the `run` metadata's
-    /// `start_time_ns` ([`START_TIME_KEY`]), 0 when absent (other
+    /// `start_time_ns` ([`START_TIME_KEY`]; the `diagnosis` one in a
+    /// diagnosis sidecar), 0 when absent (other
     /// writers' logs keep their times). Every time this type gives (topic
     /// times, waveform `t0`, keyphasor and JSON log times) is in s from it.
     pub start_time_ns: u64,
@@ -417,9 +418,13 @@ fn timestamp_to_s(t: &prost_types::Timestamp, origin_ns: u64) -> f64 {
     ns.div_euclid(1_000_000_000) as f64 + ns.rem_euclid(1_000_000_000) as f64 * 1e-9
 }
 
-/// Metadata record and key of the log's t = 0, ns since the Unix epoch
-/// (`rotordaq simulate` writes it from the run's `start_time`).
-pub const START_TIME_KEY: (&str, &str) = ("run", "start_time_ns");
+/// Metadata key of the log's t = 0, ns since the Unix epoch, and the
+/// records that carry it: `run` (`rotordaq simulate`, from the run's
+/// `start_time`) and `diagnosis` (the `analyze --foxglove-log` sidecar,
+/// repeating its log's).
+pub const START_TIME_KEY: &str = "start_time_ns";
+/// See [`START_TIME_KEY`].
+pub const START_TIME_RECORDS: [&str; 2] = ["run", "diagnosis"];
 
 /// Shortest sample interval accepted in a waveform block, s (1e8 Hz).
 pub const MIN_DT: f64 = 1e-8;
@@ -1176,10 +1181,10 @@ impl Recording {
             framing::OP_METADATA => {
                 // (metadata records sit in the data section only once)
                 let (name, entries) = framing::metadata(body)?;
-                if name == START_TIME_KEY.0
-                    && let Some(v) = entries.get(START_TIME_KEY.1)
+                if START_TIME_RECORDS.contains(&name.as_str())
+                    && let Some(v) = entries.get(START_TIME_KEY)
                 {
-                    self.take_start_time(v);
+                    self.take_start_time(&name, v);
                 }
                 self.metadata.insert(name, entries);
             }
@@ -1192,21 +1197,21 @@ impl Recording {
         Ok(())
     }
 
-    /// Sets the time origin from the `run` metadata's `start_time_ns`
-    /// text, unless it is not a number or messages came before it (their
+    /// Sets the time origin from a `run` (or `diagnosis`) metadata
+    /// record's `start_time_ns` text, unless it is not a number or messages came before it (their
     /// times are taken already; rotordaq writes the metadata first).
-    fn take_start_time(&mut self, v: &str) {
+    fn take_start_time(&mut self, record: &str, v: &str) {
         let Ok(ns) = v.trim().parse::<u64>() else {
             self.warnings.push(format!(
-                "metadata {}.{} = `{v}` is not a whole number of ns: times are read from 0",
-                START_TIME_KEY.0, START_TIME_KEY.1
+                "metadata {record}.{START_TIME_KEY} = `{v}` is not a whole number of ns: times \
+                 are read from 0"
             ));
             return;
         };
         if self.topics.iter().any(|t| t.messages > 0) {
             self.warnings.push(format!(
-                "metadata {}.{} comes after messages: times are read from 0, not from it",
-                START_TIME_KEY.0, START_TIME_KEY.1
+                "metadata {record}.{START_TIME_KEY} comes after messages: times are read from 0, \
+                 not from it"
             ));
             return;
         }
