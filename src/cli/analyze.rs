@@ -54,6 +54,11 @@ pub struct Args {
     /// the fastest shaft (`12x`).
     #[arg(long, value_name = "FMAX")]
     fmax: Option<String>,
+    /// Also write the diagnosis findings as foxglove.Log messages on
+    /// `/diagnosis` to this MCAP file, on the log's timeline (open both
+    /// files together in Foxglove; docs/recording.md).
+    #[arg(long = "foxglove-log", value_name = "OUT.mcap")]
+    foxglove_log: Option<PathBuf>,
 }
 
 /// Runs `analyze`.
@@ -67,6 +72,7 @@ pub fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         &[
             ("--json", args.json.as_deref()),
             ("--html", args.html.as_deref()),
+            ("--foxglove-log", args.foxglove_log.as_deref()),
         ],
     )?;
     let config = match &args.config {
@@ -140,6 +146,9 @@ pub fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     let report = analyze(&rec, &opts)?;
     if let Some(p) = &args.html {
         write_html(&report, &rec, p, &html_opts)?;
+    }
+    if let Some(p) = &args.foxglove_log {
+        rotordaq::report::foxglove::write_diagnosis_log(&report, &rec, p)?;
     }
     let to_stdout = args.json.as_deref() == Some(std::path::Path::new("-"));
     if to_stdout {

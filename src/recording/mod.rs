@@ -358,6 +358,12 @@ pub struct Recording {
     pub bytes: u64,
     /// Problems met while reading (truncation, damaged records).
     pub warnings: Vec<String>,
+    /// The log's t = 0 in ns since the Unix epoch: the `run` metadata's
+    /// `start_time_ns` ([`START_TIME_KEY`]; the `diagnosis` one in a
+    /// diagnosis sidecar), 0 when absent (other
+    /// writers' logs keep their times). Every time this type gives (topic
+    /// times, waveform `t0`, keyphasor and JSON log times) is in s from it.
+    pub start_time_ns: u64,
     /// JSON topics: their messages held when small, else where to read
     /// them ([`json_messages`](Self::json_messages)).
     json: BTreeMap<String, JsonIndex>,
@@ -397,9 +403,28 @@ struct Scan {
     json_held: u64,
 }
 
-fn ns_to_s(ns: u64) -> f64 {
-    ns as f64 * 1e-9
+/// A log time (ns) as s from `origin_ns`, the difference taken in integers
+/// before the conversion, so that an absolute timeline (1.8e18 ns, where
+/// an f64 step is 256 ns) costs no precision: the seconds are exactly
+/// those of the same log recorded from 0.
+fn ns_to_s(ns: u64, origin_ns: u64) -> f64 {
+    (i128::from(ns) - i128::from(origin_ns)) as f64 * 1e-9
 }
+
+/// A protobuf timestamp as s from `origin_ns` (the difference in integer
+/// ns, then whole seconds plus nanoseconds, as from 0).
+fn timestamp_to_s(t: &prost_types::Timestamp, origin_ns: u64) -> f64 {
+    let ns = i128::from(t.seconds) * 1_000_000_000 + i128::from(t.nanos) - i128::from(origin_ns);
+    ns.div_euclid(1_000_000_000) as f64 + ns.rem_euclid(1_000_000_000) as f64 * 1e-9
+}
+
+/// Metadata key of the log's t = 0, ns since the Unix epoch, and the
+/// records that carry it: `run` (`rotordaq simulate`, from the run's
+/// `start_time`) and `diagnosis` (the `analyze --foxglove-log` sidecar,
+/// repeating its log's).
+pub const START_TIME_KEY: &str = "start_time_ns";
+/// See [`START_TIME_KEY`].
+pub const START_TIME_RECORDS: [&str; 2] = ["run", "diagnosis"];
 
 /// Shortest sample interval accepted in a waveform block, s (1e8 Hz).
 pub const MIN_DT: f64 = 1e-8;
@@ -934,7 +959,7 @@ impl Recording {
         // In file order, as a decompressing scan meets them.
         entries.sort_unstable();
         for (at, log_time, ti) in entries {
-            let t = ns_to_s(log_time);
+            let t = ns_to_s(log_time, self.start_time_ns);
             let topic = &mut self.topics[ti];
             topic.messages += 1;
             if topic.first_time.is_nan() {
@@ -1086,7 +1111,7 @@ impl Recording {
                     }
                     return Ok(());
                 };
-                let t = ns_to_s(log_time);
+                let t = ns_to_s(log_time, self.start_time_ns);
                 let topic = &mut self.topics[ti];
                 topic.messages += 1;
                 if topic.first_time.is_nan() {
@@ -1130,7 +1155,7 @@ impl Recording {
                             samples: n as u64,
                             t_start: block
                                 .t0
-                                .map(|t| t.seconds as f64 + t.nanos as f64 * 1e-9)
+                                .map(|t0| timestamp_to_s(&t0, self.start_time_ns))
                                 .unwrap_or(t),
                         }),
                     }
@@ -1156,6 +1181,11 @@ impl Recording {
             framing::OP_METADATA => {
                 // (metadata records sit in the data section only once)
                 let (name, entries) = framing::metadata(body)?;
+                if START_TIME_RECORDS.contains(&name.as_str())
+                    && let Some(v) = entries.get(START_TIME_KEY)
+                {
+                    self.take_start_time(&name, v);
+                }
                 self.metadata.insert(name, entries);
             }
             framing::OP_ATTACHMENT => {
@@ -1165,6 +1195,27 @@ impl Recording {
             _ => {}
         }
         Ok(())
+    }
+
+    /// Sets the time origin from a `run` (or `diagnosis`) metadata
+    /// record's `start_time_ns` text, unless it is not a number or messages came before it (their
+    /// times are taken already; rotordaq writes the metadata first).
+    fn take_start_time(&mut self, record: &str, v: &str) {
+        let Ok(ns) = v.trim().parse::<u64>() else {
+            self.warnings.push(format!(
+                "metadata {record}.{START_TIME_KEY} = `{v}` is not a whole number of ns: times \
+                 are read from 0"
+            ));
+            return;
+        };
+        if self.topics.iter().any(|t| t.messages > 0) {
+            self.warnings.push(format!(
+                "metadata {record}.{START_TIME_KEY} comes after messages: times are read from 0, \
+                 not from it"
+            ));
+            return;
+        }
+        self.start_time_ns = ns;
     }
 
     /// Registers a JSON message that parsed: where it is, and its bytes
@@ -1305,7 +1356,7 @@ impl Recording {
                 return Ok(true);
             }
             Ok::<_, String>(match serde_json::from_slice::<serde_json::Value>(data) {
-                Ok(v) => each(k, ns_to_s(log_time), &v),
+                Ok(v) => each(k, ns_to_s(log_time, self.start_time_ns), &v),
                 Err(_) => true,
             })
         };

@@ -6,6 +6,7 @@ pub mod bode;
 pub mod build;
 pub mod campbell;
 pub mod cascade;
+pub mod foxglove;
 pub mod html;
 pub mod speeds;
 pub mod subharmonic;
