@@ -63,8 +63,9 @@ fn report_renders_in_headless_chromium() {
 /// The run-up pages in the browser: headless Chromium loads the HTML report
 /// of a short run-up of the bolted rig and `campbell --html`; the DOM it
 /// builds holds the Bode and polar plots of every probe and shaft, the APHT
-/// tables and the Campbell diagram with its critical speeds, and the
-/// screenshots are not blank.
+/// tables, the rpm and full-spectrum cascades, the waterfalls with their
+/// colour bars, the overall trend, the keyphasor marks and the Campbell
+/// diagram with its critical speeds, and the screenshots are not blank.
 #[test]
 fn runup_and_campbell_pages_render_in_headless_chromium() {
     if !chromium_present() {
@@ -133,6 +134,22 @@ fn runup_and_campbell_pages_render_in_headless_chromium() {
         d.contains("<nav>") && d.contains("href=\"#s1\""),
         "no contents"
     );
+    // cascades: the 4 analysed probes' rpm cascades (MAX_PLOTS) and the 2
+    // probe pairs' full-spectrum ones, drawn rows (paths) and order lines
+    assert!(d.contains(">Cascades</h2>"), "no cascades");
+    assert_eq!(d.matches("rpm cascade</title>").count(), 4);
+    assert_eq!(d.matches("full-spectrum cascade</title>").count(), 2);
+    assert!(d.matches("class=\"casc\"").count() >= 6 * 8, "cascade rows");
+    // 1900 -> 2340 rpm inner: the outer shaft's 1X crosses its critical
+    // (2620 rpm outer = 2038 rpm inner), the inner's (2658 rpm) is not reached
+    assert!(d.contains("1X2 peaks at 26"), "no cascade peak of 1X2");
+    assert!(d.contains("1X1: no peak inside the sweep"));
+    // waterfalls with a heading and a colour bar each
+    let falls = d.matches("waterfall</h3>").count();
+    assert!(falls >= 1 && d.matches(">dB re</text>").count() == falls);
+    // the overall trend and the keyphasor marks
+    assert!(d.contains(">Overall trend</h2>") && d.contains("<title>overall trend"));
+    assert!(d.matches("class=\"kpm\"").count() >= 20, "keyphasor marks");
     let c = dom(&camp);
     assert_eq!(c.matches("<svg").count(), 1);
     assert!(c.contains("<td>1X inner</td>") && c.contains("<td>1X outer</td>"));
