@@ -168,3 +168,106 @@ fn unbalance_response_scales_with_speed_squared_below_resonance() {
     );
     assert_eq!(high["responses"][0]["excited_by"], "inner");
 }
+
+/// The JSON document an interactive page embeds for its script.
+fn page_data(page: &str) -> serde_json::Value {
+    let open = "<script type=\"application/json\" id=\"report-data\">";
+    let start = page.find(open).expect("no report-data script") + open.len();
+    let len = page[start..]
+        .find("</script>")
+        .expect("unclosed report-data");
+    serde_json::from_str(&page[start..start + len]).expect("report-data is not JSON")
+}
+
+/// `analyze --interactive` needs `--html`; with it the page embeds, per
+/// analysed channel, 5 revolutions of the slower shaft of waveform and the
+/// analysis's own spectrum (its bin spacing, its order amplitudes), each
+/// series within the stated point bound, and loads nothing from the network.
+#[test]
+fn analyze_interactive_page_embeds_the_analysed_data() {
+    let log = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/sample_logs/paper_case1_loose.mcap"
+    );
+    let (ok, out, err) = run(&["analyze", log, "--interactive"]);
+    assert!(!ok && out.is_empty(), "{out}");
+    assert!(err.contains("--interactive needs --html"), "{err}");
+
+    let page_path =
+        std::env::temp_dir().join(format!("rotordaq-interactive-{}.html", std::process::id()));
+    let report = json(&[
+        "analyze",
+        log,
+        "--json",
+        "-",
+        "--html",
+        page_path.to_str().unwrap(),
+        "--interactive",
+    ]);
+    let page = std::fs::read_to_string(&page_path).unwrap();
+    let _ = std::fs::remove_file(&page_path);
+    assert!(page.len() < 2_000_000, "{} bytes", page.len());
+    assert!(page.starts_with("<!DOCTYPE html>") && !page.contains("<svg"));
+    let lower = page.to_ascii_lowercase();
+    for attr in ["src=", "href="] {
+        for q in ["", "\"", "'"] {
+            for scheme in ["http:", "https:", "//"] {
+                let bad = format!("{attr}{q}{scheme}");
+                assert!(!lower.contains(&bad), "external resource: {bad}");
+            }
+        }
+    }
+    let d = page_data(&page);
+    let bound = d["max_points"].as_u64().unwrap() as usize;
+    assert_eq!(bound, 4000);
+    let slow_hz = report["speeds"]["shafts"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["hz"].as_f64().unwrap())
+        .fold(f64::INFINITY, f64::min);
+    let chans = report["channels"].as_array().unwrap();
+    assert_eq!(d["channels"].as_array().unwrap().len(), chans.len());
+    for (c, p) in chans.iter().zip(d["channels"].as_array().unwrap()) {
+        assert_eq!(p["name"], c["name"]);
+        let xs = |s: &serde_json::Value| -> Vec<f64> {
+            s.as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_f64().unwrap_or(f64::NAN))
+                .collect()
+        };
+        let (wx, wy) = (xs(&p["wave"]["x"]), xs(&p["wave"]["y"]));
+        let (fx, fy) = (xs(&p["spec"]["x"]), xs(&p["spec"]["y"]));
+        for (x, y) in [(&wx, &wy), (&fx, &fy)] {
+            assert!(x.len() == y.len() && x.len() <= bound && x.len() > 100);
+        }
+        // 5 revolutions of the slower shaft, to one sample
+        let fs = c["sample_rate_hz"].as_f64().unwrap();
+        let t_end = wx[wx.len() - 1] * 1e-3;
+        assert!((t_end - 5.0 / slow_hz).abs() <= 1.5 / fs, "{t_end}");
+        let df = c["spectrum"]["resolution_hz"].as_f64().unwrap();
+        assert_eq!(p["spec"]["df"].as_f64().unwrap(), df);
+        // the order amplitudes of the report are read off this spectrum:
+        // its largest bin within one bin of the line, up to Hann's 1.42 dB
+        // scalloping below the window-refined amplitude
+        for o in c["orders"].as_array().unwrap().iter().take(3) {
+            let (f, a) = (
+                o["frequency_hz"].as_f64().unwrap(),
+                o["amplitude"].as_f64().unwrap(),
+            );
+            let top = fx
+                .iter()
+                .zip(&fy)
+                .filter(|(x, _)| (**x - f).abs() <= df * 1.000001)
+                .map(|(_, y)| *y)
+                .fold(f64::MIN, f64::max);
+            assert!(
+                top <= a * (1.0 + 1e-5) && top >= 0.849 * a,
+                "{} {}: {top} vs {a}",
+                c["name"],
+                o["label"]
+            );
+        }
+    }
+}

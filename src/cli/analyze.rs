@@ -25,6 +25,10 @@ pub struct Args {
     /// Also write a self-contained HTML report (plots and diagnosis) to this file.
     #[arg(long)]
     html: Option<PathBuf>,
+    /// With --html: an interactive page instead (zoom, pan, harmonic and
+    /// sideband cursors; uPlot inlined, works offline).
+    #[arg(long)]
+    interactive: bool,
     /// Diagnosis thresholds (TOML, replaces the embedded configs/diagnosis.toml).
     #[arg(long)]
     config: Option<PathBuf>,
@@ -45,6 +49,9 @@ pub struct Args {
 
 /// Runs `analyze`.
 pub fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
+    if args.interactive && args.html.is_none() {
+        return Err("--interactive needs --html OUT.html (the page it writes)".into());
+    }
     super::common::check_outputs(
         &[
             ("the input", Some(&args.file)),
@@ -113,7 +120,7 @@ pub fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     }
     let report = analyze(&rec, &opts)?;
     if let Some(p) = &args.html {
-        write_html(&report, &rec, p)?;
+        write_page(&report, &rec, p, args.interactive)?;
     }
     let to_stdout = args.json.as_deref() == Some(std::path::Path::new("-"));
     if to_stdout {
@@ -134,12 +141,27 @@ pub fn write_html(
     rec: &Recording,
     path: &std::path::Path,
 ) -> Result<(), Box<dyn std::error::Error>> {
-    let html = match rotordaq::report::html::render_html(report, rec) {
+    write_page(report, rec, path, false)
+}
+
+/// [`write_html`], or the interactive page when `interactive`.
+pub fn write_page(
+    report: &rotordaq::report::Report,
+    rec: &Recording,
+    path: &std::path::Path,
+    interactive: bool,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let render = if interactive {
+        rotordaq::report::interactive::render_interactive
+    } else {
+        rotordaq::report::html::render_html
+    };
+    let html = match render(report, rec) {
         Ok(h) => h,
         // A damaged chunk the summary scan did not check (the analysis has
         // already warned about it): plot from the log read chunk by chunk.
         Err(e) => match rec.rescan_after_failure() {
-            Some(again) => rotordaq::report::html::render_html(report, &again?)?,
+            Some(again) => render(report, &again?)?,
             None => return Err(e.into()),
         },
     };

@@ -6,6 +6,7 @@ pub mod bode;
 pub mod build;
 pub mod campbell;
 pub mod html;
+pub mod interactive;
 pub mod speeds;
 pub mod subharmonic;
 pub mod vectors;

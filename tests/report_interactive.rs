@@ -1,0 +1,182 @@
+//! The interactive report page (`analyze --html OUT --interactive`) in a
+//! real browser: headless Chromium (Debian's `chromium`), with every host
+//! name unresolvable so that the page has to work offline, runs the
+//! inlined uPlot and page script; the DOM it builds holds the plots and the
+//! cursor readouts placed through the URL hash. `.ci/run` installs
+//! chromium; outside CI the test is skipped with a message when it is absent.
+
+use std::path::Path;
+use std::process::Command;
+
+/// Whether chromium runs; outside CI its absence skips the test with a
+/// message, under CI it fails.
+fn chromium_present() -> bool {
+    if Command::new("chromium").arg("--version").output().is_ok() {
+        return true;
+    }
+    assert!(
+        std::env::var_os("CI").is_none(),
+        "CI: chromium must be installed (.ci/run does it)"
+    );
+    eprintln!("skipped: chromium not installed (apt-get install -y chromium)");
+    false
+}
+
+/// The DOM headless Chromium builds for `url`, without network.
+fn dom(profile: &Path, url: &str) -> String {
+    let o = Command::new("chromium")
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--host-resolver-rules=MAP * ~NOTFOUND",
+            "--virtual-time-budget=5000",
+        ])
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .arg("--dump-dom")
+        .arg(url)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8_lossy(&o.stdout).to_string()
+}
+
+/// The value of attribute `name` in the tag text `tag`.
+fn attr<'a>(tag: &'a str, name: &str) -> Option<&'a str> {
+    let k = format!(" {name}=\"");
+    let i = tag.find(&k)? + k.len();
+    Some(&tag[i..i + tag[i..].find('"')?])
+}
+
+/// Readout rows of channel `i`'s table: (k, marker Hz text, line Hz, amplitude).
+fn readout(d: &str, i: usize) -> Vec<(i64, String, f64, f64)> {
+    let start = d
+        .find(&format!("id=\"ro-{i}\""))
+        .unwrap_or_else(|| panic!("no readout {i}"));
+    let end = start + d[start..].find("</table>").unwrap_or(0);
+    d[start..end]
+        .split("<tr ")
+        .skip(1)
+        .map(|r| {
+            let tag = &format!(" {}", &r[..r.find('>').unwrap()]);
+            let num = |n: &str| attr(tag, n).map_or(f64::NAN, |v| v.parse().unwrap());
+            (
+                attr(tag, "data-k").unwrap().parse().unwrap(),
+                attr(tag, "data-f").unwrap().to_string(),
+                num("data-line-f"),
+                num("data-a"),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn interactive_page_runs_offline_in_headless_chromium() {
+    if !chromium_present() {
+        return;
+    }
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = std::env::temp_dir().join(format!("rotordaq_interactive_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (page, json) = (dir.join("i.html"), dir.join("r.json"));
+    let o = Command::new(env!("CARGO_BIN_EXE_rotordaq"))
+        .arg("analyze")
+        .arg(root.join("sample_logs/paper_case1_loose.mcap"))
+        .arg("--json")
+        .arg(&json)
+        .arg("--html")
+        .arg(&page)
+        .arg("--interactive")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let chans = report["channels"].as_array().unwrap();
+    let hz = report["speeds"]["shafts"][0]["hz"].as_f64().unwrap();
+    let hz2 = report["speeds"]["shafts"][1]["hz"].as_f64().unwrap();
+    let profile = dir.join("profile");
+    let url = format!("file://{}", page.display());
+
+    // Harmonic cursor at the first shaft's 1X, from the URL hash.
+    let d = dom(&profile, &format!("{url}#harmonic={hz}"));
+    let status = &d[d.find("<div id=\"status\"").expect("no status")..];
+    let status = &status[..status.find('>').unwrap()];
+    assert_eq!(attr(status, "data-error"), None, "script error: {status}");
+    assert_eq!(attr(status, "data-ready"), Some("1"), "{status}");
+    // waveform and spectrum per channel, one canvas each
+    let plots = 2 * chans.len();
+    assert_eq!(attr(status, "data-plots"), Some(plots.to_string().as_str()));
+    assert_eq!(d.matches("<canvas").count(), plots);
+    assert_eq!(d.matches("class=\"uplot").count(), plots);
+    for (i, c) in chans.iter().enumerate() {
+        let rows = readout(&d, i);
+        let df = c["spectrum"]["resolution_hz"].as_f64().unwrap();
+        // every harmonic of 1X up to the plotted range, in order
+        assert!(rows.len() >= 10, "{}: {} rows", c["name"], rows.len());
+        for (j, (k, f, line, _)) in rows.iter().enumerate() {
+            assert_eq!(*k, j as i64 + 1);
+            assert_eq!(f, &format!("{:.3}", *k as f64 * hz));
+            assert!((line - *k as f64 * hz).abs() <= df * 1.000001, "{line}");
+        }
+        // the 2X readout: the report's 2X1 amplitude, read off the bins
+        // (at most Hann's 1.42 dB scalloping below its refined value)
+        let a2 = c["orders"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|o| o["label"] == "2X1")
+            .unwrap()["amplitude"]
+            .as_f64()
+            .unwrap();
+        let r = rows[1].3;
+        assert!(r <= a2 * (1.0 + 1e-5) && r >= 0.849 * a2, "{r} vs {a2}");
+        // and its orders of both shafts
+        let row = &d[d.find(&format!("id=\"ro-{i}\"")).unwrap()..];
+        let row = &row[row.find("data-k=\"2\"").unwrap()..];
+        let row = &row[..row.find("</tr>").unwrap()];
+        let want = format!("2.000 X1 (inner), {:.3} X2 (outer)", 2.0 * hz / hz2);
+        assert!(row.contains(&want), "{row}");
+    }
+
+    // Sideband cursor around 2X at +-1X, k <= 2, on the spectra zoomed to
+    // 0..(4.5 x 1X): the harmonic cursor would list 4 lines there.
+    let d = dom(
+        &profile,
+        &format!("{url}#sideband={},{hz},2&x=0,{}", 2.0 * hz, 4.5 * hz),
+    );
+    for i in 0..chans.len() {
+        let rows = readout(&d, i);
+        let ks: Vec<i64> = rows.iter().map(|r| r.0).collect();
+        assert_eq!(ks, vec![-1, 0, 1, 2], "f_c - 2 df = 0 Hz is left out");
+        for (k, f, _, a) in &rows {
+            assert_eq!(f, &format!("{:.3}", (2 + k) as f64 * hz));
+            assert!(*a > 0.0);
+        }
+    }
+    let d = dom(&profile, &format!("{url}#harmonic={hz}&x=0,{}", 4.5 * hz));
+    assert_eq!(readout(&d, 0).len(), 4, "harmonics up to the zoomed range");
+
+    // The look of it: a screenshot that is not blank.
+    let png = dir.join("i.png");
+    let o = Command::new("sh")
+        .arg(root.join("scripts/render_report.sh"))
+        .arg(&page)
+        .arg(&png)
+        .arg("1400,3000")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "not a PNG");
+    assert!(
+        bytes.len() > 100_000,
+        "screenshot only {} bytes",
+        bytes.len()
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
