@@ -219,7 +219,7 @@ fn analyze_interactive_page_embeds_the_analysed_data() {
     }
     let d = page_data(&page);
     let bound = d["max_points"].as_u64().unwrap() as usize;
-    assert_eq!(bound, 4000);
+    assert_eq!(bound, 8192);
     let slow_hz = report["speeds"]["shafts"]
         .as_array()
         .unwrap()

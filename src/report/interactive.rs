@@ -10,8 +10,9 @@
 //! `assets/js/`, see its README.md) and the page's own script are inlined
 //! with the data, a JSON document in a `<script type="application/json">`,
 //! so the page works offline and makes no request. Each series holds at most
-//! [`MAX_POINTS`] points (min/max decimation, every peak kept) with 6
-//! significant digits, so the default simulated run's page is about 0.25 MB.
+//! [`MAX_POINTS`] points (min/max decimation beyond that, every peak kept)
+//! with 6 significant digits: the default simulated run's spectra (0.5 Hz
+//! bins to 2.5 kHz) keep every bin, and its page is about 0.6 MB.
 
 use super::html::{self, Frame, escape};
 use super::{Report, build};
@@ -29,8 +30,9 @@ const UPLOT_LICENSE: &str = include_str!("../../assets/js/uPlot.LICENSE");
 /// The page's own script (plots, cursors, readouts).
 const PAGE_JS: &str = include_str!("interactive.js");
 
-/// At most this many points per plotted series (waveform or spectrum).
-pub const MAX_POINTS: usize = 4000;
+/// At most this many points per plotted series (waveform or spectrum):
+/// about 150 kB of JSON per series at most.
+pub const MAX_POINTS: usize = 8192;
 /// Revolutions of the slower shaft in the waveform window (as the static page).
 const REVOLUTIONS: f64 = 5.0;
 
@@ -271,17 +273,26 @@ pub fn render_interactive(report: &Report, rec: &Recording) -> Result<String, St
         escape(&title),
         html::CSS
     );
-    let _ = write!(s, "<h1>{}</h1>", escape(&title));
+    let _ = write!(
+        s,
+        "<h1>{}</h1><nav><p><b>Contents:</b> <a href=\"#diagnosis\">Diagnosis</a> &middot; \
+         <a href=\"#speeds\">Speeds used</a> &middot; <a href=\"#channels\">Channels</a>:",
+        escape(&title)
+    );
+    for (i, c) in report.channels.iter().enumerate() {
+        let _ = write!(s, " <a href=\"#ch-{i}\">{}</a>", escape(&c.name));
+    }
+    s.push_str("</p></nav>");
     if report.truncated {
         s.push_str("<p class=\"warn\">warning: truncated file: analysed as far as it goes</p>");
     }
     for w in &report.warnings {
         let _ = write!(s, "<p class=\"warn\">warning: {}</p>", escape(w));
     }
-    s.push_str("<h2>Diagnosis</h2>");
+    s.push_str("<h2 id=\"diagnosis\">Diagnosis</h2>");
     html::diagnosis_table(&mut s, report);
     s.push_str(
-        "<h2>Speeds used</h2><table><tr><th>shaft</th><th>label</th><th>rpm</th><th>Hz</th></tr>",
+        "<h2 id=\"speeds\">Speeds used</h2><table><tr><th>shaft</th><th>label</th><th>rpm</th><th>Hz</th></tr>",
     );
     for sh in &report.speeds.shafts {
         let _ = write!(
@@ -300,7 +311,7 @@ pub fn render_interactive(report: &Report, rec: &Recording) -> Result<String, St
         escape(&report.speeds.note)
     );
     s.push_str(
-        "<h2>Channels</h2>\
+        "<h2 id=\"channels\">Channels</h2>\
          <div id=\"controls\"><span><b>cursor</b> \
          <label><input type=\"radio\" name=\"mode\" value=\"none\"> none</label> \
          <label><input type=\"radio\" name=\"mode\" value=\"harmonic\"> harmonic</label> \
@@ -327,7 +338,7 @@ pub fn render_interactive(report: &Report, rec: &Recording) -> Result<String, St
     for (i, c) in report.channels.iter().enumerate() {
         let _ = write!(
             s,
-            "<section class=\"ch\"><h3>{} <small>({} at {}, {}, {} samples; Welch {} x {} \
+            "<section class=\"ch\" id=\"ch-{i}\"><h3>{} <small>({} at {}, {}, {} samples; Welch {} x {} \
              samples, df {:.3} Hz)</small></h3>\
              <div class=\"plot\" id=\"wave-{i}\"></div><div class=\"plot\" id=\"spec-{i}\"></div>\
              <div class=\"readout\" id=\"ro-{i}\"></div></section>",
