@@ -161,6 +161,18 @@ fn interactive_page_runs_offline_in_headless_chromium() {
     let d = dom(&profile, &format!("{url}#harmonic={hz}&x=0,{}", 4.5 * hz));
     assert_eq!(readout(&d, 0).len(), 4, "harmonics up to the zoomed range");
 
+    // The mouse, through the DevTools protocol (Node's own modules; node
+    // is in CI for tests/foxglove_interop.rs).
+    if Command::new("node").arg("--version").output().is_ok() {
+        mouse_steps(root, &page, &dir.join("profile-mouse"), hz);
+    } else {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI: node must be installed"
+        );
+        eprintln!("skipped the mouse steps: node not installed");
+    }
+
     // The look of it: a screenshot that is not blank.
     let png = dir.join("i.png");
     let o = Command::new("sh")
@@ -179,4 +191,56 @@ fn interactive_page_runs_offline_in_headless_chromium() {
         bytes.len()
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Drag-zoom, shift+drag pan, double-click reset and cursor clicks on the
+/// first spectrum (`tests/browser/interactive_mouse.mjs`); `hz` is the
+/// first shaft's 1X. Clicks land within a pixel of where they were aimed.
+fn mouse_steps(root: &Path, page: &Path, profile: &Path, hz: f64) {
+    let o = Command::new("node")
+        .arg(root.join("tests/browser/interactive_mouse.mjs"))
+        .arg(page)
+        .arg(profile)
+        .arg(hz.to_string())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout)
+        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&o.stdout)));
+    let list = |k: &str| -> Vec<f64> {
+        v[k].as_array()
+            .unwrap_or_else(|| panic!("no {k}: {v}"))
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect()
+    };
+    let fmax = v["fmax"].as_f64().unwrap();
+    let hz_per_px = fmax / v["width"].as_f64().unwrap();
+    let harmonics = |top: f64| -> Vec<f64> {
+        (1..=(top / hz).floor() as usize)
+            .map(|k| (k as f64 * hz * 1e3).round() / 1e3)
+            .collect()
+    };
+    assert_eq!(list("initial"), harmonics(fmax));
+    // zoomed to H/14 .. 5.7 H: 1X..5X; panned right by a quarter of that
+    // span, to 7.1 H: 1X..7X; reset: the full range again
+    assert_eq!(list("zoomed"), harmonics(5.7 * hz));
+    assert_eq!(
+        list("panned"),
+        harmonics((5.7 + 0.25 * (5.7 - 1.0 / 14.0)) * hz)
+    );
+    assert_eq!(list("reset"), harmonics(fmax));
+    let c = list("clickedRows");
+    assert!(
+        (c[0] - 3.0 * hz).abs() <= 1.5 * hz_per_px,
+        "click at 3X: {c:?}"
+    );
+    assert!((c[1] / c[0] - 2.0).abs() < 1e-4, "{c:?}");
+    // sideband: centre near 2X, spacing near 1X; rows from f_c - df to
+    // f_c + 3 df (f_c - 2 df, about 0 Hz, is listed only when above it)
+    let mut s = list("sidebandRows");
+    s.retain(|f| *f > 0.5 * hz);
+    assert_eq!(s.len(), 5, "{s:?}");
+    assert!((s[1] - 2.0 * hz).abs() <= 1.5 * hz_per_px, "{s:?}");
+    assert!(((s[2] - s[1]) - hz).abs() <= 3.0 * hz_per_px, "{s:?}");
 }

@@ -280,9 +280,20 @@
       u.over.addEventListener("mousedown", function (e) {
         down = [e.clientX, e.clientY];
       });
+      // A double-click resets the zoom: the cursor its first click moved
+      // goes back.
+      var before = null;
+      u.over.addEventListener("dblclick", function () {
+        if (before && Date.now() - before.t < 1000) {
+          state = before.state;
+          before = null;
+          refresh();
+        }
+      });
       u.over.addEventListener("click", function (e) {
         if (!down || Math.abs(e.clientX - down[0]) > 3 || Math.abs(e.clientY - down[1]) > 3) return;
-        if (e.shiftKey) return;
+        if (e.shiftKey || e.detail > 1) return;
+        before = { t: Date.now(), state: Object.assign({}, state) };
         var r = u.over.getBoundingClientRect();
         var f = u.posToVal(e.clientX - r.left, "x");
         if (!(f > 0)) return;
