@@ -164,7 +164,8 @@ fn interactive_page_runs_offline_in_headless_chromium() {
     // The mouse, through the DevTools protocol (Node's own modules; node
     // is in CI for tests/foxglove_interop.rs).
     if Command::new("node").arg("--version").output().is_ok() {
-        mouse_steps(root, &page, &dir.join("profile-mouse"), hz);
+        let df = chans[0]["spectrum"]["resolution_hz"].as_f64().unwrap();
+        mouse_steps(root, &page, &dir.join("profile-mouse"), hz, df, plots);
     } else {
         assert!(
             std::env::var_os("CI").is_none(),
@@ -195,8 +196,9 @@ fn interactive_page_runs_offline_in_headless_chromium() {
 
 /// Drag-zoom, shift+drag pan, double-click reset and cursor clicks on the
 /// first spectrum (`tests/browser/interactive_mouse.mjs`); `hz` is the
-/// first shaft's 1X. Clicks land within a pixel of where they were aimed.
-fn mouse_steps(root: &Path, page: &Path, profile: &Path, hz: f64) {
+/// first shaft's 1X, `df` the first channel's bin spacing, `plots` the
+/// page's number of plots. Clicks snap to the line they were aimed at.
+fn mouse_steps(root: &Path, page: &Path, profile: &Path, hz: f64, df: f64, plots: usize) {
     let o = Command::new("node")
         .arg(root.join("tests/browser/interactive_mouse.mjs"))
         .arg(page)
@@ -215,7 +217,6 @@ fn mouse_steps(root: &Path, page: &Path, profile: &Path, hz: f64) {
             .collect()
     };
     let fmax = v["fmax"].as_f64().unwrap();
-    let hz_per_px = fmax / v["width"].as_f64().unwrap();
     let harmonics = |top: f64| -> Vec<f64> {
         (1..=(top / hz).floor() as usize)
             .map(|k| (k as f64 * hz * 1e3).round() / 1e3)
@@ -230,17 +231,20 @@ fn mouse_steps(root: &Path, page: &Path, profile: &Path, hz: f64) {
         harmonics((5.7 + 0.25 * (5.7 - 1.0 / 14.0)) * hz)
     );
     assert_eq!(list("reset"), harmonics(fmax));
+    // a click aimed at 3X snaps to the 3X line (its bin: within half a bin
+    // of 3X, as the cursor's harmonics then are of theirs)
     let c = list("clickedRows");
-    assert!(
-        (c[0] - 3.0 * hz).abs() <= 1.5 * hz_per_px,
-        "click at 3X: {c:?}"
-    );
+    assert!((c[0] - 3.0 * hz).abs() <= 0.5 * df, "click at 3X: {c:?}");
     assert!((c[1] / c[0] - 2.0).abs() < 1e-4, "{c:?}");
-    // sideband: centre near 2X, spacing near 1X; rows from f_c - df to
+    // sideband: centre on the 2X line, spacing 1X; rows from f_c - df to
     // f_c + 3 df (f_c - 2 df, about 0 Hz, is listed only when above it)
     let mut s = list("sidebandRows");
     s.retain(|f| *f > 0.5 * hz);
     assert_eq!(s.len(), 5, "{s:?}");
-    assert!((s[1] - 2.0 * hz).abs() <= 1.5 * hz_per_px, "{s:?}");
-    assert!(((s[2] - s[1]) - hz).abs() <= 3.0 * hz_per_px, "{s:?}");
+    assert!((s[1] - 2.0 * hz).abs() <= 0.5 * df, "{s:?}");
+    assert!(((s[2] - s[1]) - hz).abs() <= df, "{s:?}");
+    // log amplitude: the spectra drawn again, the cursor kept
+    assert!(v["error"].is_null(), "{v}");
+    assert_eq!(v["logCanvases"].as_u64(), Some(plots as u64));
+    assert_eq!(list("logSidebandRows"), list("sidebandRows"));
 }

@@ -5,7 +5,8 @@
 // Drag: zoom (x); shift+drag: pan; double-click or "reset": full range.
 // Cursors on the spectra: harmonic (f, 2f, 3f, ... up to the top of the
 // frequency range shown, at most 50) and sideband (f_c +- k df, k <= K).
-// A click on a spectrum places the cursor; so does the URL hash, parts
+// A click on a spectrum places the cursor, snapped to the largest point
+// within 4 px of it (typed values are not snapped); so does the URL hash, parts
 // joined by "&": `harmonic=F`, `sideband=FC,DF[,K]`, and `x=LO,HI` zooms
 // the spectra (for links and the browser test). Readouts: per marker the largest point of
 // the spectrum within one frequency bin (the report's own reading of a
@@ -54,11 +55,12 @@
       .join(", ");
   }
 
-  // The largest point within one bin of f: [frequency, amplitude] or null.
-  function lineAt(ch, f) {
+  // The largest point within tol Hz of f (one bin when not given):
+  // [frequency, amplitude] or null.
+  function lineAt(ch, f, tol) {
     var xs = ch.spec.x,
-      ys = ch.spec.y,
-      tol = Math.max(ch.spec.df, 1e-12) * 1.0000001;
+      ys = ch.spec.y;
+    if (!(tol > 0)) tol = Math.max(ch.spec.df, 1e-12) * 1.0000001;
     var lo = 0,
       hi = xs.length;
     while (lo < hi) {
@@ -217,8 +219,14 @@
     e.preventDefault();
   }
 
+  // A uPlot chart of channel ch's waveform or spectrum in el (null, with a
+  // note, for a series too short to plot).
   function plot(el, ch, i, kind) {
     var s = kind === "spec" ? ch.spec : ch.wave;
+    if (s.x.length < 2) {
+      el.textContent = ch.name + ": too few points to plot";
+      return null;
+    }
     var ys = s.y;
     if (kind === "spec" && logY) {
       ys = ys.map(function (v) {
@@ -296,6 +304,9 @@
         before = { t: Date.now(), state: Object.assign({}, state) };
         var r = u.over.getBoundingClientRect();
         var f = u.posToVal(e.clientX - r.left, "x");
+        // snapped to the largest point within 4 px
+        var l = lineAt(ch, f, (4 * (u.scales.x.max - u.scales.x.min)) / (r.width || 1));
+        if (l) f = l[0];
         if (!(f > 0)) return;
         if (state.mode === "sideband") {
           if (e.altKey || e.ctrlKey) state.df = Math.abs(f - state.fc);
@@ -316,8 +327,8 @@
     });
     specPlots = [];
     D.channels.forEach(function (ch, i) {
-      var el = document.getElementById("spec-" + i);
-      specPlots.push({ u: plot(el, ch, i, "spec"), i: i });
+      var u = plot(document.getElementById("spec-" + i), ch, i, "spec");
+      if (u) specPlots.push({ u: u, i: i });
     });
   }
 
@@ -397,7 +408,7 @@
   }
   D.channels.forEach(function (ch, i) {
     var u = plot(document.getElementById("wave-" + i), ch, i, "wave");
-    allPlots.push({ u: u });
+    if (u) allPlots.push({ u: u });
   });
   build();
   fromHash();

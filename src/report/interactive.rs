@@ -327,7 +327,7 @@ pub fn render_interactive(report: &Report, rec: &Recording) -> Result<String, St
         s,
         "<p class=\"help\">Drag across a plot to zoom, shift+drag to pan, double-click or \
          &ldquo;reset zoom&rdquo; for the full range. Click a spectrum to place the harmonic \
-         cursor there (markers at f, 2f, 3f, &hellip; up to the top of the range shown); in sideband mode a click places the \
+         cursor there (on the highest point within 4 px) (markers at f, 2f, 3f, &hellip; up to the top of the range shown); in sideband mode a click places the \
          centre f_c and ctrl/alt+click sets the spacing df. Readouts: the largest point within \
          one bin of each marker. Links: <code>#harmonic=F</code>, \
          <code>#sideband=FC,DF[,K]</code>, <code>&amp;x=LO,HI</code> (spectrum range, Hz). Each series has at most {MAX_POINTS} points \

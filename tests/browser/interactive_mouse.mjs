@@ -5,13 +5,15 @@
 // (zoom); shift+drag left by a quarter of the width (pan); double-click
 // (reset); click at 3 H (harmonic cursor); sideband mode, click at 2 H
 // (centre) and alt+click at 3 H (spacing).
-// Usage: node interactive_mouse.mjs PAGE.html PROFILE_DIR H
+// Last, the log-amplitude switch (plots redrawn: canvases counted).
+// Usage: node interactive_mouse.mjs PAGE.html PROFILE_DIR H [SHOT.png]
+// (SHOT.png: a screenshot of the viewport at the end, to look at)
 // Prints one JSON line: the readout's marker frequencies after each step
 // and the plot's width (px) and frequency range (Hz); the caller
 // (tests/report_interactive.rs) checks them.
 import { spawn } from "node:child_process";
 
-const [page, profile, hzArg] = process.argv.slice(2);
+const [page, profile, hzArg, shot] = process.argv.slice(2);
 const H = parseFloat(hzArg);
 const chr = spawn(
   "chromium",
@@ -123,6 +125,15 @@ for (const [f, modifiers] of [[2 * H, 0], [3 * H, 1]]) {
   await sleep(200);
 }
 out.sidebandRows = await rows();
+await evaluate(`document.getElementById('logy').click()`);
+await sleep(200);
+out.logCanvases = await evaluate(`document.querySelectorAll('canvas').length`);
+out.logSidebandRows = await rows();
+out.error = await evaluate(`document.getElementById('status').dataset.error || null`);
+if (shot) {
+  const { data } = await S("Page.captureScreenshot", { format: "png" });
+  (await import("node:fs")).writeFileSync(shot, Buffer.from(data, "base64"));
+}
 console.log(JSON.stringify(out));
 clearTimeout(timer);
 await send("Browser.close").catch(() => {});
