@@ -27,6 +27,10 @@ pub struct Args {
     /// Also write a self-contained HTML report (plots and diagnosis) to this file.
     #[arg(long)]
     html: Option<PathBuf>,
+    /// With --html: an interactive page instead (zoom, pan, harmonic and
+    /// sideband cursors; uPlot inlined, works offline).
+    #[arg(long)]
+    interactive: bool,
     /// Diagnosis thresholds (TOML, replaces the embedded configs/diagnosis.toml).
     #[arg(long)]
     config: Option<PathBuf>,
@@ -63,6 +67,9 @@ pub struct Args {
 
 /// Runs `analyze`.
 pub fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
+    if args.interactive && args.html.is_none() {
+        return Err("--interactive needs --html OUT.html (the page it writes)".into());
+    }
     super::common::check_outputs(
         &[
             ("the input", Some(&args.file)),
@@ -145,7 +152,7 @@ pub fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     }
     let report = analyze(&rec, &opts)?;
     if let Some(p) = &args.html {
-        write_html(&report, &rec, p, &html_opts)?;
+        write_html(&report, &rec, p, &html_opts, args.interactive)?;
     }
     if let Some(p) = &args.foxglove_log {
         rotordaq::report::foxglove::write_diagnosis_log(&report, &rec, p)?;
@@ -163,19 +170,28 @@ pub fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
-/// Renders the HTML report of `report` and writes it to `path`.
+/// Renders the HTML report of `report` (the static page with `opts`, or
+/// the interactive one) and writes it to `path`.
 pub fn write_html(
     report: &rotordaq::report::Report,
     rec: &Recording,
     path: &std::path::Path,
     opts: &HtmlOptions,
+    interactive: bool,
 ) -> Result<(), Box<dyn std::error::Error>> {
-    let html = match render_html_with(report, rec, opts) {
+    let render = |rec: &Recording| {
+        if interactive {
+            rotordaq::report::interactive::render_interactive(report, rec)
+        } else {
+            render_html_with(report, rec, opts)
+        }
+    };
+    let html = match render(rec) {
         Ok(h) => h,
         // A damaged chunk the summary scan did not check (the analysis has
         // already warned about it): plot from the log read chunk by chunk.
         Err(e) => match rec.rescan_after_failure() {
-            Some(again) => render_html_with(report, &again?, opts)?,
+            Some(again) => render(&again?)?,
             None => return Err(e.into()),
         },
     };

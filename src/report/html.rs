@@ -35,7 +35,7 @@ pub(crate) const MR: f64 = 16.0;
 pub(crate) const MT: f64 = 22.0;
 pub(crate) const MB: f64 = 40.0;
 /// Revolutions of the slower shaft in the waveform and orbit windows.
-const REVOLUTIONS: f64 = 5.0;
+pub(crate) const REVOLUTIONS: f64 = 5.0;
 
 /// Escapes text for HTML element content and attribute values.
 pub fn escape(s: &str) -> String {
@@ -431,7 +431,7 @@ pub(crate) fn keyphasor_marks(
 }
 
 /// Spectrum of a channel with the report's settings.
-fn spectrum_of(v: &[f64], fs: f64, segment_len: usize) -> Result<Spectrum, String> {
+pub(crate) fn spectrum_of(v: &[f64], fs: f64, segment_len: usize) -> Result<Spectrum, String> {
     let n = segment_len.min(v.len()).max(8);
     let ov = DiagnosisConfig::default().spectrum.overlap;
     let overlap = ((n as f64 * ov).round() as usize).min(n - 1);

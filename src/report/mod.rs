@@ -8,6 +8,7 @@ pub mod campbell;
 pub mod cascade;
 pub mod foxglove;
 pub mod html;
+pub mod interactive;
 pub mod speeds;
 pub mod subharmonic;
 pub mod trend;
