@@ -203,8 +203,44 @@ fn analyze_interactive_page_embeds_the_analysed_data() {
         "--html",
         page_path.to_str().unwrap(),
         "--interactive",
+        "--units",
+        "si",
     ]);
     let page = std::fs::read_to_string(&page_path).unwrap();
+    // the default (metric) units: the probes' spectra in um pk-pk, 2e6 times
+    // the SI 0-pk values, the accelerometer's as they are (m/s^2 0-pk)
+    let (ok, _, err) = run(&[
+        "analyze",
+        log,
+        "--html",
+        page_path.to_str().unwrap(),
+        "--interactive",
+    ]);
+    assert!(ok, "{err}");
+    let metric = page_data(&std::fs::read_to_string(&page_path).unwrap());
+    let si = page_data(&page);
+    for (m, s) in metric["channels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(si["channels"].as_array().unwrap())
+    {
+        let k = if m["name"].as_str().unwrap().starts_with("prox") {
+            assert_eq!(m["unit"], "µm pk-pk");
+            2e6
+        } else {
+            1.0
+        };
+        let (a, b) = (
+            m["spec"]["y"][100].as_f64().unwrap(),
+            s["spec"]["y"][100].as_f64().unwrap(),
+        );
+        assert!(
+            (a - k * b).abs() <= 1e-5 * a.abs(),
+            "{}: {a} vs {b}",
+            m["name"]
+        );
+    }
     let _ = std::fs::remove_file(&page_path);
     assert!(page.len() < 2_000_000, "{} bytes", page.len());
     assert!(page.starts_with("<!DOCTYPE html>") && !page.contains("<svg"));

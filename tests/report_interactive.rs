@@ -91,6 +91,7 @@ fn interactive_page_runs_offline_in_headless_chromium() {
         .arg("--html")
         .arg(&page)
         .arg("--interactive")
+        .args(["--units", "si"])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

@@ -181,7 +181,7 @@ pub fn write_html(
 ) -> Result<(), Box<dyn std::error::Error>> {
     let render = |rec: &Recording| {
         if interactive {
-            rotordaq::report::interactive::render_interactive(report, rec)
+            rotordaq::report::interactive::render_interactive(report, rec, &opts.units)
         } else {
             render_html_with(report, rec, opts)
         }

@@ -150,7 +150,7 @@
       state.mode === "harmonic" ? "k" : "k (f_c + k df)",
       "marker (Hz)",
       "line at (Hz)",
-      "amplitude (" + ch.unit + " 0-pk)",
+      "amplitude (" + ch.unit + ")",
       "marker in shaft orders",
     ].forEach(function (h) {
       var th = document.createElement("th");

@@ -15,6 +15,7 @@
 //! bins to 2.5 kHz) keep every bin, and its page is about 0.6 MB.
 
 use super::html::{self, Frame, REVOLUTIONS, escape, spectrum_of};
+use super::units::DisplayUnits;
 use super::{Report, build};
 use crate::recording::Recording;
 use serde::Serialize;
@@ -158,7 +159,7 @@ fn fmax_of(report: &Report, fs: f64) -> f64 {
 }
 
 /// The page data of every analysed channel.
-fn page_data(report: &Report, rec: &Recording) -> Result<PageData, String> {
+fn page_data(report: &Report, rec: &Recording, units: &DisplayUnits) -> Result<PageData, String> {
     let slow_hz = report
         .speeds
         .shafts
@@ -175,6 +176,7 @@ fn page_data(report: &Report, rec: &Recording) -> Result<PageData, String> {
             return Err(format!("{}: no samples to plot", c.name));
         }
         let fs = 1.0 / wf.dt;
+        let d = units.for_unit(&c.unit);
         let n_all = wf.values.len();
         let n = if slow_hz.is_finite() {
             ((REVOLUTIONS * fs / slow_hz).ceil() as usize).clamp(2, n_all.max(2))
@@ -186,10 +188,10 @@ fn page_data(report: &Report, rec: &Recording) -> Result<PageData, String> {
             wf.values[..n]
                 .iter()
                 .enumerate()
-                .map(|(k, y)| (k as f64 * wf.dt * 1e3, *y))
+                .map(|(k, y)| (k as f64 * wf.dt * 1e3, d.value(*y)))
                 .collect(),
             format!("time from t0 = {:.3} s (ms)", wf.t0),
-            format!("{} ({})", c.name, wf.unit),
+            format!("{} ({})", c.name, d.unit),
         );
         let own;
         let spec = match &c.spectrum_data {
@@ -205,18 +207,18 @@ fn page_data(report: &Report, rec: &Recording) -> Result<PageData, String> {
             .freqs
             .iter()
             .copied()
-            .zip(spec.values.iter().copied())
+            .zip(spec.values.iter().map(|v| d.line(*v)))
             .take_while(|(f, _)| *f <= fmax)
             .collect();
         channels.push(ChannelData {
             name: c.name.clone(),
-            unit: c.unit.clone(),
+            unit: d.line_unit(),
             wave,
             spec: SpectrumSeries {
                 series: series(
                     pts,
                     "frequency (Hz)".into(),
-                    format!("amplitude ({} 0-pk)", c.unit),
+                    format!("amplitude ({})", d.line_unit()),
                 ),
                 df: spec.df(),
                 fmax,
@@ -241,8 +243,12 @@ fn page_data(report: &Report, rec: &Recording) -> Result<PageData, String> {
 
 /// Renders the report and plots of `rec` as one interactive,
 /// self-contained HTML page.
-pub fn render_interactive(report: &Report, rec: &Recording) -> Result<String, String> {
-    let data = page_data(report, rec)?;
+pub fn render_interactive(
+    report: &Report,
+    rec: &Recording,
+    units: &DisplayUnits,
+) -> Result<String, String> {
+    let data = page_data(report, rec, units)?;
     let json = script_json(&data)?;
     let mut s = String::with_capacity(json.len() + UPLOT_JS.len() + (1 << 16));
     let title = format!("rotordaq analyze (interactive): {}", report.file);
