@@ -1581,3 +1581,50 @@ fn simulation_against_a_real_like_single_shaft_rig() {
         );
     }
 }
+
+/// The overlay's peak labels (A above, B below their markers) do not
+/// overlap: boxes of 7.4 px per character (11 px bold, measured on
+/// Chromium's rendering) by 11 px, on every spectrum of the HTML page of
+/// the loose log against the normal one.
+#[test]
+fn overlay_peak_labels_do_not_overlap() {
+    let out = tmp("labels.html");
+    let o = bin()
+        .arg("compare")
+        .arg(loose())
+        .arg(normal())
+        .arg("--html")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let page = std::fs::read_to_string(&out).unwrap();
+    let mut labels_seen = 0;
+    for svg in page.split("<svg").skip(1) {
+        let svg = &svg[..svg.find("</svg>").unwrap()];
+        let mut boxes: Vec<(f64, f64, f64, String)> = Vec::new();
+        for t in svg.split("<text ").skip(1) {
+            let head = &t[..t.find('>').unwrap()];
+            if !(head.contains("class=\"la\"") || head.contains("class=\"lb\""))
+                || !head.contains("text-anchor=\"middle\"")
+            {
+                continue;
+            }
+            let attr = |k: &str| -> f64 {
+                let i = head.find(&format!("{k}=\"")).unwrap() + k.len() + 2;
+                head[i..i + head[i..].find('"').unwrap()].parse().unwrap()
+            };
+            let text = t[t.find('>').unwrap() + 1..t.find("</text>").unwrap()].to_string();
+            let w = 7.4 * text.chars().count() as f64;
+            boxes.push((attr("x"), attr("y"), w, text));
+        }
+        labels_seen += boxes.len();
+        for (i, a) in boxes.iter().enumerate() {
+            for b in &boxes[i + 1..] {
+                let apart = (a.0 - b.0).abs() >= 0.5 * (a.2 + b.2) || (a.1 - b.1).abs() >= 11.0;
+                assert!(apart, "labels overlap: {a:?} {b:?}");
+            }
+        }
+    }
+    assert!(labels_seen > 20, "{labels_seen} labels");
+}

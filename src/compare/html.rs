@@ -523,7 +523,7 @@ fn overlay_svg(
         );
         let Some(l) = label else { continue };
         let text = format!("{l} {}", if is_a { "A" } else { "B" });
-        let half = 3.3 * text.chars().count() as f64 + 2.0;
+        let half = 3.9 * text.chars().count() as f64 + 3.0;
         let mut ty = if is_a {
             (y - 6.0).max(MT + 10.0)
         } else {

@@ -519,7 +519,7 @@ fn spectrum_svg(
             "<circle cx=\"{x:.1}\" cy=\"{y:.1}\" r=\"3\" class=\"peak\"/>"
         );
         let Some(l) = &p.label else { continue };
-        let half = 3.3 * l.chars().count() as f64 + 2.0;
+        let half = 3.9 * l.chars().count() as f64 + 3.0;
         let mut ty = (y - 6.0).max(MT + 10.0);
         let clash = |ty: f64, placed: &[(f64, f64, f64)]| {
             placed
