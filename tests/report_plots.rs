@@ -152,7 +152,8 @@ fn centreline_of_dc_probes_is_the_mean_shaft_position() {
         .find(|o| o.x_channel == "prox13x")
         .unwrap();
     let line = centreline(&rec, pair).unwrap();
-    assert_eq!(line.len(), 10);
+    // 8 turns of the inner shaft (70 Hz): 0.114 s windows every 0.057 s
+    assert_eq!(line.len(), 16);
     let mean = |k: usize| line.iter().map(|p| [p.1, p.2][k]).sum::<f64>() / line.len() as f64;
     let nodes = rec.json_messages("/truth/nodes").unwrap();
     let truth = |axis: &str| {
@@ -189,4 +190,66 @@ fn centreline_of_dc_probes_is_the_mean_shaft_position() {
     let report = analyze(&rec, &AnalyzeOptions::default()).unwrap();
     let page = render_html_with(&report, &rec, &HtmlOptions::default()).unwrap();
     assert!(!page.contains(">Shaft centreline</h2>"));
+}
+
+/// Through a run-up the 1X grows to several um while the (linear) rig's
+/// shaft stays where gravity puts it: the DC probes' centreline must not
+/// pick the vibration up. Its points stay within 0.05 um of each other,
+/// where the recorder's plain 0.1 s block means (a fractional number of
+/// turns each) scatter 4 times as much or more.
+#[test]
+fn centreline_ignores_the_vibration_through_a_run_up() {
+    let mut l = LoadedRun::embedded("paper_case1_runup_normal.toml").unwrap();
+    l.run.solver.duration = 3.0;
+    for d in &mut l.run.daq.devices {
+        d.coupling = Coupling::Dc;
+        d.input_range = 24.0;
+    }
+    l.revalidate().unwrap();
+    let out = tmp("dc_runup.mcap");
+    let opts = PipelineOptions {
+        truth: false,
+        ..PipelineOptions::default()
+    };
+    simulate_to_mcap(&l, &out, &opts).unwrap();
+    let rec = Recording::open(&out).unwrap();
+    let report = analyze(&rec, &AnalyzeOptions::default()).unwrap();
+    for pair in &report.orbits {
+        let line = centreline(&rec, pair).unwrap();
+        assert!(line.len() >= 10, "{}", line.len());
+        let spread = |k: usize| {
+            let v = line.iter().map(|p| [p.1, p.2][k]);
+            v.clone().fold(f64::NEG_INFINITY, f64::max) - v.fold(f64::INFINITY, f64::min)
+        };
+        let pp = report
+            .channels
+            .iter()
+            .find(|c| c.name == pair.x_channel)
+            .unwrap()
+            .waveform
+            .peak_to_peak;
+        eprintln!(
+            "{}: centreline spread {:.4} / {:.4} um, waveform pk-pk {:.2} um",
+            pair.location,
+            1e6 * spread(0),
+            1e6 * spread(1),
+            1e6 * pp
+        );
+        assert!(pp > 2e-6, "a real vibration to ignore: {pp}");
+        assert!(spread(0) < 5e-8 && spread(1) < 5e-8, "{}", pair.location);
+        // the recorder's plain block means, for contrast
+        let plain: Vec<f64> = levels(&rec, &pair.x_channel)
+            .unwrap()
+            .iter()
+            .map(|l| l.mean)
+            .collect();
+        let ps = plain.iter().fold(f64::NEG_INFINITY, |m, v| m.max(*v))
+            - plain.iter().fold(f64::INFINITY, |m, v| m.min(*v));
+        eprintln!(
+            "  plain block means of {}: spread {:.4} um",
+            pair.x_channel,
+            1e6 * ps
+        );
+        assert!(ps > 4.0 * spread(0), "{ps}");
+    }
 }

@@ -33,7 +33,7 @@ pub fn vector_section(s: &mut String, report: &Report, units: &DisplayUnits) {
         let d = units.for_unit(&v.unit);
         let _ = write!(
             s,
-            "<tr><td>{}</td><td>{}</td><td class=\"n\">{} {}</td>\
+            "<tr><td>{}</td><td>{}</td><td class=\"n nw\">{} {}</td>\
              <td class=\"n\">{:.1}</td><td class=\"n\">{:.1} %</td><td class=\"n\">{}</td>\
              <td class=\"n\">{}</td><td class=\"n\">{:.1} us ({})</td></tr>",
             escape(&v.channel),
@@ -101,7 +101,7 @@ pub fn vector_section(s: &mut String, report: &Report, units: &DisplayUnits) {
             any = true;
             let _ = write!(
                 crit,
-                "<tr><td>{}</td><td>{}</td><td class=\"n\">{:.0}</td><td class=\"n\">{} {}</td>\
+                "<tr><td>{}</td><td>{}</td><td class=\"n\">{:.0}</td><td class=\"n nw\">{} {}</td>\
                  <td class=\"n\">{:.0}-{:.0}</td><td class=\"n\">{:.1}</td><td class=\"n\">{:.0}</td></tr>",
                 escape(&v.channel),
                 escape(&v.order),

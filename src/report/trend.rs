@@ -241,23 +241,81 @@ fn dc_coupled(rec: &Recording, channel: &str) -> bool {
     })
 }
 
-/// The centreline of a probe pair: `(time, x, y)` of the block means in
-/// the pair's x/y frame, channel unit.
+/// Hann-weighted means of `channel` over windows of `win` samples every
+/// `win / 2`: `(centre time s, mean)`. The weighting takes a sinusoid of
+/// `c` cycles per window down by Hann's sidelobes (-75 dB at 8 cycles,
+/// 18 dB per octave beyond) instead of the `1 / (pi c)` a plain mean over
+/// a fractional number of cycles leaves: the shaft's position, not its
+/// vibration.
+pub fn hann_means(rec: &Recording, channel: &str, win: usize) -> Result<Vec<(f64, f64)>, String> {
+    let info = rec
+        .waveforms
+        .iter()
+        .find(|w| w.name == channel)
+        .ok_or_else(|| format!("no channel {channel}"))?;
+    let win = win.max(4);
+    let hop = win / 2;
+    let w: Vec<f64> = (0..win)
+        .map(|k| 0.5 - 0.5 * (std::f64::consts::TAU * (k as f64 + 0.5) / win as f64).cos())
+        .collect();
+    let sw: f64 = w.iter().sum();
+    let dt = 1.0 / info.sample_rate();
+    let mut buf: Vec<f64> = Vec::with_capacity(win);
+    let mut first = 0usize;
+    let mut out = Vec::new();
+    rec.stream_waveforms(&[channel], |_, v| {
+        for &x in v {
+            buf.push(x);
+            if buf.len() == win {
+                let m = buf.iter().zip(&w).map(|(a, b)| a * b).sum::<f64>() / sw;
+                out.push((info.t_start + (first as f64 + 0.5 * win as f64) * dt, m));
+                buf.drain(..hop);
+                first += hop;
+            }
+        }
+        true
+    })
+    .map_err(|e| e.to_string())?;
+    Ok(out)
+}
+
+/// The centreline of a probe pair: `(time, x, y)` of its Hann-weighted
+/// means ([`hann_means`]) in the pair's x/y frame, channel unit, over
+/// windows of 8 turns of the slower shaft at its lowest keyphasor speed
+/// (0.5 s without keyphasors), at least 0.1 s.
 pub fn centreline(
     rec: &Recording,
     pair: &super::OrbitReport,
 ) -> Result<Vec<(f64, f64, f64)>, String> {
-    let a = levels(rec, &pair.x_channel)?;
-    let b = levels(rec, &pair.y_channel)?;
+    let info = rec
+        .waveforms
+        .iter()
+        .find(|w| w.name == pair.x_channel)
+        .ok_or_else(|| format!("no channel {}", pair.x_channel))?;
+    let fs = info.sample_rate();
+    let slowest = rec
+        .keyphasor_events()
+        .values()
+        .flat_map(|ev| ev.iter().skip(1).map(|e| e.speed_rpm / 60.0))
+        .filter(|h| h.is_finite() && *h > 0.0)
+        .fold(f64::INFINITY, f64::min);
+    let seconds = if slowest.is_finite() {
+        (8.0 / slowest).max(0.1)
+    } else {
+        0.5
+    };
+    let win = ((seconds * fs) as usize).min((info.samples as usize / 4).max(4));
+    let a = hann_means(rec, &pair.x_channel, win)?;
+    let b = hann_means(rec, &pair.y_channel, win)?;
     let pp = ProbePair {
         angle_1_deg: pair.angles_deg[0],
         angle_2_deg: pair.angles_deg[1],
     };
     let m = a.len().min(b.len());
-    let p1: Vec<f64> = a[..m].iter().map(|l| l.mean).collect();
-    let p2: Vec<f64> = b[..m].iter().map(|l| l.mean).collect();
+    let p1: Vec<f64> = a[..m].iter().map(|l| l.1).collect();
+    let p2: Vec<f64> = b[..m].iter().map(|l| l.1).collect();
     let (x, y) = pp.to_xy(&p1, &p2).map_err(|e| e.to_string())?;
-    Ok((0..m).map(|k| (a[k].time, x[k], y[k])).collect())
+    Ok((0..m).map(|k| (a[k].0, x[k], y[k])).collect())
 }
 
 /// Appends the shaft centreline plot of every probe pair whose two
@@ -279,9 +337,10 @@ pub fn centreline_section(
         return Ok(());
     }
     s.push_str(
-        "<h2>Shaft centreline</h2><p>Average shaft position of each DC-coupled probe pair, \
-         block by block: the probes' mean displacement (gap voltage less the set gap, over the \
-         sensitivity), in the pair's x/y frame (x along the first probe).</p>",
+        "<h2>Shaft centreline</h2><p>Average shaft position of each DC-coupled probe pair: \
+         the probes' Hann-weighted mean displacement (gap voltage less the set gap, over the \
+         sensitivity) over windows of 8 turns of the slower shaft at its lowest speed, every \
+         half window, in the pair's x/y frame (x along the first probe).</p>",
     );
     let speeds = rec.keyphasor_events();
     let first = report.speeds.shafts.first().and_then(|sh| {
@@ -346,8 +405,15 @@ pub fn centreline_section(
         );
         let xy: Vec<(f64, f64)> = pts.iter().map(|(_, x, y)| (*x, *y)).collect();
         polyline(s, &f, &xy, "trace");
+        // About 5 labelled points, none within 40 px of a labelled one.
         let step = (pts.len() / 5).max(1);
+        let mut placed: Vec<(f64, f64)> = Vec::new();
         for (t, x, y) in pts.iter().step_by(step) {
+            let (px, py) = (f.px(*x), f.py(*y));
+            if placed.iter().any(|(a, b)| (a - px).hypot(b - py) < 40.0) {
+                continue;
+            }
+            placed.push((px, py));
             let label = match &first {
                 Some((l, h)) if h.len() >= 2 => super::cascade::interpolate(h, *t)
                     .map(|r| format!("{r:.0} rpm {l}"))
