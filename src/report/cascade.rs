@@ -381,9 +381,14 @@ pub fn cascade_section(
             let _ = write!(s, "<p>{}</p>", notes.join("; "));
         }
     };
-    for c in report.channels.iter().take(MAX_PLOTS) {
-        let rows = rpm_cascade(rec, &c.name, &reference.2, fmax, gap)?;
-        let d = units.for_unit(&c.unit);
+    // Rows in display units, drawn over `span` (or the rows' own range).
+    let draw = |s: &mut String,
+                title: String,
+                rows: &[CascadeRow],
+                full: bool,
+                xlabel: &str,
+                unit: &str,
+                scale: &dyn Fn(f64) -> f64| {
         let plotted: Vec<Row> = rows
             .iter()
             .map(|r| Row {
@@ -392,7 +397,7 @@ pub fn cascade_section(
                     .freqs
                     .iter()
                     .zip(&r.amplitude)
-                    .map(|(f, a)| (*f, d.line(*a)))
+                    .map(|(f, a)| (*f, scale(*a)))
                     .collect(),
             })
             .collect();
@@ -402,16 +407,30 @@ pub fn cascade_section(
             .and_then(|r| r.freqs.last())
             .copied()
             .unwrap_or(fmax);
+        let span = if full { (-f1, f1) } else { (0.0, f1) };
         plot(
             s,
-            &format!("{} rpm cascade", c.name),
-            (0.0, f1),
-            "frequency (Hz)",
+            &title,
+            span,
+            xlabel,
             &reference.0,
             &plotted,
             &times,
             &hist,
+            unit,
+        );
+    };
+    for c in report.channels.iter().take(MAX_PLOTS) {
+        let rows = rpm_cascade(rec, &c.name, &reference.2, fmax, gap)?;
+        let d = units.for_unit(&c.unit);
+        draw(
+            s,
+            format!("{} rpm cascade", c.name),
+            &rows,
+            false,
+            "frequency (Hz)",
             &d.line_unit(),
+            &|a| d.line(a),
         );
         peaks_note(s, &rows, &|a| {
             format!("{} {}", num(d.line(a)), d.line_unit())
@@ -426,34 +445,14 @@ pub fn cascade_section(
             .map(|w| w.unit.clone())
             .unwrap_or_default();
         let d = units.for_unit(&unit);
-        let plotted: Vec<Row> = rows
-            .iter()
-            .map(|r| Row {
-                rpm: r.rpm,
-                line: r
-                    .freqs
-                    .iter()
-                    .zip(&r.amplitude)
-                    .map(|(f, a)| (*f, d.value(*a)))
-                    .collect(),
-            })
-            .collect();
-        let times: Vec<f64> = rows.iter().map(|r| r.time).collect();
-        let f1 = rows
-            .first()
-            .and_then(|r| r.freqs.last())
-            .copied()
-            .unwrap_or(fmax);
-        plot(
+        draw(
             s,
-            &format!("{} full-spectrum cascade", pair.location),
-            (-f1, f1),
+            format!("{} full-spectrum cascade", pair.location),
+            &rows,
+            true,
             "frequency (Hz): reverse < 0 < forward",
-            &reference.0,
-            &plotted,
-            &times,
-            &hist,
             &format!("{} (circle radius)", d.unit),
+            &|a| d.value(a),
         );
     }
     Ok(())

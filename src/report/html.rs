@@ -623,12 +623,7 @@ impl SpectrumMax {
     /// The upper frequency for a channel sampled at `fs`, Hz.
     pub fn hz(self, report: &Report, fs: f64) -> f64 {
         let nyq = 0.5 * fs;
-        let fast = report
-            .speeds
-            .shafts
-            .iter()
-            .map(|s| s.hz)
-            .fold(0.0f64, f64::max);
+        let fast = report.speeds.fastest_hz();
         match self {
             SpectrumMax::AntiAlias => fs / 2.56,
             SpectrumMax::Hz(f) => f.min(nyq),
@@ -674,32 +669,9 @@ pub fn render_html_with(
     diagnosis_table(&mut s, report);
     bearing_section(&mut s, report);
 
-    s.push_str(
-        "<h2>Speeds used</h2><table><tr><th>shaft</th><th>label</th><th>rpm</th><th>Hz</th></tr>",
-    );
-    for sh in &report.speeds.shafts {
-        let _ = write!(
-            s,
-            "<tr><td>{}</td><td>{}</td><td class=\"n\">{:.1}</td><td class=\"n\">{:.3}</td></tr>",
-            escape(&sh.name),
-            escape(&sh.label),
-            sh.rpm,
-            sh.hz
-        );
-    }
-    let _ = write!(
-        s,
-        "</table><p>source: {} ({})</p>",
-        escape(&report.speeds.source),
-        escape(&report.speeds.note)
-    );
-    let slow_hz = report
-        .speeds
-        .shafts
-        .iter()
-        .map(|s| s.hz)
-        .filter(|h| *h > 0.0)
-        .fold(f64::INFINITY, f64::min);
+    s.push_str("<h2>Speeds used</h2>");
+    speeds_table(&mut s, report);
+    let slow_hz = report.speeds.slowest_hz();
     let slow_hz = if slow_hz.is_finite() { slow_hz } else { 0.0 };
 
     s.push_str("<h2>Channels</h2>");
@@ -834,6 +806,27 @@ pub fn render_html_with(
     }
     s.push_str("</body></html>\n");
     Ok(with_contents(s))
+}
+
+/// The speeds used (shaft, label, rpm, Hz) and their source.
+pub(crate) fn speeds_table(s: &mut String, report: &Report) {
+    s.push_str("<table><tr><th>shaft</th><th>label</th><th>rpm</th><th>Hz</th></tr>");
+    for sh in &report.speeds.shafts {
+        let _ = write!(
+            s,
+            "<tr><td>{}</td><td>{}</td><td class=\"n\">{:.1}</td><td class=\"n\">{:.3}</td></tr>",
+            escape(&sh.name),
+            escape(&sh.label),
+            sh.rpm,
+            sh.hz
+        );
+    }
+    let _ = write!(
+        s,
+        "</table><p>source: {} ({})</p>",
+        escape(&report.speeds.source),
+        escape(&report.speeds.note)
+    );
 }
 
 /// Where [`with_contents`] puts the table of contents.

@@ -139,12 +139,7 @@ fn script_json<T: Serialize>(v: &T) -> Result<String, String> {
 /// Frequency range of the spectra: up to 12 times the fastest shaft or a
 /// bit past the highest peak, within Nyquist (the plots zoom).
 fn fmax_of(report: &Report, fs: f64) -> f64 {
-    let fast = report
-        .speeds
-        .shafts
-        .iter()
-        .map(|s| s.hz)
-        .fold(0.0f64, f64::max);
+    let fast = report.speeds.fastest_hz();
     let pk = report
         .channels
         .iter()
@@ -160,13 +155,7 @@ fn fmax_of(report: &Report, fs: f64) -> f64 {
 
 /// The page data of every analysed channel.
 fn page_data(report: &Report, rec: &Recording, units: &DisplayUnits) -> Result<PageData, String> {
-    let slow_hz = report
-        .speeds
-        .shafts
-        .iter()
-        .map(|s| s.hz)
-        .filter(|h| *h > 0.0)
-        .fold(f64::INFINITY, f64::min);
+    let slow_hz = report.speeds.slowest_hz();
     let mut channels = Vec::new();
     for c in &report.channels {
         let wf = rec
@@ -277,25 +266,8 @@ pub fn render_interactive(
     }
     s.push_str("<h2 id=\"diagnosis\">Diagnosis</h2>");
     html::diagnosis_table(&mut s, report);
-    s.push_str(
-        "<h2 id=\"speeds\">Speeds used</h2><table><tr><th>shaft</th><th>label</th><th>rpm</th><th>Hz</th></tr>",
-    );
-    for sh in &report.speeds.shafts {
-        let _ = write!(
-            s,
-            "<tr><td>{}</td><td>{}</td><td class=\"n\">{:.1}</td><td class=\"n\">{:.3}</td></tr>",
-            escape(&sh.name),
-            escape(&sh.label),
-            sh.rpm,
-            sh.hz
-        );
-    }
-    let _ = write!(
-        s,
-        "</table><p>source: {} ({})</p>",
-        escape(&report.speeds.source),
-        escape(&report.speeds.note)
-    );
+    s.push_str("<h2 id=\"speeds\">Speeds used</h2>");
+    html::speeds_table(&mut s, report);
     s.push_str(
         "<h2 id=\"channels\">Channels</h2>\
          <div id=\"controls\"><span><b>cursor</b> \

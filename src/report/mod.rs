@@ -259,6 +259,22 @@ pub struct SpeedsUsed {
     pub estimate: Option<SpeedEstimateReport>,
 }
 
+impl SpeedsUsed {
+    /// The fastest shaft's speed, Hz (0 without shafts).
+    pub fn fastest_hz(&self) -> f64 {
+        self.shafts.iter().map(|s| s.hz).fold(0.0f64, f64::max)
+    }
+
+    /// The slowest positive shaft speed, Hz (infinite without one).
+    pub fn slowest_hz(&self) -> f64 {
+        self.shafts
+            .iter()
+            .map(|s| s.hz)
+            .filter(|h| *h > 0.0)
+            .fold(f64::INFINITY, f64::min)
+    }
+}
+
 /// The data's 1X estimate and how far to trust it
 /// (see [`crate::analysis::speed::SpeedEstimate`]).
 #[derive(Debug, Clone, Serialize)]

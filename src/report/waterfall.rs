@@ -186,12 +186,7 @@ pub fn waterfall_section(
         .map(|sh| (sh.label.clone(), speed_history(rec, &sh.name)))
         .collect();
     // Up to 5X of the fastest shaft: the orders stay readable.
-    let fast = report
-        .speeds
-        .shafts
-        .iter()
-        .map(|s| s.hz)
-        .fold(0.0f64, f64::max);
+    let fast = report.speeds.fastest_hz();
     let fast = if fast > 0.0 { fast } else { fmax };
     for c in report.channels.iter().take(MAX_CHANNELS) {
         let Some(info) = rec.waveforms.iter().find(|w| w.name == c.name) else {

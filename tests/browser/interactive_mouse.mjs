@@ -10,7 +10,7 @@
 // (SHOT.png: a screenshot of the viewport at the end, to look at)
 // Prints one JSON line: the readout's marker frequencies after each step
 // and the plot's width (px) and frequency range (Hz); the caller
-// (tests/report_interactive.rs) checks them.
+// (tests/report_browser.rs) checks them.
 import { spawn } from "node:child_process";
 
 const [page, profile, hzArg, shot] = process.argv.slice(2);
