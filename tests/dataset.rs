@@ -709,3 +709,59 @@ fn a_diverging_run_is_recorded_as_failed_and_the_others_go_on() {
     assert!(run(&["--retry-failed"]).contains("2 done now, 2 already done, 2 redone; 2 failed"));
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// Off a terminal (here stderr is a pipe, as under Slurm or Kubernetes)
+/// `dataset` prints plain progress lines, no `\r` redraws: one at the
+/// start, one every `--progress-every` seconds, one at the end with every
+/// run done; `--progress-every 0` prints none.
+#[test]
+fn progress_lines_off_a_terminal() {
+    let d = tmpdir("progress");
+    let sp = small_sweep(&d, 4, false);
+    let out = d.join("out");
+    let o = Command::new(BIN)
+        .args(["dataset", sp.to_str().unwrap(), "-o", out.to_str().unwrap()])
+        .args(["--jobs", "1", "--progress-every", "0.01"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!err.contains('\r'), "a terminal redraw in a log: {err:?}");
+    let lines: Vec<&str> = err
+        .lines()
+        .filter(|l| l.starts_with("progress: "))
+        .collect();
+    assert!(lines.len() >= 3, "{err}");
+    assert!(lines[0].starts_with("progress: 0/8 runs"), "{}", lines[0]);
+    let last = lines[lines.len() - 1];
+    assert!(
+        last.starts_with("progress: 8/8 runs") && last.contains("runs/s"),
+        "{last}"
+    );
+    assert!(lines.iter().all(|l| l.contains("elapsed, ETA ")), "{err}");
+    let quiet = d.join("quiet");
+    let o = Command::new(BIN)
+        .args([
+            "dataset",
+            sp.to_str().unwrap(),
+            "-o",
+            quiet.to_str().unwrap(),
+        ])
+        .args(["--jobs", "1", "--progress-every", "0"])
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("progress: "));
+    let o = Command::new(BIN)
+        .args([
+            "dataset",
+            sp.to_str().unwrap(),
+            "-o",
+            quiet.to_str().unwrap(),
+        ])
+        .args(["--progress-every=-1"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--progress-every -1: expected seconds"));
+}

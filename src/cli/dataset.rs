@@ -2,7 +2,7 @@
 //! `rotordaq dataset merge DIR... -o DIR` (docs/datasets.md).
 
 use super::common::CliResult;
-use rotordaq::dataset::runner::{fmt_secs, stderr_is_terminal};
+use rotordaq::dataset::runner::{ProgressMode, fmt_secs, stderr_is_terminal};
 use rotordaq::dataset::{DatasetOptions, Shard, Sweep, merge, run_sweep};
 use std::path::{Path, PathBuf};
 
@@ -31,6 +31,11 @@ pub struct Args {
     /// Redo runs recorded as failed.
     #[arg(long)]
     retry_failed: bool,
+    /// When stderr is not a terminal (batch logs), print a progress line
+    /// (runs done, rate, ETA) every SECS seconds; 0: none. On a terminal a
+    /// bar is drawn instead.
+    #[arg(long, value_name = "SECS", default_value_t = 30.0)]
+    progress_every: f64,
     /// Check the sweep and list the runs without simulating.
     #[arg(long)]
     dry_run: bool,
@@ -110,6 +115,13 @@ pub fn run(args: Args) -> CliResult {
         return Err("usage: rotordaq dataset SWEEP.toml -o DIR".into());
     };
     refuse_inputs_in_output(&sweep, &sweep_path, &out)?;
+    if !(args.progress_every >= 0.0 && args.progress_every.is_finite()) {
+        return Err(format!(
+            "--progress-every {}: expected seconds >= 0 (0: no progress lines)",
+            args.progress_every
+        )
+        .into());
+    }
     let jobs = match args.jobs {
         Some(0) => return Err("--jobs 0: expected at least 1 worker".into()),
         Some(n) => n,
@@ -120,7 +132,13 @@ pub fn run(args: Args) -> CliResult {
         shard,
         features: args.features,
         retry_failed: args.retry_failed,
-        progress: stderr_is_terminal(),
+        progress: if stderr_is_terminal() {
+            ProgressMode::Bar
+        } else if args.progress_every > 0.0 {
+            ProgressMode::Lines(args.progress_every)
+        } else {
+            ProgressMode::Off
+        },
     };
     let s = run_sweep(&sweep, &out, &opts)?;
     for w in &s.warnings {

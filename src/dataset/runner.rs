@@ -42,9 +42,23 @@ pub struct DatasetOptions {
     pub features: bool,
     /// Redo runs recorded as failed (default: keep them as failed).
     pub retry_failed: bool,
-    /// Draw a progress bar on stderr (the CLI sets it when stderr is a
-    /// terminal).
-    pub progress: bool,
+    /// Progress on stderr (the CLI draws a bar on a terminal, plain lines
+    /// elsewhere).
+    pub progress: ProgressMode,
+}
+
+/// How [`run_sweep`] reports its progress on stderr.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum ProgressMode {
+    /// Nothing until the summary.
+    #[default]
+    Off,
+    /// A bar redrawn in place (a terminal).
+    Bar,
+    /// A plain line every so many seconds, and at the start and the end:
+    /// logs of a batch system (Slurm, Kubernetes), where `\r` redraws
+    /// would pile up or never show.
+    Lines(f64),
 }
 
 impl Default for DatasetOptions {
@@ -54,7 +68,7 @@ impl Default for DatasetOptions {
             shard: None,
             features: false,
             retry_failed: false,
-            progress: false,
+            progress: ProgressMode::Off,
         }
     }
 }
@@ -453,7 +467,7 @@ pub fn par_map<T: Sync, R: Send>(items: &[T], jobs: usize, f: impl Fn(&T) -> R +
 }
 
 struct Progress {
-    on: bool,
+    mode: ProgressMode,
     start: Instant,
     total: usize,
     done: usize,
@@ -463,14 +477,16 @@ struct Progress {
 
 impl Progress {
     fn draw(&mut self, force: bool) {
-        if !self.on {
-            return;
-        }
+        let every = match self.mode {
+            ProgressMode::Off => return,
+            ProgressMode::Bar => 0.2,
+            ProgressMode::Lines(s) => s,
+        };
         let now = Instant::now();
         if !force
             && self
                 .last
-                .is_some_and(|l| now.duration_since(l).as_secs_f64() < 0.2)
+                .is_some_and(|l| now.duration_since(l).as_secs_f64() < every)
         {
             return;
         }
@@ -489,6 +505,20 @@ impl Progress {
         } else {
             String::new()
         };
+        if let ProgressMode::Lines(_) = self.mode {
+            let rate = if el > 0.0 {
+                format!("{:.2} runs/s", self.done as f64 / el)
+            } else {
+                "-- runs/s".into()
+            };
+            eprintln!(
+                "progress: {}/{} runs{failed}, {rate}, {} elapsed, ETA {eta}",
+                self.done,
+                self.total,
+                fmt_secs(el)
+            );
+            return;
+        }
         eprint!(
             "\r\x1b[2K[{}{}] {}/{} runs{failed}, {} elapsed, ETA {eta}",
             "#".repeat(fill),
@@ -666,7 +696,7 @@ pub fn run_sweep(
     let skipped = kept.len();
     let mut app = Appender::open(&mpath).map_err(io(&mpath))?;
     let mut prog = Progress {
-        on: opts.progress,
+        mode: opts.progress,
         start: Instant::now(),
         total: todo.len(),
         done: 0,
@@ -717,9 +747,13 @@ pub fn run_sweep(
             prog.draw(false);
         }
     });
-    if prog.on {
-        prog.draw(true);
-        eprintln!();
+    match prog.mode {
+        ProgressMode::Off => {}
+        ProgressMode::Bar => {
+            prog.draw(true);
+            eprintln!();
+        }
+        ProgressMode::Lines(_) => prog.draw(true),
     }
     if let Some(e) = write_err {
         return Err(e);
