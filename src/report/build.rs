@@ -98,7 +98,7 @@ pub fn parse_slow_roll(text: &str) -> Result<(f64, f64), String> {
 
 /// A channel description from the `daq` metadata.
 #[derive(Debug, Clone, Default)]
-struct ChannelMeta {
+pub(crate) struct ChannelMeta {
     kind: String,
     node: Option<i64>,
     pedestal: Option<String>,
@@ -107,9 +107,13 @@ struct ChannelMeta {
     /// Stated delay of the samples behind the motion, s (`filter_delay -
     /// sample_delay`).
     delay: Option<f64>,
+    /// DC-coupled input (the gap voltage, so the shaft position, kept).
+    pub(crate) dc: bool,
 }
 
-fn channel_meta(rec: &Recording) -> BTreeMap<String, ChannelMeta> {
+/// The `daq` metadata's channel table, by channel name (empty for logs
+/// without one).
+pub(crate) fn channel_meta(rec: &Recording) -> BTreeMap<String, ChannelMeta> {
     let mut out = BTreeMap::new();
     let Some(text) = rec.metadata.get("daq").and_then(|d| d.get("channels")) else {
         return out;
@@ -138,6 +142,7 @@ fn channel_meta(rec: &Recording) -> BTreeMap<String, ChannelMeta> {
                     .and_then(Value::as_f64)
                     .map(|f| f - c.get("sample_delay").and_then(Value::as_f64).unwrap_or(0.0))
                     .filter(|d| d.is_finite()),
+                dc: c.get("coupling").and_then(Value::as_str) == Some("dc"),
             },
         );
     }

@@ -16,7 +16,7 @@ use super::waterfall::speed_history;
 use super::{Report, build};
 use crate::analysis::vectors::is_speed_sweep;
 use crate::analysis::waterfall::{WaterfallOptions, WaterfallStream};
-use crate::analysis::{ProbePair, Window, full_spectrum};
+use crate::analysis::{Window, full_spectrum};
 use crate::recording::Recording;
 use std::fmt::Write;
 
@@ -141,11 +141,7 @@ pub fn rpm_cascade(
     fmax: f64,
     min_gap_hz: f64,
 ) -> Result<Vec<CascadeRow>, String> {
-    let info = rec
-        .waveforms
-        .iter()
-        .find(|w| w.name == channel)
-        .ok_or_else(|| format!("no channel {channel}"))?;
+    let info = rec.channel(channel).map_err(|e| e.to_string())?;
     let fs = info.sample_rate();
     let total = info.samples as usize;
     let o = WaterfallOptions {
@@ -185,21 +181,9 @@ pub fn full_cascade(
     fmax: f64,
     min_gap_hz: f64,
 ) -> Result<Vec<CascadeRow>, String> {
-    let a = rec
-        .waveform_head(&pair.x_channel, build::TIME_DOMAIN_SAMPLES)
-        .map_err(|e| e.to_string())?;
-    let b = rec
-        .waveform_head(&pair.y_channel, build::TIME_DOMAIN_SAMPLES)
-        .map_err(|e| e.to_string())?;
-    let m = a.values.len().min(b.values.len());
+    let (a, x, y) = super::html::pair_xy(rec, pair)?;
+    let m = x.len();
     let fs = 1.0 / a.dt;
-    let pp = ProbePair {
-        angle_1_deg: pair.angles_deg[0],
-        angle_2_deg: pair.angles_deg[1],
-    };
-    let (x, y) = pp
-        .to_xy(&a.values[..m], &b.values[..m])
-        .map_err(|e| e.to_string())?;
     let n = slice_len(fs, m, min_gap_hz);
     let mut rows = Vec::new();
     if m < 2 * n {
@@ -439,9 +423,7 @@ pub fn cascade_section(
     for pair in report.orbits.iter().take(MAX_PLOTS) {
         let rows = full_cascade(rec, pair, &reference.2, fmax, gap)?;
         let unit = rec
-            .waveforms
-            .iter()
-            .find(|w| w.name == pair.x_channel)
+            .channel(&pair.x_channel)
             .map(|w| w.unit.clone())
             .unwrap_or_default();
         let d = units.for_unit(&unit);

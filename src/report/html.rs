@@ -1087,6 +1087,30 @@ pub(crate) fn diagnosis_table(s: &mut String, report: &Report) {
     s.push_str("</table>");
 }
 
+/// The first [`build::TIME_DOMAIN_SAMPLES`] of a probe pair in its x/y
+/// frame: `(the x channel's head, x, y)`, channel unit, as long as the
+/// shorter channel.
+pub(crate) fn pair_xy(
+    rec: &Recording,
+    o: &super::OrbitReport,
+) -> Result<(Waveform, Vec<f64>, Vec<f64>), String> {
+    let a = rec
+        .waveform_head(&o.x_channel, build::TIME_DOMAIN_SAMPLES)
+        .map_err(|e| e.to_string())?;
+    let b = rec
+        .waveform_head(&o.y_channel, build::TIME_DOMAIN_SAMPLES)
+        .map_err(|e| e.to_string())?;
+    let n = a.values.len().min(b.values.len());
+    let pp = ProbePair {
+        angle_1_deg: o.angles_deg[0],
+        angle_2_deg: o.angles_deg[1],
+    };
+    let (x, y) = pp
+        .to_xy(&a.values[..n], &b.values[..n])
+        .map_err(|e| e.to_string())?;
+    Ok((a, x, y))
+}
+
 /// Orbit (raw and 1X-filtered) and full spectrum of one probe pair.
 fn orbit_section(
     s: &mut String,
@@ -1096,22 +1120,10 @@ fn orbit_section(
     slow_hz: f64,
     opts: &HtmlOptions,
 ) -> Result<(), String> {
-    let a = rec
-        .waveform_head(&o.x_channel, build::TIME_DOMAIN_SAMPLES)
-        .map_err(|e| e.to_string())?;
-    let b = rec
-        .waveform_head(&o.y_channel, build::TIME_DOMAIN_SAMPLES)
-        .map_err(|e| e.to_string())?;
-    let n = a.values.len().min(b.values.len());
+    let (a, x, y) = pair_xy(rec, o)?;
+    let n = x.len();
     let fs = 1.0 / a.dt;
-    let pp = ProbePair {
-        angle_1_deg: o.angles_deg[0],
-        angle_2_deg: o.angles_deg[1],
-    };
     let d = opts.units.for_unit(&a.unit);
-    let (x, y) = pp
-        .to_xy(&a.values[..n], &b.values[..n])
-        .map_err(|e| e.to_string())?;
     let x: Vec<f64> = x.iter().map(|v| d.value(*v)).collect();
     let y: Vec<f64> = y.iter().map(|v| d.value(*v)).collect();
     let _ = write!(

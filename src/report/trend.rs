@@ -37,11 +37,7 @@ pub struct Level {
 /// The levels of a channel: from its `/overall` topic when the log has
 /// one, else from windows of its samples.
 pub fn levels(rec: &Recording, channel: &str) -> Result<Vec<Level>, String> {
-    let info = rec
-        .waveforms
-        .iter()
-        .find(|w| w.name == channel)
-        .ok_or_else(|| format!("no channel {channel}"))?;
+    let info = rec.channel(channel).map_err(|e| e.to_string())?;
     let topic = format!("{}/overall", info.topic);
     let mut out = Vec::new();
     if rec.json_topics().any(|t| t == topic) {
@@ -82,11 +78,7 @@ pub fn levels_from_samples(
     channel: &str,
     win: usize,
 ) -> Result<Vec<Level>, String> {
-    let info = rec
-        .waveforms
-        .iter()
-        .find(|w| w.name == channel)
-        .ok_or_else(|| format!("no channel {channel}"))?;
+    let info = rec.channel(channel).map_err(|e| e.to_string())?;
     let win = win.max(2);
     let fs = info.sample_rate();
     let mut out = Vec::new();
@@ -142,7 +134,7 @@ pub fn trend_section(
     let mut groups: Vec<(String, Vec<Series>)> = Vec::new();
     let mut from_topic = 0;
     for c in &report.channels {
-        let Some(info) = rec.waveforms.iter().find(|w| w.name == c.name) else {
+        let Ok(info) = rec.channel(&c.name) else {
             continue;
         };
         let d = units.for_unit(&c.unit);
@@ -227,20 +219,6 @@ pub fn trend_section(
     Ok(())
 }
 
-/// Whether the log's daq metadata says `channel` is DC-coupled.
-fn dc_coupled(rec: &Recording, channel: &str) -> bool {
-    let Some(text) = rec.metadata.get("daq").and_then(|d| d.get("channels")) else {
-        return false;
-    };
-    let Ok(Value::Array(list)) = serde_json::from_str::<Value>(text) else {
-        return false;
-    };
-    list.iter().any(|c| {
-        c.get("name").and_then(Value::as_str) == Some(channel)
-            && c.get("coupling").and_then(Value::as_str) == Some("dc")
-    })
-}
-
 /// Hann-weighted means of `channel` over windows of `win` samples every
 /// `win / 2`: `(centre time s, mean)`. The weighting takes a sinusoid of
 /// `c` cycles per window down by Hann's sidelobes (-75 dB at 8 cycles,
@@ -248,11 +226,7 @@ fn dc_coupled(rec: &Recording, channel: &str) -> bool {
 /// a fractional number of cycles leaves: the shaft's position, not its
 /// vibration.
 pub fn hann_means(rec: &Recording, channel: &str, win: usize) -> Result<Vec<(f64, f64)>, String> {
-    let info = rec
-        .waveforms
-        .iter()
-        .find(|w| w.name == channel)
-        .ok_or_else(|| format!("no channel {channel}"))?;
+    let info = rec.channel(channel).map_err(|e| e.to_string())?;
     let win = win.max(4);
     let hop = win / 2;
     let w: Vec<f64> = (0..win)
@@ -287,11 +261,7 @@ pub fn centreline(
     rec: &Recording,
     pair: &super::OrbitReport,
 ) -> Result<Vec<(f64, f64, f64)>, String> {
-    let info = rec
-        .waveforms
-        .iter()
-        .find(|w| w.name == pair.x_channel)
-        .ok_or_else(|| format!("no channel {}", pair.x_channel))?;
+    let info = rec.channel(&pair.x_channel).map_err(|e| e.to_string())?;
     let fs = info.sample_rate();
     let slowest = rec
         .keyphasor_events()
@@ -328,10 +298,12 @@ pub fn centreline_section(
     rec: &Recording,
     units: &DisplayUnits,
 ) -> Result<(), String> {
+    let meta = super::build::channel_meta(rec);
+    let dc = |name: &str| meta.get(name).is_some_and(|m| m.dc);
     let pairs: Vec<&super::OrbitReport> = report
         .orbits
         .iter()
-        .filter(|o| dc_coupled(rec, &o.x_channel) && dc_coupled(rec, &o.y_channel))
+        .filter(|o| dc(&o.x_channel) && dc(&o.y_channel))
         .collect();
     if pairs.is_empty() {
         return Ok(());
@@ -357,9 +329,7 @@ pub fn centreline_section(
     s.push_str("<div class=\"pair\">");
     for pair in pairs {
         let d = units.for_unit(
-            &rec.waveforms
-                .iter()
-                .find(|w| w.name == pair.x_channel)
+            &rec.channel(&pair.x_channel)
                 .map(|w| w.unit.clone())
                 .unwrap_or_default(),
         );
