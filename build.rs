@@ -4,7 +4,31 @@
 //! `src/record` embeds it in the MCAP Schema record so that generic tools
 //! decode the waveform messages without our code.
 
+/// The checkout's commit (`git rev-parse HEAD`, 12 digits) as
+/// `ROTORDAQ_GIT_COMMIT`, `unknown` outside a git checkout; rebuilt when
+/// HEAD or a branch moves.
+fn git_commit() {
+    let git = |args: &[&str]| {
+        std::process::Command::new("git")
+            .args(args)
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+    };
+    let commit = git(&["rev-parse", "--short=12", "HEAD"]).unwrap_or_else(|| "unknown".into());
+    println!("cargo:rustc-env=ROTORDAQ_GIT_COMMIT={commit}");
+    if let Some(dir) = git(&["rev-parse", "--git-dir"]) {
+        println!("cargo:rerun-if-changed={dir}/HEAD");
+    }
+    if let Some(dir) = git(&["rev-parse", "--git-common-dir"]) {
+        println!("cargo:rerun-if-changed={dir}/refs/heads");
+        println!("cargo:rerun-if-changed={dir}/packed-refs");
+    }
+}
+
 fn main() {
+    git_commit();
     println!("cargo:rerun-if-changed=schemas/waveform_block.proto");
     let out = std::env::var_os("OUT_DIR").expect("cargo sets OUT_DIR");
     let fds = protox::Compiler::new(["schemas"])

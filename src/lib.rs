@@ -23,6 +23,18 @@ pub mod report;
 pub mod solver;
 pub mod spectrum;
 
+/// The crate version (`Cargo.toml`).
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");
+
+/// The git commit the binary was built from (12 hex digits), or `unknown`
+/// outside a git checkout (set by `build.rs`).
+pub const GIT_COMMIT: &str = env!("ROTORDAQ_GIT_COMMIT");
+
+/// `VERSION (GIT_COMMIT)`, e.g. `0.1.0 (1a2b3c4d5e6f)`: what made a file.
+pub fn version_long() -> String {
+    format!("{VERSION} ({GIT_COMMIT})")
+}
+
 /// A caught panic's payload as text (`&str` or `String` payloads, else
 /// "panic"), for reporting a panic caught with `catch_unwind`.
 pub fn panic_text(p: &(dyn std::any::Any + Send)) -> String {

@@ -25,6 +25,11 @@ fn tmpdir(name: &str) -> PathBuf {
 /// 0.1 s output, loose and normal (and, with `side_a`, a second grid value
 /// of the loose side), random unbalance and speed.
 fn small_sweep(dir: &Path, samples: usize, side_a: bool) -> PathBuf {
+    small_sweep_with(dir, samples, side_a, "")
+}
+
+/// [`small_sweep`] with `extra` TOML appended (e.g. a `[split]` table).
+fn small_sweep_with(dir: &Path, samples: usize, side_a: bool, extra: &str) -> PathBuf {
     let base = repo().join("configs/paper_case1_loose.toml");
     let text = format!(
         r#"[sweep]
@@ -60,7 +65,7 @@ key = "run.speeds.inner"
 draw = "uniform"
 from = 3800.0
 to = 4400.0
-"#,
+{extra}"#,
         base.display(),
         if side_a { r#"["B", "A"]"# } else { r#"["B"]"# }
     );
@@ -182,9 +187,87 @@ fn reference_200_sweep_is_labelled_and_scored() {
         assert_eq!(j["max_lift_m"].as_f64().unwrap(), lift);
     }
 
-    // Splits near 0.7 / 0.15 / 0.15: binomial(200, 0.7) has sd 6.5.
-    let train = man.iter().filter(|r| r["split"] == "train").count();
-    assert!((train as i64 - 140).abs() <= 26, "train {train}");
+    // Stratified splits: exactly 0.7 / 0.15 / 0.15 of each configured
+    // state (100 loose, 100 normal).
+    for (split, want) in [("train", 70), ("validation", 15), ("test", 15)] {
+        for state in ["loose", "normal"] {
+            let n = man
+                .iter()
+                .filter(|r| r["split"] == split && r["configured_state"] == state)
+                .count();
+            assert_eq!(n, want, "{split} {state}");
+        }
+    }
+    // The loosened side's parameters do not act on a tight pedestal: not
+    // drawn for normal runs (empty cells), drawn for every loose one.
+    for r in &man {
+        let loose = r["configured_state"] == "loose";
+        for k in ["param.loose_side", "param.gap_m", "param.bolt_stiffness"] {
+            assert_eq!(r[k].is_empty(), !loose, "{} {k}", r["run_id"]);
+        }
+        assert!(!r["param.inner_rpm"].is_empty());
+        assert!(
+            r["rotordaq"].starts_with(env!("CARGO_PKG_VERSION")),
+            "{}",
+            r["rotordaq"]
+        );
+    }
+    // Ids say nothing about the class: 16 hex digits, and the runs of each
+    // state start with most of the 16 possible digits (a class-coded
+    // prefix would give one).
+    for state in ["loose", "normal"] {
+        let firsts: BTreeSet<char> = man
+            .iter()
+            .filter(|r| r["configured_state"] == state)
+            .map(|r| r["run_id"].chars().next().unwrap())
+            .collect();
+        assert!(firsts.len() >= 10, "{state}: first id digits {firsts:?}");
+    }
+    assert!(
+        man.iter()
+            .all(|r| r["run_id"].len() == 16 && r["run_id"].chars().all(|c| c.is_ascii_hexdigit()))
+    );
+    // The dataset card gives the per-split class balance of the manifest,
+    // the version, and ships the sweep and base configs it names.
+    let card = std::fs::read_to_string(out.join("README.md")).unwrap();
+    for (split, n) in [("train", 140), ("validation", 30), ("test", 30)] {
+        let lab = |l: &str| {
+            man.iter()
+                .filter(|r| r["split"] == split && r["label"] == l)
+                .count()
+        };
+        let line = format!(
+            "| {split} | {n} | {:.3} | 0 | {} | {} | {} | {} | {} |",
+            n as f64 / 200.0,
+            n / 2,
+            n / 2,
+            lab("loose_active"),
+            lab("loose_inactive"),
+            lab("normal")
+        );
+        assert!(card.contains(&line), "card lacks `{line}`:\n{card}");
+    }
+    assert!(card.contains(&format!("rotordaq {}", env!("CARGO_PKG_VERSION"))));
+    assert_eq!(
+        std::fs::read_to_string(out.join("sweep.toml")).unwrap(),
+        std::fs::read_to_string(repo().join("configs/sweeps/reference_200.toml")).unwrap()
+    );
+    for f in ["paper_case1_loose.toml", "reference_rig.toml"] {
+        assert!(card.contains(&format!("`config/{f}`")), "{f}");
+        assert_eq!(
+            std::fs::read(out.join("config").join(f)).unwrap(),
+            std::fs::read(repo().join("configs").join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    let plan: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("sweep.json")).unwrap()).unwrap();
+    assert!(
+        plan["rotordaq"]
+            .as_str()
+            .unwrap()
+            .starts_with(env!("CARGO_PKG_VERSION"))
+    );
 
     // The analyzer against the ground truth, from features.csv.
     let feat = read_csv(&out.join("features.csv"));
@@ -231,9 +314,10 @@ fn reference_200_sweep_is_labelled_and_scored() {
 #[test]
 fn ids_params_and_splits_stay_when_runs_are_added() {
     let d = tmpdir("stable");
-    let p10 = small_sweep(&d, 10, false);
+    let hash = "\n[split]\ntrain = 0.8\nvalidation = 0.1\ntest = 0.1\nmethod = \"hash\"\n";
+    let p10 = small_sweep_with(&d, 10, false, hash);
     let a = Sweep::load(&p10).unwrap().plan().unwrap();
-    let p20 = small_sweep(&d, 20, true);
+    let p20 = small_sweep_with(&d, 20, true, hash);
     let sw = Sweep::load(&p20).unwrap();
     let b = sw.plan().unwrap();
     assert_eq!(a.len(), 20);
@@ -246,21 +330,30 @@ fn ids_params_and_splits_stay_when_runs_are_added() {
         assert_eq!(q.params, r.params);
         assert_eq!(q.seed, r.seed);
         assert_eq!(q.config_sha256, r.config_sha256);
-        assert_eq!(
-            sw.split.assign(sw.seed, &r.id),
-            sw.split.assign(sw.seed, &q.id)
-        );
+        // `method = "hash"`: a run keeps its split
+        assert_eq!(q.split, r.split, "{}", r.id);
+    }
+    // the side axis acts on loose runs only
+    for r in &b {
+        let has_side = r.params.iter().any(|(n, _)| n == "side");
+        assert_eq!(has_side, r.configured.state == "loose", "{}", r.id);
+        assert_eq!(r.inactive.is_empty(), has_side, "{}", r.id);
     }
     // every id once; random draws really vary
     let ids: BTreeSet<&str> = b.iter().map(|r| r.id.as_str()).collect();
     assert_eq!(ids.len(), b.len());
-    let u: BTreeSet<String> = b.iter().map(|r| format!("{:?}", r.params[2].1)).collect();
+    let unb = |r: &rotordaq::dataset::PlannedRun| {
+        r.params
+            .iter()
+            .find(|(n, _)| n == "unbalance")
+            .unwrap()
+            .1
+            .clone()
+    };
+    let u: BTreeSet<String> = b.iter().map(|r| format!("{:?}", unb(r))).collect();
     assert_eq!(u.len(), b.len());
     // log-uniform draws within their range, spread over it
-    let lg: Vec<f64> = b
-        .iter()
-        .map(|r| r.params[2].1.as_float().unwrap().ln())
-        .collect();
+    let lg: Vec<f64> = b.iter().map(|r| unb(r).as_float().unwrap().ln()).collect();
     let (lo, hi) = (5e-4f64.ln(), 3e-3f64.ln());
     assert!(lg.iter().all(|&x| x >= lo && x < hi));
     let mean = lg.iter().sum::<f64>() / lg.len() as f64;
@@ -369,11 +462,20 @@ fn shards_partition_the_sweep_and_merge_to_the_same_bytes() {
         let b = std::fs::read(merged.join(format!("runs/{id}.mcap"))).unwrap();
         assert!(a == b, "{id}: files differ between --jobs 2 and a shard");
     }
-    assert!(
-        std::fs::read(full.join("manifest.csv")).unwrap()
-            == std::fs::read(merged.join("manifest.csv")).unwrap(),
-        "manifest.csv of the full run and of the merge differ"
-    );
+    for f in [
+        "manifest.csv",
+        "README.md",
+        "sweep.toml",
+        "config/paper_case1_loose.toml",
+    ] {
+        assert!(
+            std::fs::read(full.join(f)).unwrap() == std::fs::read(merged.join(f)).unwrap(),
+            "{f} of the full run and of the merge differ"
+        );
+    }
+    // a shard's card speaks of its own share
+    let c0 = std::fs::read_to_string(shard_dirs[0].join("README.md")).unwrap();
+    assert!(c0.contains("(shard 0/3)"), "{c0}");
 
     // A missing shard is reported with its ids; a shard given twice is doubled.
     let e = merge(&shard_dirs[..2], &d.join("m2")).unwrap_err();
@@ -764,4 +866,57 @@ fn progress_lines_off_a_terminal() {
         .unwrap();
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("--progress-every -1: expected seconds"));
+}
+
+/// `[split] group`: every run of one operating range (here inner-shaft
+/// speed in 4 bins) lands in one split, so the test split holds speeds the
+/// training never saw; a drawn axis without bins, or a missing axis, is
+/// refused naming the key.
+#[test]
+fn grouped_splits_keep_operating_points_apart() {
+    let d = tmpdir("grouped");
+    let g =
+        "\n[split]\ntrain = 0.5\nvalidation = 0.25\ntest = 0.25\ngroup = \"inner_rpm\"\nbins = 4\n";
+    let p = small_sweep_with(&d, 40, false, g);
+    let plan = Sweep::load(&p).unwrap().plan().unwrap();
+    assert_eq!(plan.len(), 80);
+    let mut by_bin: BTreeMap<usize, BTreeSet<&str>> = BTreeMap::new();
+    for r in &plan {
+        let rpm = r
+            .params
+            .iter()
+            .find(|(n, _)| n == "inner_rpm")
+            .and_then(|(_, v)| v.as_float())
+            .unwrap();
+        // the axis is uniform in [3800, 4400): bins of 150 rpm
+        let bin = ((rpm - 3800.0) / 150.0).floor() as usize;
+        by_bin.entry(bin).or_default().insert(r.split);
+    }
+    assert_eq!(by_bin.len(), 4);
+    for (bin, splits) in &by_bin {
+        assert_eq!(splits.len(), 1, "bin {bin} in {splits:?}");
+    }
+    let used: BTreeSet<&str> = by_bin.values().flatten().copied().collect();
+    assert_eq!(used.len(), 3, "{used:?}");
+
+    for (extra, want) in [
+        ("group = \"inner_rpm\"\n", "give `bins = N`"),
+        (
+            "group = \"speed\"\n",
+            "no axis `speed`; expected one of: state, side",
+        ),
+        ("method = \"grouped\"\n", "needs `group = \"AXIS\"`"),
+        ("method = \"random\"\n", "expected `stratified`"),
+        (
+            "method = \"hash\"\nbins = 3\n",
+            "applies to `method = \"grouped\"`",
+        ),
+    ] {
+        let text = format!("\n[split]\ntrain = 0.5\nvalidation = 0.25\ntest = 0.25\n{extra}");
+        let p = small_sweep_with(&d, 2, false, &text);
+        let e = Sweep::load(&p).unwrap_err().to_string();
+        assert!(e.contains(want), "{extra}: {e}");
+        assert!(e.contains("sweep.toml:"), "{e}");
+    }
+    let _ = std::fs::remove_dir_all(&d);
 }

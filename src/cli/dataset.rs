@@ -97,17 +97,15 @@ pub fn run(args: Args) -> CliResult {
             mine.len()
         );
         for r in mine {
-            let p: Vec<String> = r
-                .params
+            let p: Vec<String> = sweep
+                .axes
                 .iter()
-                .map(|(n, v)| format!("{n}={}", rotordaq::dataset::sweep::value_text(v)))
+                .map(|a| match r.params.iter().find(|(n, _)| n == &a.name) {
+                    Some((n, v)) => format!("{n}={}", rotordaq::dataset::sweep::value_text(v)),
+                    None => format!("{}=inactive", a.name),
+                })
                 .collect();
-            println!(
-                "{} {} {}",
-                r.id,
-                sweep.split.assign(sweep.seed, &r.id),
-                p.join(" ")
-            );
+            println!("{} {} {}", r.id, r.split, p.join(" "));
         }
         return Ok(());
     }

@@ -17,7 +17,11 @@ use std::process::ExitCode;
 
 /// Virtual DAQ and analyzer for a dual-rotor rig with a loose bearing pedestal.
 #[derive(Parser)]
-#[command(name = "rotordaq", version, about)]
+#[command(
+    name = "rotordaq",
+    version = concat!(env!("CARGO_PKG_VERSION"), " (", env!("ROTORDAQ_GIT_COMMIT"), ")"),
+    about
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

@@ -61,6 +61,10 @@ pub struct Row {
     pub steps: u64,
     /// sha256 of the run and rig TOML simulated.
     pub config_sha256: String,
+    /// The rotordaq that made the row: `VERSION (GIT_COMMIT)` (empty in
+    /// manifests written before this field).
+    #[serde(default)]
+    pub rotordaq: String,
 }
 
 /// Reads `manifest.jsonl`; a line that does not parse (a torn last line
@@ -210,6 +214,7 @@ pub const CSV_TAIL: &[&str] = &[
     "simulated_s",
     "steps",
     "config_sha256",
+    "rotordaq",
     "error",
 ];
 
@@ -249,6 +254,7 @@ pub fn to_csv(rows: &[Row], axes: &[String]) -> String {
             csv_f64(r.simulated_s),
             r.steps.to_string(),
             r.config_sha256.clone(),
+            csv_field(&r.rotordaq),
             csv_field(&r.error),
         ]);
         out.push_str(&cells.join(","));

@@ -15,6 +15,7 @@
 //! DIR/features/ID.json   with --features: the run's feature vector
 //! ```
 
+use super::card::{self, CardInfo};
 use super::features::{Features, features};
 use super::hash::{file_sha256, sha256_hex};
 use super::manifest::{self, Appender, Row, csv_f64, csv_field, sync_dir, write_atomic};
@@ -155,6 +156,12 @@ pub struct PlanFile {
     pub axes: Vec<String>,
     /// Every run id of the whole sweep, in plan order.
     pub runs: Vec<String>,
+    /// The rotordaq that planned it: `VERSION (GIT_COMMIT)`.
+    #[serde(default)]
+    pub rotordaq: String,
+    /// What the dataset card says about the sweep.
+    #[serde(default)]
+    pub card: CardInfo,
 }
 
 const FORMAT: &str = "rotordaq-dataset 1";
@@ -216,15 +223,39 @@ fn plan_file(sweep: &Sweep, plan: &[PlannedRun], shard: Option<Shard>) -> PlanFi
         shard: shard.map(|s| s.to_string()),
         axes: sweep.axes.iter().map(|a| a.name.clone()).collect(),
         runs: plan.iter().map(|r| r.id.clone()).collect(),
+        rotordaq: crate::version_long(),
+        card: card::info(sweep),
     }
+}
+
+/// Writes the dataset card `DIR/README.md` for `rows`.
+fn write_card(dir: &Path, pf: &PlanFile, rows: &[Row]) -> Result<(), String> {
+    let text = card::render(
+        &pf.sweep,
+        &pf.rotordaq,
+        &pf.sweep_sha256,
+        &pf.plan_sha256,
+        pf.total_runs,
+        pf.shard.as_deref(),
+        &pf.card,
+        rows,
+    );
+    let p = dir.join("README.md");
+    write_atomic(&p, text.as_bytes()).map_err(io(&p))
 }
 
 fn base_row(sweep: &Sweep, p: &PlannedRun) -> Row {
     let mut params = serde_json::Map::new();
-    for (n, v) in &p.params {
+    for a in &sweep.axes {
+        let v = p.params.iter().find(|(n, _)| n == &a.name).map(|(_, v)| v);
         params.insert(
-            n.clone(),
-            serde_json::to_value(v).unwrap_or(serde_json::Value::String(value_text(v))),
+            a.name.clone(),
+            match v {
+                Some(v) => {
+                    serde_json::to_value(v).unwrap_or(serde_json::Value::String(value_text(v)))
+                }
+                None => serde_json::Value::Null,
+            },
         );
     }
     Row {
@@ -232,7 +263,7 @@ fn base_row(sweep: &Sweep, p: &PlannedRun) -> Row {
         status: "failed".into(),
         error: String::new(),
         failure: String::new(),
-        split: sweep.split.assign(sweep.seed, &p.id).into(),
+        split: p.split.into(),
         label: String::new(),
         configured_state: p.configured.state.into(),
         loose_side: p.configured.side.clone(),
@@ -250,6 +281,7 @@ fn base_row(sweep: &Sweep, p: &PlannedRun) -> Row {
         simulated_s: p.duration + p.run_in,
         steps: 0,
         config_sha256: p.config_sha256.clone(),
+        rotordaq: crate::version_long(),
     }
 }
 
@@ -614,6 +646,7 @@ pub fn run_sweep(
     }
     let pj = serde_json::to_string_pretty(&pf).map_err(|e| e.to_string())?;
     write_atomic(&plan_path, pj.as_bytes()).map_err(io(&plan_path))?;
+    card::write_provenance(dir, sweep, &pf.card)?;
 
     // Resume: keep verified rows.
     let mpath = dir.join("manifest.jsonl");
@@ -761,6 +794,7 @@ pub fn run_sweep(
     let ran = prog.done;
     let rows: Vec<Row> = kept.into_values().collect();
     finish_dir(dir, &rows, &pf.axes)?;
+    write_card(dir, &pf, &rows)?;
     let confusion = if opts.features {
         let (c, w) = write_features_csv(dir, &rows)?;
         warnings.extend(w);
@@ -939,7 +973,7 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<MergeSummary, String> {
             rows.push((d.clone(), r));
         }
     }
-    let Some((_, pf)) = plan else {
+    let Some((first, pf)) = plan else {
         return Err("merge: no input directories".into());
     };
     let expected: HashSet<&str> = pf.runs.iter().map(String::as_str).collect();
@@ -1049,6 +1083,8 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<MergeSummary, String> {
     let pj = serde_json::to_string_pretty(&merged).map_err(|e| e.to_string())?;
     let pp = out.join("sweep.json");
     write_atomic(&pp, pj.as_bytes()).map_err(io(&pp))?;
+    card::copy_provenance(&first, out, &merged.card)?;
+    write_card(out, &merged, &joined)?;
     if all_features {
         write_features_csv(out, &joined)?;
     }

@@ -4,7 +4,7 @@
 
 use super::hash::{derive, u63, unit_interval};
 use super::paths::{KeyPath, Root};
-use super::split::Split;
+use super::split::{Method, Split, Unit};
 use crate::config::{LoadedRun, PedestalState, RigConfig, RunConfig, Source};
 use rand_chacha::ChaCha20Rng;
 use rand_chacha::rand_core::{RngCore, SeedableRng};
@@ -65,6 +65,15 @@ struct SweepSection {
     seed: u64,
     #[serde(default)]
     samples: Option<i64>,
+    /// One paragraph for the dataset card.
+    #[serde(default)]
+    description: Option<String>,
+    /// The dataset's license (SPDX id or text) for the dataset card.
+    #[serde(default)]
+    license: Option<String>,
+    /// How to cite the dataset, for the dataset card.
+    #[serde(default)]
+    citation: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -113,6 +122,12 @@ struct SplitFile {
     train: f64,
     validation: f64,
     test: f64,
+    /// `stratified` (default), `grouped` or `hash`.
+    method: Option<String>,
+    /// Axis whose value keeps runs together (`grouped`).
+    group: Option<String>,
+    /// Equal-width bins of a drawn numeric group axis.
+    bins: Option<i64>,
 }
 
 /// How an axis produces its values.
@@ -258,11 +273,17 @@ impl Configured {
 /// One planned run.
 #[derive(Clone, Debug)]
 pub struct PlannedRun {
-    /// Stable id: `GGGGGGGG-KKKKKK` (hash of the grid point, draw index) or
-    /// `rKKKKKK` without grid axes.
+    /// Stable id: 16 hex digits of sha256 over the run's config (run and
+    /// rig TOML without the seed), its grid point and draw index. It says
+    /// nothing about the class.
     pub id: String,
-    /// Axis values, in axis order: (axis name, value).
+    /// Values of the axes that act on the run, in axis order: (axis name,
+    /// value).
     pub params: Vec<(String, toml::Value)>,
+    /// Axes that do not act on this run (the loosened side's parameters of
+    /// a run whose pedestal is tight): not drawn, not set, null in the
+    /// manifest.
+    pub inactive: Vec<String>,
     /// Simulation (noise) seed, from (sweep seed, run id).
     pub seed: u64,
     /// sha256 of the exact run and rig TOML the run simulates.
@@ -273,6 +294,35 @@ pub struct PlannedRun {
     pub duration: f64,
     /// Run-in, s.
     pub run_in: f64,
+    /// Grid point (the stratum of the split).
+    pub grid_point: usize,
+    /// `train`, `validation` or `test`.
+    pub split: &'static str,
+}
+
+/// Fault keys that act only on the loosened side: an axis setting only
+/// these does not act on a run whose pedestal is tight.
+const LOOSE_ONLY: &[&str] = &[
+    "fault.loose_side",
+    "fault.gap",
+    "fault.bolt_stiffness",
+    "fault.cap_stiffness",
+    "fault.preload",
+    "fault.restitution",
+];
+
+/// The free text of the dataset card, from the sweep file's `[sweep]`.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, Deserialize)]
+pub struct CardText {
+    /// `description`.
+    #[serde(default)]
+    pub description: String,
+    /// `license`.
+    #[serde(default)]
+    pub license: String,
+    /// `citation`.
+    #[serde(default)]
+    pub citation: String,
 }
 
 /// A parsed, checked sweep file.
@@ -292,6 +342,8 @@ pub struct Sweep {
     pub labels: LabelRule,
     /// Train/validation/test fractions.
     pub split: Split,
+    /// Dataset card text: description, license, citation (`[sweep]` keys).
+    pub card: CardText,
     /// The base run, loaded and validated.
     pub base: LoadedRun,
     run_tree: toml::Value,
@@ -453,12 +505,64 @@ impl Sweep {
         };
         let split = match &f.split {
             None => Split::default(),
-            Some(s) => Split::new(s.train, s.validation, s.test).map_err(|e| {
-                err(
-                    line_of_key(text, "split", "train"),
-                    format!("`[split]`: {e}"),
-                )
-            })?,
+            Some(s) => {
+                let mut sp = Split::new(s.train, s.validation, s.test).map_err(|e| {
+                    err(
+                        line_of_key(text, "split", "train"),
+                        format!("`[split]`: {e}"),
+                    )
+                })?;
+                let bad = |key: &str, m: String| err(line_of_key(text, "split", key), m);
+                sp.method = match (s.method.as_deref(), &s.group) {
+                    (None | Some("stratified"), None) => Method::Stratified,
+                    (Some("hash"), None) => Method::Hash,
+                    (None | Some("grouped"), Some(g)) => {
+                        let bins = match s.bins {
+                            None => 0,
+                            Some(b) if b >= 1 => b as usize,
+                            Some(b) => {
+                                return Err(bad(
+                                    "bins",
+                                    format!("key `split.bins`: {b}; expected a count >= 1"),
+                                ));
+                            }
+                        };
+                        Method::Grouped {
+                            axis: g.clone(),
+                            bins,
+                        }
+                    }
+                    (Some("grouped"), None) => {
+                        return Err(bad(
+                            "method",
+                            "key `split.method` = \"grouped\" needs `group = \"AXIS\"` (the axis whose value keeps runs together)".into(),
+                        ));
+                    }
+                    (Some(m @ ("stratified" | "hash")), Some(_)) => {
+                        return Err(bad(
+                            "group",
+                            format!(
+                                "key `split.group` applies to `method = \"grouped\"`, not `{m}`"
+                            ),
+                        ));
+                    }
+                    (Some(o), _) => {
+                        return Err(bad(
+                            "method",
+                            format!(
+                                "key `split.method`: `{o}`; expected `stratified` (exact counts per grid point), `grouped` or `hash`"
+                            ),
+                        ));
+                    }
+                };
+                if s.bins.is_some() && !matches!(sp.method, Method::Grouped { .. }) {
+                    return Err(bad(
+                        "bins",
+                        "key `split.bins` applies to `method = \"grouped\"`".into(),
+                    ));
+                }
+                sp
+            }
         };
 
         let mut sweep = Self {
@@ -472,6 +576,11 @@ impl Sweep {
                 min_impacts,
             },
             split,
+            card: CardText {
+                description: f.sweep.description.clone().unwrap_or_default(),
+                license: f.sweep.license.clone().unwrap_or_default(),
+                citation: f.sweep.citation.clone().unwrap_or_default(),
+            },
             base,
             run_tree,
             rig_tree,
@@ -521,6 +630,40 @@ impl Sweep {
             }
         }
         sweep.check_size(text)?;
+        if let Method::Grouped { axis, bins } = &sweep.split.method {
+            let line = line_of_key(text, "split", "group");
+            let Some(a) = sweep.axes.iter().find(|a| &a.name == axis) else {
+                let names: Vec<&str> = sweep.axes.iter().map(|a| a.name.as_str()).collect();
+                return Err(err(
+                    line,
+                    format!(
+                        "key `split.group`: no axis `{axis}`; expected one of: {}",
+                        names.join(", ")
+                    ),
+                ));
+            };
+            let numeric = matches!(
+                a.kind,
+                AxisKind::Uniform { .. } | AxisKind::LogUniform { .. } | AxisKind::Normal { .. }
+            );
+            if numeric && *bins == 0 {
+                return Err(err(
+                    line,
+                    format!(
+                        "key `split.group`: axis `{axis}` is drawn, so every run has a value of its own; \
+                         give `bins = N` (equal-width bins over its range)"
+                    ),
+                ));
+            }
+            if !numeric && *bins > 0 {
+                return Err(err(
+                    line_of_key(text, "split", "bins"),
+                    format!(
+                        "key `split.bins`: axis `{axis}` takes listed values; bins apply to a drawn numeric axis"
+                    ),
+                ));
+            }
+        }
         Ok(sweep)
     }
 
@@ -610,10 +753,9 @@ impl Sweep {
             })
             .collect();
         let points: usize = sizes.iter().product();
-        // (id, axis values, simulation seed)
-        type Draft = (String, Vec<(String, toml::Value)>, u64);
+        // (grid point, draw index, grid values, canonical grid text)
+        type Draft = (usize, u64, Vec<(String, toml::Value)>, String);
         let mut drafts: Vec<Draft> = Vec::with_capacity(points * self.samples as usize);
-        let mut seen = std::collections::HashMap::new();
         for p in 0..points {
             // Mixed-radix index, last axis fastest.
             let mut idx = vec![0; grid.len()];
@@ -628,91 +770,211 @@ impl Sweep {
                     point.push((a.name.clone(), v[idx[k]].clone()));
                 }
             }
-            let prefix = if grid.is_empty() {
-                "r".to_string()
-            } else {
-                let mut canon: Vec<String> = point
-                    .iter()
-                    .map(|(n, v)| format!("{n}={}", value_text(v)))
-                    .collect();
-                canon.sort();
-                let h = derive(0, &canon.join("\n"), "grid point");
-                format!("{:02x}{:02x}{:02x}{:02x}-", h[0], h[1], h[2], h[3])
+            let mut canon: Vec<String> = point
+                .iter()
+                .map(|(n, v)| format!("{n}={}", value_text(v)))
+                .collect();
+            canon.sort();
+            for k in 0..self.samples {
+                drafts.push((p, k, point.clone(), canon.join("\n")));
+            }
+        }
+        // Draw, derive the id, build and validate every run, in parallel
+        // (about 1 ms each).
+        let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let built = super::runner::par_map(&drafts, jobs, |(p, k, point, canon)| {
+            self.draft_run(*p, *k, point, canon)
+        });
+        let mut out = Vec::with_capacity(built.len());
+        let mut seen: std::collections::HashMap<String, usize> = Default::default();
+        for r in built {
+            let run = match r {
+                Ok(run) => run,
+                Err((id, params, seed, e)) => return Err(self.plan_error(&id, &params, seed, e)),
             };
-            if let Some(q) = seen.insert(prefix.clone(), p) {
+            if let Some(q) = seen.insert(run.id.clone(), out.len()) {
                 return Err(SweepError {
                     file: self.file.clone(),
                     line: None,
                     message: format!(
-                        "grid points {q} and {p} hash to the same id prefix `{prefix}`; rename an axis"
+                        "runs {q} and {} of the plan have the same id {}; this should not happen, please report it",
+                        out.len(),
+                        run.id
                     ),
                 });
             }
-            for k in 0..self.samples {
-                let id = format!("{prefix}{k:06}");
-                let params: Vec<(String, toml::Value)> = self
-                    .axes
-                    .iter()
-                    .map(|a| {
-                        let v = match &a.kind {
-                            AxisKind::Grid(_) => point
-                                .iter()
-                                .find(|(n, _)| n == &a.name)
-                                .map(|(_, v)| v.clone())
-                                .unwrap_or(toml::Value::Boolean(false)),
-                            _ => a.draw(self.seed, &id),
-                        };
-                        (a.name.clone(), v)
-                    })
-                    .collect();
-                let seed = u63(derive(self.seed, &id, "simulation"));
-                drafts.push((id, params, seed));
-            }
+            out.push(run);
         }
-        // Build and validate every run, in parallel (about 1 ms each).
-        let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
-        let built = super::runner::par_map(&drafts, jobs, |(id, params, seed)| {
-            self.build(params, *seed, id).map(|loaded| PlannedRun {
-                id: id.clone(),
-                params: params.clone(),
-                seed: *seed,
-                config_sha256: config_sha256(&loaded),
-                configured: Configured::of(&loaded.run),
-                duration: loaded.run.solver.duration,
-                run_in: loaded.run.solver.run_in,
+        let groups: Vec<String> = out.iter().map(|r| self.group_key(r)).collect();
+        let units: Vec<Unit<'_>> = out
+            .iter()
+            .zip(groups)
+            .map(|(r, group)| Unit {
+                id: &r.id,
+                stratum: r.grid_point,
+                group,
             })
-        });
-        let mut out = Vec::with_capacity(built.len());
-        for (r, (id, params, seed)) in built.into_iter().zip(&drafts) {
-            let e = match r {
-                Ok(p) => {
-                    out.push(p);
-                    continue;
-                }
-                Err(e) => e,
-            };
-            let culprit = self.axes.iter().zip(params).find(|(a, v)| {
-                self.build_with(&[*a], &[(a.name.clone(), v.1.clone())], *seed, id)
-                    .is_err()
-            });
-            let list: Vec<String> = params
-                .iter()
-                .map(|(n, v)| format!("{n} = {}", value_text(v)))
-                .collect();
-            let (line, who) = match culprit {
-                Some((a, _)) => (a.line, format!("axis `{}`", a.name)),
-                None => (None, "the combination of axis values".to_string()),
-            };
-            return Err(SweepError {
-                file: self.file.clone(),
-                line,
-                message: format!(
-                    "run {id} ({}): {who} makes the config invalid: {e}",
-                    list.join(", ")
-                ),
-            });
+            .collect();
+        let splits = self.split.assign_all(self.seed, &units);
+        for (r, s) in out.iter_mut().zip(splits) {
+            r.split = s;
         }
         Ok(out)
+    }
+
+    /// One run of the plan: the axis draws (keyed by grid point and draw
+    /// index), the axes that do not act on it, its id and seed, and the
+    /// validated config. On failure: (id, values, seed, error).
+    #[allow(clippy::type_complexity)]
+    fn draft_run(
+        &self,
+        p: usize,
+        k: u64,
+        point: &[(String, toml::Value)],
+        canon: &str,
+    ) -> Result<PlannedRun, (String, Vec<(String, toml::Value)>, u64, String)> {
+        let key = format!("{canon}\n#{k}");
+        let all: Vec<(String, toml::Value)> = self
+            .axes
+            .iter()
+            .map(|a| {
+                let v = match &a.kind {
+                    AxisKind::Grid(_) => point
+                        .iter()
+                        .find(|(n, _)| n == &a.name)
+                        .map(|(_, v)| v.clone())
+                        .unwrap_or(toml::Value::Boolean(false)),
+                    _ => a.draw(self.seed, &key),
+                };
+                (a.name.clone(), v)
+            })
+            .collect();
+        let fail =
+            |params: &[(String, toml::Value)], e: String| (key.clone(), params.to_vec(), 0, e);
+        let axes: Vec<&Axis> = self.axes.iter().collect();
+        let (run_tree, _) = self.trees(&axes, &all).map_err(|e| fail(&all, e))?;
+        let loose = run_tree
+            .get("fault")
+            .and_then(|f| f.get("state"))
+            .and_then(|s| s.as_str())
+            == Some("loose");
+        let acts = |a: &Axis| {
+            loose
+                || !a
+                    .keys
+                    .iter()
+                    .all(|p| p.root == Root::Run && LOOSE_ONLY.contains(&p.config_key().as_str()))
+        };
+        let inactive: Vec<String> = self
+            .axes
+            .iter()
+            .filter(|a| !acts(a))
+            .map(|a| a.name.clone())
+            .collect();
+        let params: Vec<(String, toml::Value)> = all
+            .into_iter()
+            .filter(|(n, _)| !inactive.contains(n))
+            .collect();
+        let (run_tree, rig_tree) = self.trees(&axes, &params).map_err(|e| fail(&params, e))?;
+        let mut h = toml::to_string(&run_tree)
+            .map_err(|e| fail(&params, e.to_string()))?
+            .into_bytes();
+        h.push(0);
+        h.extend(
+            toml::to_string(&rig_tree)
+                .map_err(|e| fail(&params, e.to_string()))?
+                .bytes(),
+        );
+        h.extend(format!("\0{key}").bytes());
+        let id = super::hash::sha256_hex(&h)[..16].to_string();
+        let seed = u63(derive(self.seed, &id, "simulation"));
+        let loaded = self
+            .build(&params, seed, &id)
+            .map_err(|e| (id.clone(), params.clone(), seed, e))?;
+        Ok(PlannedRun {
+            config_sha256: config_sha256(&loaded),
+            configured: Configured::of(&loaded.run),
+            duration: loaded.run.solver.duration,
+            run_in: loaded.run.solver.run_in,
+            id,
+            params,
+            inactive,
+            seed,
+            grid_point: p,
+            split: "train",
+        })
+    }
+
+    /// The error of a run that does not validate, naming the axis at fault
+    /// when one alone is.
+    fn plan_error(
+        &self,
+        id: &str,
+        params: &[(String, toml::Value)],
+        seed: u64,
+        e: String,
+    ) -> SweepError {
+        let culprit = self.axes.iter().find(|a| {
+            params.iter().any(|(n, v)| {
+                n == &a.name
+                    && self
+                        .build_with(&[*a], &[(n.clone(), v.clone())], seed, id)
+                        .is_err()
+            })
+        });
+        let list: Vec<String> = params
+            .iter()
+            .map(|(n, v)| format!("{n} = {}", value_text(v)))
+            .collect();
+        let (line, who) = match culprit {
+            Some(a) => (a.line, format!("axis `{}`", a.name)),
+            None => (None, "the combination of axis values".to_string()),
+        };
+        let id = id.replace('\n', " ");
+        SweepError {
+            file: self.file.clone(),
+            line,
+            message: format!(
+                "run {id} ({}): {who} makes the config invalid: {e}",
+                list.join(", ")
+            ),
+        }
+    }
+
+    /// The group of a run for `grouped` splits (empty for other methods):
+    /// the axis value, or its bin `bin K/N` for a drawn numeric axis;
+    /// `inactive` where the axis does not act on the run.
+    fn group_key(&self, r: &PlannedRun) -> String {
+        let Method::Grouped { axis, bins } = &self.split.method else {
+            return String::new();
+        };
+        let Some((_, v)) = r.params.iter().find(|(n, _)| n == axis) else {
+            return "inactive".into();
+        };
+        if *bins == 0 {
+            return value_text(v);
+        }
+        let Some(a) = self.axes.iter().find(|a| &a.name == axis) else {
+            return value_text(v);
+        };
+        let x = v.as_float().unwrap_or(f64::NAN);
+        let (lo, hi, x) = match a.kind {
+            AxisKind::Uniform { from, to } => (from, to, x),
+            AxisKind::LogUniform { from, to } => (from.ln(), to.ln(), x.ln()),
+            AxisKind::Normal { mean, std } => (
+                a.clamp.0.unwrap_or(mean - 3.0 * std),
+                a.clamp.1.unwrap_or(mean + 3.0 * std),
+                x,
+            ),
+            _ => return value_text(v),
+        };
+        let b = (((x - lo) / (hi - lo)) * *bins as f64).floor();
+        let b = if b.is_finite() {
+            (b.max(0.0) as usize).min(bins - 1)
+        } else {
+            0
+        };
+        format!("bin {}/{bins}", b + 1)
     }
 
     /// The validated config of a planned run.
@@ -730,16 +992,13 @@ impl Sweep {
         self.build_with(&axes, params, seed, id)
     }
 
-    /// Applies `params` (matched to `axes` by name) to the base trees, sets
-    /// the seed, and parses and validates the result exactly like a config
-    /// file.
-    fn build_with(
+    /// The base run and rig trees with `params` (matched to `axes` by name)
+    /// applied.
+    fn trees(
         &self,
         axes: &[&Axis],
         params: &[(String, toml::Value)],
-        seed: u64,
-        id: &str,
-    ) -> Result<LoadedRun, String> {
+    ) -> Result<(toml::Value, toml::Value), String> {
         let mut run_tree = self.run_tree.clone();
         let mut rig_tree = self.rig_tree.clone();
         for (name, v) in params {
@@ -755,6 +1014,20 @@ impl Sweep {
                     .map_err(|e| format!("axis `{}`, key path `{p}`: {e}", a.name))?;
             }
         }
+        Ok((run_tree, rig_tree))
+    }
+
+    /// Applies `params` (matched to `axes` by name) to the base trees, sets
+    /// the seed, and parses and validates the result exactly like a config
+    /// file.
+    fn build_with(
+        &self,
+        axes: &[&Axis],
+        params: &[(String, toml::Value)],
+        seed: u64,
+        id: &str,
+    ) -> Result<LoadedRun, String> {
+        let (mut run_tree, rig_tree) = self.trees(axes, params)?;
         if let toml::Value::Table(t) = &mut run_tree {
             t.insert("seed".into(), toml::Value::Integer(seed as i64));
             t.insert("rig".into(), toml::Value::String(self.rig_name.clone()));
@@ -791,6 +1064,43 @@ impl Sweep {
         loaded.revalidate().map_err(|e| e.to_string())?;
         check_acquisition(&loaded)?;
         Ok(loaded)
+    }
+
+    /// The sweep file text, as read.
+    pub fn text(&self) -> &str {
+        &self.text
+    }
+
+    /// One line per axis for the dataset card: how its values are made.
+    pub fn axis_descriptions(&self) -> Vec<(String, String, String)> {
+        self.axes
+            .iter()
+            .map(|a| {
+                let keys: Vec<String> = a.keys.iter().map(|k| format!("`{k}`")).collect();
+                let vals =
+                    |v: &[toml::Value]| v.iter().map(value_text).collect::<Vec<_>>().join(", ");
+                let clamp = match a.clamp {
+                    (None, None) => String::new(),
+                    (lo, hi) => format!(
+                        ", clamped to [{}, {}]",
+                        lo.map_or("-inf".into(), |x| x.to_string()),
+                        hi.map_or("inf".into(), |x| x.to_string())
+                    ),
+                };
+                let how = match &a.kind {
+                    AxisKind::Grid(v) => format!("grid: {}", vals(v)),
+                    AxisKind::Choice(v) => format!("drawn uniformly from: {}", vals(v)),
+                    AxisKind::Uniform { from, to } => format!("uniform in [{from}, {to}){clamp}"),
+                    AxisKind::LogUniform { from, to } => {
+                        format!("log-uniform in [{from}, {to}){clamp}")
+                    }
+                    AxisKind::Normal { mean, std } => {
+                        format!("normal, mean {mean}, std {std}{clamp}")
+                    }
+                };
+                (a.name.clone(), keys.join(", "), how)
+            })
+            .collect()
     }
 
     /// sha256 of the sweep file text.

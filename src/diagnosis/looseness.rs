@@ -24,8 +24,22 @@ pub fn evaluate(loc: &LocationInput, cfg: &DiagnosisConfig) -> RuleOutcome {
     let w = &lc.weights;
     let db = cfg.lines.line_over_local_floor_db;
     let over = cfg.lines.present_over_floor;
-    let r2 = best(ch, |c| c.displacement_ratio(&c.x(2), db));
-    let r3 = best(ch, |c| c.displacement_ratio(&c.x(3), db));
+    // A harmonic counts only where it stands out of the noise (the same
+    // `db` over its local floor as 1X must): a line under it is absent (0),
+    // since its measured ratio is then mostly the floor's (a tight rig with
+    // its probes at the ADC noise read 3X/1X = 0.08 from a 3X line 6 dB over
+    // its floor).
+    let ratio = |c: &ChannelOrders, n: usize| {
+        let l = c.x(n);
+        let r = c.displacement_ratio(&l, db);
+        if r.is_finite() && !ChannelOrders::present(&l, db) {
+            0.0
+        } else {
+            r
+        }
+    };
+    let r2 = best(ch, |c| ratio(c, 2));
+    let r3 = best(ch, |c| ratio(c, 3));
     let count = |lines: &[super::OrderLine]| {
         if lines.iter().all(|l| !l.amplitude.is_finite()) {
             return f64::NAN;
