@@ -399,6 +399,80 @@ fn shards_partition_the_sweep_and_merge_to_the_same_bytes() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+/// Every file under `dir` (relative path, bytes, link count), sorted.
+fn tree(dir: &Path) -> Vec<(String, Vec<u8>, u64)> {
+    use std::os::unix::fs::MetadataExt;
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                let rel = p.strip_prefix(dir).unwrap().to_string_lossy().to_string();
+                let bytes = std::fs::read(&p).unwrap();
+                out.push((rel, bytes, std::fs::metadata(&p).unwrap().nlink()));
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn merge_rerun_into_the_same_output_leaves_it_unchanged() {
+    let d = tmpdir("remerge");
+    let sp = small_sweep(&d, 2, false);
+    let mut shard_dirs = Vec::new();
+    for i in 0..2 {
+        let sd = d.join(format!("shard{i}"));
+        let o = Command::new(BIN)
+            .args(["dataset", sp.to_str().unwrap(), "-o", sd.to_str().unwrap()])
+            .args(["--jobs", "1", "--features", "--shard", &format!("{i}/2")])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        shard_dirs.push(sd);
+    }
+    let merged = d.join("merged");
+    let s = merge(&shard_dirs, &merged).unwrap();
+    assert_eq!((s.rows, s.failed, s.features), (4, 0, true));
+    let first = tree(&merged);
+    // 4 runs: an MCAP and a features file each, plus the manifests.
+    let runs = first
+        .iter()
+        .filter(|(p, _, _)| p.starts_with("runs/"))
+        .count();
+    let feats = first
+        .iter()
+        .filter(|(p, _, _)| p.starts_with("features/"))
+        .count();
+    assert_eq!((runs, feats), (4, 4), "{first:?}");
+    // Each merged run file is a hard link to its shard's (2 links).
+    for (p, _, n) in first.iter().filter(|(p, _, _)| p.starts_with("runs/")) {
+        assert_eq!(*n, 2, "{p}: expected a hard link to the shard's file");
+    }
+    // Twice more, through the library and through the binary.
+    merge(&shard_dirs, &merged).unwrap();
+    let o = Command::new(BIN)
+        .args(["dataset", "merge"])
+        .args(shard_dirs.iter().map(|p| p.to_str().unwrap()))
+        .args(["-o", merged.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let again = tree(&merged);
+    let tmp: Vec<&String> = again
+        .iter()
+        .map(|(p, _, _)| p)
+        .filter(|p| p.contains(".tmp-"))
+        .collect();
+    assert!(tmp.is_empty(), "temporary files left by the rerun: {tmp:?}");
+    assert_eq!(again, first, "a merge rerun changed the output");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 #[test]
 fn killed_mid_sweep_resumes_without_redoing_or_damage() {
     let d = tmpdir("kill");

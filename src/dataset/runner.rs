@@ -1061,7 +1061,13 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<MergeSummary, String> {
 }
 
 /// Hard-links `src` to `dst` (copying across file systems), atomically.
+/// A `dst` that already is `src` (a merge rerun into the same output) is
+/// left alone: renaming a second link of one inode over the other is a
+/// no-op for rename(2), which would leave the temporary link behind.
 fn place(src: &Path, dst: &Path) -> Result<(), String> {
+    if crate::fsutil::same_file(src, dst) {
+        return Ok(());
+    }
     let dir = dst.parent().unwrap_or(Path::new("."));
     let name = dst
         .file_name()
@@ -1075,5 +1081,9 @@ fn place(src: &Path, dst: &Path) -> Result<(), String> {
             .and_then(|f| f.sync_all())
             .map_err(io(&tmp))?;
     }
-    std::fs::rename(&tmp, dst).map_err(io(dst))
+    let renamed = std::fs::rename(&tmp, dst).map_err(io(dst));
+    // Still there when rename(2) found both names on one inode (a `dst`
+    // linked to `src` meanwhile) or failed: never leave it.
+    let _ = std::fs::remove_file(&tmp);
+    renamed
 }
