@@ -25,9 +25,13 @@ SWEEP=$1
 OUT=$2
 N=$3
 shift 3
+if ! [[ $N =~ ^[1-9][0-9]*$ ]]; then
+    echo "rotordaq-dataset: shard count N \`$N\`: expected an integer >= 1" >&2
+    exit 2
+fi
 I=${SLURM_ARRAY_TASK_ID:?not an array task: submit with --array=0-$((N - 1))}
-if ! [[ $N =~ ^[1-9][0-9]*$ ]] || [ "$I" -ge "$N" ]; then
-    echo "rotordaq-dataset: shard count N=$N: expected an integer above the array index $I" >&2
+if [ "$I" -ge "$N" ]; then
+    echo "rotordaq-dataset: array index $I is not a shard of N=$N (0..$((N - 1)))" >&2
     exit 2
 fi
 # The binary on the compute node: ROTORDAQ (submit.sh exports an absolute

@@ -48,12 +48,13 @@ if [ ! -f "$1" ]; then
 fi
 SWEEP=$(realpath "$1")
 OUT=$(realpath -m "$2")
-ROTORDAQ=${ROTORDAQ:-$(command -v rotordaq || true)}
-if [ -z "$ROTORDAQ" ] || [ ! -x "$ROTORDAQ" ]; then
+ROTORDAQ=$(command -v "${ROTORDAQ:-rotordaq}" || true)
+if [ -z "$ROTORDAQ" ]; then
     echo "submit.sh: no rotordaq binary: put it on PATH or set ROTORDAQ=/path/to/rotordaq (a path the compute nodes see)" >&2
     exit 2
 fi
-export ROTORDAQ=$(realpath "$ROTORDAQ")
+ROTORDAQ=$(realpath "$ROTORDAQ")
+export ROTORDAQ
 # Checks the sweep here, before anything is queued.
 "$ROTORDAQ" dataset "$SWEEP" --dry-run >/dev/null
 mkdir -p "$OUT/logs"
