@@ -145,10 +145,11 @@ sed -e "s|^base = .*|base = \"$repo/configs/paper_case1_loose.toml\"|" \
     -e 's|^"run.solver.run_in" = .*|"run.solver.run_in" = 0.02|' \
     configs/sweeps/reference_200.toml >"$T/sweep.toml"
 N=3
-export ROTORDAQ=$BIN ROTORDAQ_ARGS=--features CPUS=1
+# CPUs per task scaled to the node: all shards at once where it has the cores.
+export ROTORDAQ=$BIN ROTORDAQ_ARGS=--features CPUS=$((cpus >= N ? cpus / N : 1))
 "$BIN" dataset "$T/sweep.toml" -o "$T/single" --jobs "$cpus" --features >/dev/null 2>"$T/single.log"
 runs=$(wc -l <"$T/single/manifest.jsonl")
-echo "slurm: single-process reference: $runs runs"
+echo "slurm: single-process reference: $runs runs; shards: $N tasks of $CPUS CPU(s)"
 phase reference
 
 passed=0
