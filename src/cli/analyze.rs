@@ -1,6 +1,7 @@
 //! `rotordaq analyze FILE.mcap`: spectra, orders, orbits and a fault
 //! diagnosis of a log (see docs/diagnosis.md).
 
+use rotordaq::config::Kind;
 use rotordaq::diagnosis::DiagnosisConfig;
 use rotordaq::recording::Recording;
 use rotordaq::report::html::{HtmlOptions, SpectrumMax, render_html_with};
@@ -31,7 +32,8 @@ pub struct Args {
     /// sideband cursors; uPlot inlined, works offline).
     #[arg(long)]
     interactive: bool,
-    /// Diagnosis thresholds (TOML, replaces the embedded configs/diagnosis.toml).
+    /// Diagnosis thresholds (TOML, replaces the embedded configs/diagnosis.toml;
+    /// `diagnosis.toml` with no such file here: the embedded one).
     #[arg(long)]
     config: Option<PathBuf>,
     /// Healthy recording of the same machine: every channel's order lines
@@ -83,7 +85,10 @@ pub fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         ],
     )?;
     let config = match &args.config {
-        Some(p) => DiagnosisConfig::load(p)?,
+        Some(p) => {
+            let r = super::common::resolve(p, Kind::Diagnosis)?;
+            DiagnosisConfig::from_toml(&r.text()?, &r.path().display().to_string())?
+        }
         None => DiagnosisConfig::default(),
     };
     let mut speeds = Vec::new();

@@ -1,17 +1,36 @@
 //! Helpers shared by subcommands.
 
-use rotordaq::config::{DEFAULT_RUN, LoadedRun};
+use rotordaq::config::{DEFAULT_RUN, Kind, LoadedRun, Resolved};
 use std::path::{Path, PathBuf};
 
 /// Boxed error for the CLI.
 pub type CliResult = Result<(), Box<dyn std::error::Error>>;
 
-/// Loads `--config FILE` or the embedded default run.
+/// Loads `--config FILE` (or, with no such file, the embedded run config
+/// of that name, said on stderr) or the embedded default run.
 pub fn load(config: &Option<PathBuf>) -> Result<LoadedRun, Box<dyn std::error::Error>> {
     Ok(match config {
-        Some(p) => LoadedRun::from_file(p)?,
+        Some(p) => {
+            let (loaded, r) = LoadedRun::from_arg(p)?;
+            note(&r, p);
+            loaded
+        }
         None => LoadedRun::embedded(DEFAULT_RUN)?,
     })
+}
+
+/// Finds the `kind` config `arg` names (a file, or else an embedded one,
+/// said on stderr); see [`rotordaq::config::resolve`].
+pub fn resolve(arg: &Path, kind: Kind) -> Result<Resolved, Box<dyn std::error::Error>> {
+    let r = rotordaq::config::resolve(arg, kind)?;
+    note(&r, arg);
+    Ok(r)
+}
+
+fn note(r: &Resolved, arg: &Path) {
+    if let Some(n) = r.note(arg) {
+        eprintln!("{n}");
+    }
 }
 
 /// Applies `SHAFT=RPM` overrides to the run's speeds.

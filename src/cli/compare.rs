@@ -2,6 +2,7 @@
 //! scores per feature family (see docs/validation.md).
 
 use rotordaq::compare::{CompareOptions, compare, html::render_html, parse_pair};
+use rotordaq::config::Kind;
 use rotordaq::diagnosis::DiagnosisConfig;
 use rotordaq::recording::Recording;
 use rotordaq::report::parse_speeds;
@@ -68,7 +69,10 @@ pub fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         ],
     )?;
     let config = match &args.config {
-        Some(p) => DiagnosisConfig::load(p)?,
+        Some(p) => {
+            let r = super::common::resolve(p, Kind::Diagnosis)?;
+            DiagnosisConfig::from_toml(&r.text()?, &r.path().display().to_string())?
+        }
         None => DiagnosisConfig::default(),
     };
     let mut opts = CompareOptions {

@@ -2,6 +2,7 @@
 //! `rotordaq dataset merge DIR... -o DIR` (docs/datasets.md).
 
 use super::common::CliResult;
+use rotordaq::config::Kind;
 use rotordaq::dataset::runner::{ProgressMode, fmt_secs, stderr_is_terminal};
 use rotordaq::dataset::{DatasetOptions, Shard, Sweep, merge, run_sweep};
 use std::path::{Path, PathBuf};
@@ -12,7 +13,8 @@ use std::path::{Path, PathBuf};
 pub struct Args {
     #[command(subcommand)]
     command: Option<Sub>,
-    /// The sweep file (TOML).
+    /// The sweep file (TOML), or the name of an embedded sweep
+    /// (`rotordaq configs list`) when no file has that name.
     #[arg(required = true)]
     sweep: Option<PathBuf>,
     /// Output directory (created; rerunning resumes it). Not needed with
@@ -80,6 +82,7 @@ pub fn run(args: Args) -> CliResult {
     let Some(sweep_path) = args.sweep else {
         return Err("usage: rotordaq dataset SWEEP.toml -o DIR".into());
     };
+    let sweep_path = super::common::resolve(&sweep_path, Kind::Sweep)?.path();
     let sweep = Sweep::load(&sweep_path)?;
     let shard = args.shard.as_deref().map(Shard::parse).transpose()?;
     if args.dry_run {

@@ -4,6 +4,7 @@
 mod analyze;
 mod common;
 mod compare;
+mod configs;
 mod dataset;
 mod demo;
 mod export;
@@ -51,6 +52,9 @@ enum Command {
     /// A labelled synthetic dataset from a sweep file (one MCAP and one
     /// manifest row per run; resumable, shardable), or `dataset merge`.
     Dataset(dataset::Args),
+    /// The config files built into the binary: `list`, `show NAME`, `copy
+    /// NAME DIR` (any `--config NAME` takes one when no file NAME exists).
+    Configs(configs::Args),
 }
 
 /// Entry point of the binary.
@@ -72,6 +76,7 @@ pub fn main() -> ExitCode {
         Command::Compare(a) => compare::run(a),
         Command::Demo(a) => demo::run(a),
         Command::Dataset(a) => dataset::run(a),
+        Command::Configs(a) => configs::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

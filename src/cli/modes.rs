@@ -10,7 +10,8 @@ use std::path::PathBuf;
 /// Arguments of `modes`.
 #[derive(clap::Args)]
 pub struct ModesArgs {
-    /// Run config (TOML); default: the embedded paper case 1, loose.
+    /// Run config (TOML), or an embedded one by name when no such file exists
+    /// (`rotordaq configs list`); default: the embedded paper case 1, loose.
     #[arg(long)]
     config: Option<PathBuf>,
     /// Shaft speed override, SHAFT=RPM (repeatable); e.g. --speed inner=0.
@@ -27,7 +28,8 @@ pub struct ModesArgs {
 /// Arguments of `campbell`.
 #[derive(clap::Args)]
 pub struct CampbellArgs {
-    /// Run config (TOML); default: the embedded paper case 1, loose.
+    /// Run config (TOML), or an embedded one by name when no such file exists
+    /// (`rotordaq configs list`); default: the embedded paper case 1, loose.
     #[arg(long)]
     config: Option<PathBuf>,
     /// Shaft whose speed is swept; the others keep their ratio to it.
@@ -60,7 +62,8 @@ pub struct CampbellArgs {
 /// Arguments of `unbalance-response`.
 #[derive(clap::Args)]
 pub struct UnbalanceArgs {
-    /// Run config (TOML); default: the embedded paper case 1, loose.
+    /// Run config (TOML), or an embedded one by name when no such file exists
+    /// (`rotordaq configs list`); default: the embedded paper case 1, loose.
     #[arg(long)]
     config: Option<PathBuf>,
     /// Shaft speed override, SHAFT=RPM (repeatable).

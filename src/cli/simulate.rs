@@ -12,7 +12,8 @@ use std::path::{Path, PathBuf};
 /// Arguments of `simulate`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Run config (TOML); default: the embedded paper case 1, loose.
+    /// Run config (TOML), or an embedded one by name when no such file exists
+    /// (`rotordaq configs list`); default: the embedded paper case 1, loose.
     #[arg(long)]
     config: Option<PathBuf>,
     /// Output duration, s (overrides solver.duration).

@@ -47,6 +47,21 @@ pub enum ConfigError {
         /// What was expected instead.
         expected: String,
     },
+    /// A `--config` argument that is neither a file nor an embedded config
+    /// of the kind wanted.
+    NotFound {
+        /// What was given.
+        file: PathBuf,
+        /// Why the file could not be read.
+        source: std::io::Error,
+        /// The kind wanted, e.g. `run`.
+        kind: &'static str,
+        /// (name, kind) of the embedded config of that name when it is of
+        /// another kind.
+        other: Option<(&'static str, &'static str)>,
+        /// The embedded configs of the kind wanted.
+        names: Vec<&'static str>,
+    },
 }
 
 impl fmt::Display for ConfigError {
@@ -88,6 +103,27 @@ impl fmt::Display for ConfigError {
                 "{flag}: key `{key}` (command-line override of {}): {expected}",
                 file.display()
             ),
+            ConfigError::NotFound {
+                file,
+                source,
+                kind,
+                other,
+                names,
+            } => {
+                write!(f, "{}: cannot read: {source}, ", file.display())?;
+                match other {
+                    Some((name, k)) => write!(
+                        f,
+                        "and the embedded {name} is a {k} config, not a {kind} config"
+                    )?,
+                    None => write!(f, "and no embedded {kind} config has that name")?,
+                }
+                write!(
+                    f,
+                    "; embedded {kind} configs (`rotordaq configs list`): {}",
+                    names.join(", ")
+                )
+            }
         }
     }
 }
@@ -95,7 +131,7 @@ impl fmt::Display for ConfigError {
 impl std::error::Error for ConfigError {
     fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
         match self {
-            ConfigError::Io { source, .. } => Some(source),
+            ConfigError::Io { source, .. } | ConfigError::NotFound { source, .. } => Some(source),
             _ => None,
         }
     }

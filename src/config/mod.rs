@@ -5,54 +5,20 @@
 //! the paper's run configs are embedded in the binary so that `simulate` needs
 //! no file at all.
 
+pub mod embedded;
 mod error;
 mod rig;
 mod run;
 pub mod timestamp;
 mod validate;
 
+pub use embedded::{EMBEDDED, Embedded, Kind, Resolved, resolve};
 pub use error::ConfigError;
 pub use rig::*;
 pub use run::*;
 pub use validate::{BearingTarget, parse_target};
 
 use std::path::{Path, PathBuf};
-
-/// Config files compiled into the binary: (file name, contents).
-pub const EMBEDDED: &[(&str, &str)] = &[
-    (
-        "reference_rig.toml",
-        include_str!("../../configs/reference_rig.toml"),
-    ),
-    (
-        "paper_case1_loose.toml",
-        include_str!("../../configs/paper_case1_loose.toml"),
-    ),
-    (
-        "paper_case1_normal.toml",
-        include_str!("../../configs/paper_case1_normal.toml"),
-    ),
-    (
-        "paper_case2_loose.toml",
-        include_str!("../../configs/paper_case2_loose.toml"),
-    ),
-    (
-        "paper_case2_normal.toml",
-        include_str!("../../configs/paper_case2_normal.toml"),
-    ),
-    (
-        "reference_rig_sfd.toml",
-        include_str!("../../configs/reference_rig_sfd.toml"),
-    ),
-    (
-        "paper_case1_runup.toml",
-        include_str!("../../configs/paper_case1_runup.toml"),
-    ),
-    (
-        "paper_case1_runup_normal.toml",
-        include_str!("../../configs/paper_case1_runup_normal.toml"),
-    ),
-];
 
 /// The run used when no config is given: the paper's case 1, loose.
 pub const DEFAULT_RUN: &str = "paper_case1_loose.toml";
@@ -74,15 +40,35 @@ impl Source {
     fn embedded(name: &str) -> Option<Self> {
         EMBEDDED
             .iter()
-            .find(|(n, _)| *n == name)
-            .map(|(n, t)| Self {
-                path: PathBuf::from(format!("<embedded>/{n}")),
-                text: (*t).to_string(),
-                overrides: Vec::new(),
-            })
+            .find(|e| e.name == name)
+            .map(Self::of_embedded)
     }
 
-    fn read(path: &Path) -> Result<Self, ConfigError> {
+    fn of_embedded(e: &Embedded) -> Self {
+        Self {
+            path: e.path(),
+            text: e.text.to_string(),
+            overrides: Vec::new(),
+        }
+    }
+
+    /// The text of `path`: a file, or for `<embedded>/NAME` (`..` taken
+    /// lexically) the embedded config of that name.
+    pub fn read(path: &Path) -> Result<Self, ConfigError> {
+        if embedded::is_embedded_path(path) {
+            return embedded::at(path)
+                .map(Self::of_embedded)
+                .ok_or_else(|| ConfigError::Io {
+                    file: path.to_path_buf(),
+                    source: std::io::Error::new(
+                        std::io::ErrorKind::NotFound,
+                        format!(
+                            "no such embedded config (embedded: {})",
+                            embedded::names(None).join(", ")
+                        ),
+                    ),
+                });
+        }
         let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
             file: path.to_path_buf(),
             source,
@@ -95,7 +81,7 @@ impl Source {
     }
 
     fn is_embedded(&self) -> bool {
-        self.path.starts_with("<embedded>")
+        embedded::is_embedded_path(&self.path)
     }
 
     /// The command-line flag that set `key`, if one did.
@@ -169,9 +155,17 @@ pub struct LoadedRun {
 }
 
 impl LoadedRun {
-    /// Loads and validates a run file and the rig it names.
+    /// Loads and validates a run file and the rig it names (`<embedded>/NAME`
+    /// for an embedded one).
     pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
         Self::from_source(Source::read(path)?)
+    }
+
+    /// Loads a `--config` argument: the file, or, when there is no file of
+    /// that name, the embedded run config it names (see [`resolve`]).
+    pub fn from_arg(arg: &Path) -> Result<(Self, Resolved), ConfigError> {
+        let r = resolve(arg, Kind::Run)?;
+        Ok((Self::from_file(&r.path())?, r))
     }
 
     /// One of the embedded run configs, e.g. `paper_case1_loose.toml`.
@@ -186,15 +180,18 @@ impl LoadedRun {
     /// Parses and validates run text already in memory.
     pub fn from_source(run_source: Source) -> Result<Self, ConfigError> {
         let run: RunConfig = run_source.parse()?;
+        let base = run_source.path.parent().unwrap_or(Path::new("."));
         let rig_source = if run_source.is_embedded() {
-            Source::embedded(&run.rig).ok_or_else(|| {
-                run_source.invalid(
+            embedded::at(&base.join(&run.rig))
+                .filter(|e| e.kind == Kind::Rig)
+                .map(Source::of_embedded)
+                .ok_or_else(|| {
+                    run_source.invalid(
                     "rig",
                     "the name of an embedded rig (reference_rig.toml or reference_rig_sfd.toml)",
                 )
-            })?
+                })?
         } else {
-            let base = run_source.path.parent().unwrap_or(Path::new("."));
             Source::read(&base.join(&run.rig))?
         };
         let rig: RigConfig = rig_source.parse()?;

@@ -5,7 +5,7 @@
 use super::hash::{derive, u63, unit_interval};
 use super::paths::{KeyPath, Root};
 use super::split::Split;
-use crate::config::{LoadedRun, PedestalState, RigConfig, RunConfig, Source};
+use crate::config::{ConfigError, LoadedRun, PedestalState, RigConfig, RunConfig, Source};
 use rand_chacha::ChaCha20Rng;
 use rand_chacha::rand_core::{RngCore, SeedableRng};
 use serde::Deserialize;
@@ -348,12 +348,19 @@ impl Sweep {
     /// Reads and checks a sweep file: the schema, every axis (each value of
     /// each grid axis and the range of each random axis, applied alone to the
     /// base and validated like a hand-written config), labels and split.
+    /// `<embedded>/sweeps/NAME` loads an embedded sweep (its base then
+    /// among the embedded run configs).
     pub fn load(path: &Path) -> Result<Self, SweepError> {
-        let text = std::fs::read_to_string(path).map_err(|e| SweepError {
-            file: path.to_path_buf(),
-            line: None,
-            message: format!("cannot read: {e}"),
-        })?;
+        let text = Source::read(path)
+            .map_err(|e| SweepError {
+                file: path.to_path_buf(),
+                line: None,
+                message: match e {
+                    ConfigError::Io { source, .. } => format!("cannot read: {source}"),
+                    other => other.to_string(),
+                },
+            })?
+            .text;
         Self::from_text(path, &text)
     }
 
