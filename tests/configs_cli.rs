@@ -344,6 +344,12 @@ fn unknown_names_list_the_embedded_ones() {
         assert!(err.contains(n.as_str()), "{n} not listed: {err}");
     }
     assert!(!dir.join("out").exists());
+    std::fs::write(dir.join("afile"), "x").unwrap();
+    let err = fails_in(&dir, &["configs", "copy", "paper_case1_normal", "afile"]);
+    assert!(
+        err.contains("afile: exists and is not a directory"),
+        "{err}"
+    );
 }
 
 /// A file on disk of an embedded name wins over the embedded one.
@@ -407,4 +413,50 @@ fn diagnosis_by_name_is_the_default() {
     );
     assert!(err.contains("config: embedded diagnosis.toml"), "{err}");
     assert_eq!(a, b);
+}
+
+/// A run or sweep on disk may name an embedded rig or base run as
+/// `<embedded>/NAME`, from any directory.
+#[test]
+fn files_on_disk_may_name_embedded_ones() {
+    let dir = scratch("refs");
+    let run = std::fs::read_to_string(Path::new(CONFIGS).join("paper_case1_normal.toml")).unwrap();
+    assert!(run.contains("rig = \"reference_rig.toml\""));
+    std::fs::create_dir_all(dir.join("sub")).unwrap();
+    std::fs::write(
+        dir.join("sub/run.toml"),
+        run.replacen(
+            "rig = \"reference_rig.toml\"",
+            "rig = \"<embedded>/reference_rig.toml\"",
+            1,
+        ),
+    )
+    .unwrap();
+    let modes = |cfg: &str| -> serde_json::Value {
+        let (out, _) = ok_in(&dir, &["modes", "--config", cfg, "--count", "4", "--json"]);
+        serde_json::from_str(&out).unwrap()
+    };
+    assert_eq!(
+        modes("sub/run.toml")["modes"],
+        modes("paper_case1_normal")["modes"]
+    );
+
+    let sweep =
+        std::fs::read_to_string(Path::new(CONFIGS).join("sweeps/reference_200.toml")).unwrap();
+    assert!(sweep.contains("base = \"../paper_case1_loose.toml\""));
+    std::fs::write(
+        dir.join("sub/sweep.toml"),
+        sweep.replacen(
+            "base = \"../paper_case1_loose.toml\"",
+            "base = \"<embedded>/paper_case1_loose.toml\"",
+            1,
+        ),
+    )
+    .unwrap();
+    let (a, _) = ok_in(&dir, &["dataset", "sub/sweep.toml", "--dry-run"]);
+    let (b, _) = ok_in(&dir, &["dataset", "reference_200", "--dry-run"]);
+    assert_eq!(
+        a.lines().skip(1).collect::<Vec<_>>(),
+        b.lines().skip(1).collect::<Vec<_>>()
+    );
 }

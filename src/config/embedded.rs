@@ -327,6 +327,12 @@ pub fn resolve(arg: &Path, kind: Kind) -> Result<Resolved, ConfigError> {
 /// `force`. Returns the paths written.
 pub fn copy(name: &str, dir: &Path, force: bool) -> Result<Vec<PathBuf>, String> {
     let e = find(name).ok_or_else(|| unknown(name))?;
+    if std::fs::metadata(dir).is_ok_and(|m| !m.is_dir()) {
+        return Err(format!(
+            "{}: exists and is not a directory (nothing written)",
+            dir.display()
+        ));
+    }
     let mut files = vec![e];
     files.extend(e.requires());
     let targets: Vec<(PathBuf, &Embedded)> = files.iter().map(|f| (dir.join(f.name), *f)).collect();

@@ -191,6 +191,9 @@ impl LoadedRun {
                     "the name of an embedded rig (reference_rig.toml or reference_rig_sfd.toml)",
                 )
                 })?
+        } else if embedded::is_embedded_path(Path::new(&run.rig)) {
+            // `rig = "<embedded>/reference_rig.toml"` in a file on disk.
+            Source::read(Path::new(&run.rig))?
         } else {
             Source::read(&base.join(&run.rig))?
         };

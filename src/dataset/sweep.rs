@@ -401,7 +401,12 @@ impl Sweep {
                 .map(|s| s.to_string_lossy().to_string())
                 .unwrap_or_else(|| "sweep".into()),
         };
-        let base_path = path.parent().unwrap_or(Path::new(".")).join(&f.sweep.base);
+        // `base = "<embedded>/NAME"` names an embedded run from anywhere.
+        let base_path = if crate::config::embedded::is_embedded_path(Path::new(&f.sweep.base)) {
+            PathBuf::from(&f.sweep.base)
+        } else {
+            path.parent().unwrap_or(Path::new(".")).join(&f.sweep.base)
+        };
         let base = LoadedRun::from_file(&base_path).map_err(|e| {
             err(
                 line_of_key(text, "sweep", "base"),
