@@ -5,7 +5,7 @@
 use super::hash::{derive, u63, unit_interval};
 use super::paths::{KeyPath, Root};
 use super::split::{Method, Split, Unit};
-use crate::config::{LoadedRun, PedestalState, RigConfig, RunConfig, Source};
+use crate::config::{ConfigError, LoadedRun, PedestalState, RigConfig, RunConfig, Source};
 use rand_chacha::ChaCha20Rng;
 use rand_chacha::rand_core::{RngCore, SeedableRng};
 use serde::Deserialize;
@@ -400,12 +400,19 @@ impl Sweep {
     /// Reads and checks a sweep file: the schema, every axis (each value of
     /// each grid axis and the range of each random axis, applied alone to the
     /// base and validated like a hand-written config), labels and split.
+    /// `<embedded>/sweeps/NAME` loads an embedded sweep (its base then
+    /// among the embedded run configs).
     pub fn load(path: &Path) -> Result<Self, SweepError> {
-        let text = std::fs::read_to_string(path).map_err(|e| SweepError {
-            file: path.to_path_buf(),
-            line: None,
-            message: format!("cannot read: {e}"),
-        })?;
+        let text = Source::read(path)
+            .map_err(|e| SweepError {
+                file: path.to_path_buf(),
+                line: None,
+                message: match e {
+                    ConfigError::Io { source, .. } => format!("cannot read: {source}"),
+                    other => other.to_string(),
+                },
+            })?
+            .text;
         Self::from_text(path, &text)
     }
 
@@ -446,7 +453,12 @@ impl Sweep {
                 .map(|s| s.to_string_lossy().to_string())
                 .unwrap_or_else(|| "sweep".into()),
         };
-        let base_path = path.parent().unwrap_or(Path::new(".")).join(&f.sweep.base);
+        // `base = "<embedded>/NAME"` names an embedded run from anywhere.
+        let base_path = if crate::config::embedded::is_embedded_path(Path::new(&f.sweep.base)) {
+            PathBuf::from(&f.sweep.base)
+        } else {
+            path.parent().unwrap_or(Path::new(".")).join(&f.sweep.base)
+        };
         let base = LoadedRun::from_file(&base_path).map_err(|e| {
             err(
                 line_of_key(text, "sweep", "base"),
