@@ -994,3 +994,54 @@ fn grouped_splits_keep_operating_points_apart() {
     }
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// `manifest.parquet` and `features.parquet` read by pyarrow (the interop
+/// venv's Python, `ROTORDAQ_PYTHON`; script `tests/interop/read_parquet.py`)
+/// hold the CSV tables' rows and values, with identifier column names and a
+/// unit per column; and the files are byte-identical on a rerun into a
+/// fresh directory.
+#[test]
+fn parquet_tables_match_the_csv_in_pyarrow() {
+    let d = tmpdir("parquet");
+    let sp = small_sweep(&d, 2, true);
+    let run = |out: &Path| {
+        let o = Command::new(BIN)
+            .args(["dataset", sp.to_str().unwrap(), "-o", out.to_str().unwrap()])
+            .args(["--jobs", "2", "--features"])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    let (a, b) = (d.join("a"), d.join("b"));
+    run(&a);
+    run(&b);
+    for f in ["manifest.parquet", "features.parquet"] {
+        let x = std::fs::read(a.join(f)).unwrap();
+        assert_eq!(&x[..4], b"PAR1", "{f}");
+        assert!(
+            x == std::fs::read(b.join(f)).unwrap(),
+            "{f} differs between runs"
+        );
+    }
+    let py = match std::env::var("ROTORDAQ_PYTHON") {
+        Ok(p) => p,
+        Err(_) if std::env::var_os("CI").is_some() => {
+            panic!("CI: ROTORDAQ_PYTHON must point to the interop venv's python")
+        }
+        Err(_) => {
+            eprintln!("ROTORDAQ_PYTHON not set: the pyarrow cross-check is skipped outside CI");
+            let _ = std::fs::remove_dir_all(&d);
+            return;
+        }
+    };
+    let script = repo().join("tests/interop/read_parquet.py");
+    let o = Command::new(&py).arg(&script).arg(&a).output().unwrap();
+    assert!(
+        o.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    println!("{}", String::from_utf8_lossy(&o.stdout));
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -8,6 +8,9 @@ use crate::report::Report;
 pub struct Features {
     /// (column name, value) in report order; NaN where not applicable.
     pub values: Vec<(String, f64)>,
+    /// Unit of each value (`rpm`, the channel's unit for amplitudes and
+    /// rms, `1` for ratios and shape statistics).
+    pub units: Vec<String>,
     /// `location/shaft:fault` of every finding of the analyzer, sorted.
     pub faults: Vec<String>,
     /// Whether the analyzer found pedestal looseness at any location.
@@ -31,14 +34,17 @@ fn clean(name: &str) -> String {
 /// `speed.<shaft>_rpm` as used by the analysis.
 pub fn features(report: &Report) -> Features {
     let mut v: Vec<(String, f64)> = Vec::new();
+    let mut units: Vec<String> = Vec::new();
     for s in &report.speeds.shafts {
         v.push((format!("speed.{}_rpm", clean(&s.name)), s.rpm));
+        units.push("rpm".into());
     }
     for c in &report.channels {
         let n = clean(&c.name);
         for o in &c.orders {
             if o.label == "1X1" || o.label == "1X2" {
                 v.push((format!("{n}.{}_amp", o.label), o.amplitude));
+                units.push(c.unit.clone());
             }
         }
         for o in &c.orders {
@@ -69,6 +75,12 @@ pub fn features(report: &Report) -> Features {
         ] {
             v.push((format!("{n}.{k}"), x));
         }
+        // every value of the channel after its amplitudes is a ratio or
+        // a shape statistic, but rms
+        units.resize(v.len(), "1".into());
+        if let Some(k) = v.iter().rposition(|(name, _)| name == &format!("{n}.rms")) {
+            units[k] = c.unit.clone();
+        }
     }
     for o in &report.orbits {
         let l = clean(&o.location);
@@ -77,6 +89,7 @@ pub fn features(report: &Report) -> Features {
             v.push((format!("orbit.{l}.1X_{}_ratio", clean(&f.shaft)), f.ratio));
         }
     }
+    units.resize(v.len(), "1".into());
     let mut faults: Vec<String> = report
         .diagnosis
         .iter()
@@ -90,6 +103,7 @@ pub fn features(report: &Report) -> Features {
         .any(|f| f.fault == "pedestal_looseness");
     Features {
         values: v,
+        units,
         faults,
         loose_detected,
     }

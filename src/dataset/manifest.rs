@@ -216,6 +216,7 @@ pub const CSV_TAIL: &[&str] = &[
     "config_sha256",
     "rotordaq",
     "error",
+    "failure",
 ];
 
 /// The manifest as CSV: [`CSV_HEAD`], `param.NAME` per axis (in `axes`
@@ -256,11 +257,92 @@ pub fn to_csv(rows: &[Row], axes: &[String]) -> String {
             r.config_sha256.clone(),
             csv_field(&r.rotordaq),
             csv_field(&r.error),
+            r.failure.clone(),
         ]);
         out.push_str(&cells.join(","));
         out.push('\n');
     }
     out
+}
+
+/// The manifest as Parquet columns (`manifest.parquet`): the CSV's columns,
+/// typed (strings, booleans, int64, double; an axis of numbers is double,
+/// of integers int64, else string), empty strings and absent values null.
+pub fn to_columns(rows: &[Row], axes: &[String]) -> Vec<super::table::Column> {
+    use super::table::{Column, Values};
+    let col = |source: &str, unit: &str, values: Values| Column {
+        source: source.into(),
+        unit: unit.into(),
+        values,
+    };
+    let s = |f: fn(&Row) -> &String| {
+        Values::Str(
+            rows.iter()
+                .map(|r| Some(f(r).clone()).filter(|x| !x.is_empty()))
+                .collect(),
+        )
+    };
+    let f = |f: fn(&Row) -> f64| Values::F64(rows.iter().map(|r| Some(f(r))).collect());
+    let i =
+        |f: fn(&Row) -> u64| Values::I64(rows.iter().map(|r| i64::try_from(f(r)).ok()).collect());
+    let mut c = vec![
+        col("run_id", "", s(|r| &r.run_id)),
+        col("status", "", s(|r| &r.status)),
+        col("split", "", s(|r| &r.split)),
+        col("label", "", s(|r| &r.label)),
+        col("configured_state", "", s(|r| &r.configured_state)),
+        col("loose_side", "", s(|r| &r.loose_side)),
+        col("pedestal", "", s(|r| &r.pedestal)),
+        col(
+            "lifted_off",
+            "",
+            Values::Bool(rows.iter().map(|r| r.lifted_off).collect()),
+        ),
+        col(
+            "impacts",
+            "",
+            Values::I64(
+                rows.iter()
+                    .map(|r| r.impacts.and_then(|x| i64::try_from(x).ok()))
+                    .collect(),
+            ),
+        ),
+        col(
+            "max_lift_m",
+            "m",
+            Values::F64(rows.iter().map(|r| r.max_lift_m).collect()),
+        ),
+    ];
+    for a in axes {
+        let vals: Vec<Option<&serde_json::Value>> = rows
+            .iter()
+            .map(|r| r.params.get(a).filter(|v| !v.is_null()))
+            .collect();
+        let all = |p: fn(&serde_json::Value) -> bool| vals.iter().flatten().all(|v| p(v));
+        let values = if all(|v| v.is_i64()) {
+            Values::I64(vals.iter().map(|v| v.and_then(|v| v.as_i64())).collect())
+        } else if all(|v| v.is_number()) {
+            Values::F64(vals.iter().map(|v| v.and_then(|v| v.as_f64())).collect())
+        } else {
+            Values::Str(vals.iter().map(|v| v.map(|v| json_cell(Some(v)))).collect())
+        };
+        c.push(col(&format!("param.{a}"), "", values));
+    }
+    c.extend([
+        col("path", "", s(|r| &r.path)),
+        col("sha256", "", s(|r| &r.sha256)),
+        col("bytes", "B", i(|r| r.bytes)),
+        col("seed", "", i(|r| r.seed)),
+        col("duration_s", "s", f(|r| r.duration_s)),
+        col("run_in_s", "s", f(|r| r.run_in_s)),
+        col("simulated_s", "s", f(|r| r.simulated_s)),
+        col("steps", "", i(|r| r.steps)),
+        col("config_sha256", "", s(|r| &r.config_sha256)),
+        col("rotordaq", "", s(|r| &r.rotordaq)),
+        col("error", "", s(|r| &r.error)),
+        col("failure", "", s(|r| &r.failure)),
+    ]);
+    c
 }
 
 /// Writes `bytes` to `path` atomically: a temporary name in the same

@@ -15,6 +15,7 @@ pub mod runner;
 pub mod shard;
 pub mod split;
 pub mod sweep;
+pub mod table;
 
 pub use features::{Features, features};
 pub use manifest::Row;

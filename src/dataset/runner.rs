@@ -21,6 +21,7 @@ use super::hash::{file_sha256, sha256_hex};
 use super::manifest::{self, Appender, Row, csv_f64, csv_field, sync_dir, write_atomic};
 use super::shard::Shard;
 use super::sweep::{PlannedRun, Sweep, value_text};
+use super::table::{self, Column};
 use crate::pipeline::{PipelineError, PipelineOptions, simulate_to_mcap};
 use crate::recording::Recording;
 use crate::report::{AnalyzeOptions, analyze};
@@ -292,6 +293,9 @@ struct FeatureFile {
     error: String,
     names: Vec<String>,
     values: Vec<Option<f64>>,
+    /// Unit of each value (absent in files written before it).
+    #[serde(default)]
+    units: Vec<String>,
     faults: Vec<String>,
     loose_detected: bool,
 }
@@ -314,6 +318,7 @@ fn write_features(dir: &Path, id: &str, mcap: &Path) -> Result<(), String> {
                 .iter()
                 .map(|v| v.1.is_finite().then_some(v.1))
                 .collect(),
+            units: f.units,
             faults: f.faults,
             loose_detected: f.loose_detected,
         },
@@ -322,6 +327,7 @@ fn write_features(dir: &Path, id: &str, mcap: &Path) -> Result<(), String> {
             error: e,
             names: Vec::new(),
             values: Vec::new(),
+            units: Vec::new(),
             faults: Vec::new(),
             loose_detected: false,
         },
@@ -823,7 +829,12 @@ fn finish_dir(dir: &Path, rows: &[Row], axes: &[String]) -> Result<(), String> {
     let text: String = rows.iter().map(|r| manifest::json_line(r) + "\n").collect();
     write_atomic(&mpath, text.as_bytes()).map_err(io(&mpath))?;
     let cpath = dir.join("manifest.csv");
-    write_atomic(&cpath, manifest::to_csv(rows, axes).as_bytes()).map_err(io(&cpath))
+    write_atomic(&cpath, manifest::to_csv(rows, axes).as_bytes()).map_err(io(&cpath))?;
+    table::write_parquet(
+        &dir.join("manifest.parquet"),
+        &manifest::to_columns(rows, axes),
+        "run_id",
+    )
 }
 
 /// Writes `DIR/features.csv` from the `features/ID.json` of every ok row
@@ -898,6 +909,77 @@ pub fn write_features_csv(dir: &Path, rows: &[Row]) -> Result<(Confusion, Vec<St
     }
     let p = dir.join("features.csv");
     write_atomic(&p, out.as_bytes()).map_err(io(&p))?;
+    // The same table as Parquet, units from the feature files.
+    let mut unit_of: HashMap<&str, &str> = HashMap::new();
+    for (_, _, f) in &table {
+        for (n, u) in f.names.iter().zip(&f.units) {
+            unit_of.entry(n.as_str()).or_insert(u.as_str());
+        }
+    }
+    let text = |g: fn(&Row) -> &String| {
+        table::Values::Str(table.iter().map(|(r, _, _)| Some(g(r).clone())).collect())
+    };
+    let mut columns = vec![
+        Column {
+            source: "run_id".into(),
+            unit: String::new(),
+            values: text(|r| &r.run_id),
+        },
+        Column {
+            source: "split".into(),
+            unit: String::new(),
+            values: text(|r| &r.split),
+        },
+        Column {
+            source: "label".into(),
+            unit: String::new(),
+            values: text(|r| &r.label),
+        },
+        Column {
+            source: "configured_state".into(),
+            unit: String::new(),
+            values: text(|r| &r.configured_state),
+        },
+    ];
+    for c in &cols {
+        columns.push(Column {
+            source: c.clone(),
+            unit: unit_of.get(c.as_str()).copied().unwrap_or("").to_string(),
+            values: table::Values::F64(
+                table
+                    .iter()
+                    .map(|(_, map, _)| map.get(c).map(|v| v.unwrap_or(f64::NAN)))
+                    .collect(),
+            ),
+        });
+    }
+    columns.push(Column {
+        source: "analyzer_loose".into(),
+        unit: String::new(),
+        values: table::Values::Bool(
+            table
+                .iter()
+                .map(|(_, _, f)| Some(f.loose_detected))
+                .collect(),
+        ),
+    });
+    columns.push(Column {
+        source: "analyzer_faults".into(),
+        unit: String::new(),
+        values: table::Values::Str(
+            table
+                .iter()
+                .map(|(_, _, f)| {
+                    Some(if f.error.is_empty() {
+                        f.faults.join(";")
+                    } else {
+                        format!("error: {}", f.error)
+                    })
+                })
+                .collect(),
+        ),
+    });
+    table::write_parquet(&dir.join("features.parquet"), &columns, "run_id")?;
     Ok((conf, warnings))
 }
 
