@@ -1007,7 +1007,7 @@ fn parquet_tables_match_the_csv_in_pyarrow() {
     let run = |out: &Path| {
         let o = Command::new(BIN)
             .args(["dataset", sp.to_str().unwrap(), "-o", out.to_str().unwrap()])
-            .args(["--jobs", "2", "--features"])
+            .args(["--jobs", "2", "--features", "--windows", "0.05"])
             .output()
             .unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -1015,7 +1015,7 @@ fn parquet_tables_match_the_csv_in_pyarrow() {
     let (a, b) = (d.join("a"), d.join("b"));
     run(&a);
     run(&b);
-    for f in ["manifest.parquet", "features.parquet"] {
+    for f in ["manifest.parquet", "features.parquet", "windows.parquet"] {
         let x = std::fs::read(a.join(f)).unwrap();
         assert_eq!(&x[..4], b"PAR1", "{f}");
         assert!(
@@ -1043,5 +1043,141 @@ fn parquet_tables_match_the_csv_in_pyarrow() {
         String::from_utf8_lossy(&o.stderr)
     );
     println!("{}", String::from_utf8_lossy(&o.stdout));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// `--windows 0.05,0.025`: every ok run cut into 50 ms windows every 25 ms.
+/// The `.npy` array holds the recording's samples (float32, windows x
+/// channels x samples), the labels count the run's impacts window by
+/// window, and `windows.parquet` indexes them; a merge of shards gives the
+/// same files.
+#[test]
+fn windows_hold_the_samples_and_their_labels() {
+    use rotordaq::recording::Recording;
+    let d = tmpdir("windows");
+    let sp = small_sweep(&d, 2, false);
+    let run = |out: &Path, extra: &[&str]| {
+        let o = Command::new(BIN)
+            .args(["dataset", sp.to_str().unwrap(), "-o", out.to_str().unwrap()])
+            .args(["--windows", "0.05,0.025"])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    let full = d.join("full");
+    run(&full, &["--jobs", "2"]);
+    let man = read_csv(&full.join("manifest.csv"));
+    assert_eq!(man.len(), 4);
+    for r in &man {
+        let id = &r["run_id"];
+        let side: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(full.join(format!("windows/{id}.json"))).unwrap(),
+        )
+        .unwrap();
+        let npy = std::fs::read(full.join(format!("windows/{id}.npy"))).unwrap();
+        assert_eq!(&npy[..6], b"\x93NUMPY");
+        let hl = u16::from_le_bytes([npy[8], npy[9]]) as usize;
+        let header = std::str::from_utf8(&npy[10..10 + hl]).unwrap();
+        let body = &npy[10 + hl..];
+        let rec = Recording::open(&full.join(&r["path"])).unwrap();
+        let chans: Vec<String> = side["channels"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|c| c.as_str().unwrap().to_string())
+            .collect();
+        let fs = side["sample_rate_hz"].as_f64().unwrap();
+        let len = side["samples"].as_u64().unwrap() as usize;
+        assert_eq!(len, (0.05 * fs).round() as usize);
+        let nwin = side["windows"].as_array().unwrap().len();
+        let n = rec.channel(&chans[0]).unwrap().samples as usize;
+        let hop = (0.025 * fs).round() as usize;
+        assert_eq!(nwin, (n - len) / hop + 1, "{id}");
+        assert!(
+            header.contains(&format!("'shape': ({nwin}, {}, {len})", chans.len())),
+            "{header}"
+        );
+        assert_eq!(body.len(), nwin * chans.len() * len * 4);
+        // the last window of channel 1 is samples k hop .. k hop + len of it
+        let k = nwin - 1;
+        let wf = rec.waveform(&chans[1]).unwrap();
+        let at = |k: usize, c: usize, j: usize| {
+            let o = ((k * chans.len() + c) * len + j) * 4;
+            f32::from_le_bytes(body[o..o + 4].try_into().unwrap())
+        };
+        for j in [0, 1, len / 2, len - 1] {
+            assert_eq!(
+                at(k, 1, j),
+                wf.values[k * hop + j] as f32,
+                "{id} sample {j}"
+            );
+        }
+        // impacts: the disjoint windows (every other one) add up to the
+        // truth's events inside them
+        let impacts = rec.json_messages("/truth/impacts").unwrap();
+        let ws = side["windows"].as_array().unwrap();
+        for w in ws.iter().step_by(2) {
+            let (a, b) = (
+                w["t_start_s"].as_f64().unwrap(),
+                w["t_end_s"].as_f64().unwrap(),
+            );
+            let inside = |rebound: bool| {
+                impacts
+                    .iter()
+                    .filter(|(_, v)| {
+                        let t = v["time"].as_f64().unwrap();
+                        t >= a && t < b && (v["restitution"].as_f64().unwrap() > 0.0) == rebound
+                    })
+                    .count() as u64
+            };
+            assert_eq!(w["impacts_rebound"].as_u64().unwrap(), inside(true));
+            assert_eq!(w["impacts_seating"].as_u64().unwrap(), inside(false));
+            let lf = w["lifted_fraction"].as_f64().unwrap();
+            assert!((0.0..=1.0).contains(&lf));
+        }
+        // a tight pedestal never lifts in any window; a run that lifted
+        // off has a window that did
+        let any_lift = ws
+            .iter()
+            .any(|w| w["lifted_fraction"].as_f64().unwrap() > 0.0);
+        if r["configured_state"] == "normal" {
+            assert!(!any_lift, "{id}");
+        }
+        if r["lifted_off"] == "true" {
+            assert!(any_lift, "{id}");
+        }
+    }
+    assert!(full.join("windows.parquet").exists());
+    // shards merge to the same window files and index
+    let mut shards = Vec::new();
+    for i in 0..2 {
+        let sd = d.join(format!("s{i}"));
+        run(&sd, &["--jobs", "1", "--shard", &format!("{i}/2")]);
+        shards.push(sd);
+    }
+    let merged = d.join("merged");
+    merge(&shards, &merged).unwrap();
+    for r in &man {
+        for ext in ["npy", "json"] {
+            let f = format!("windows/{}.{ext}", r["run_id"]);
+            assert!(
+                std::fs::read(full.join(&f)).unwrap() == std::fs::read(merged.join(&f)).unwrap(),
+                "{f}"
+            );
+        }
+    }
+    assert!(
+        std::fs::read(full.join("windows.parquet")).unwrap()
+            == std::fs::read(merged.join("windows.parquet")).unwrap()
+    );
+    let o = Command::new(BIN)
+        .args(["dataset", sp.to_str().unwrap(), "-o"])
+        .arg(d.join("bad"))
+        .args(["--windows", "0.05,-1"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--windows 0.05,-1: hop `-1`"));
     let _ = std::fs::remove_dir_all(&d);
 }

@@ -33,6 +33,12 @@ pub struct Args {
     /// Redo runs recorded as failed.
     #[arg(long)]
     retry_failed: bool,
+    /// Also cut every run into waveform windows of LENGTH_S seconds every
+    /// HOP_S (default LENGTH_S), with ground-truth labels per window:
+    /// windows/ID.npy (float32, windows x channels x samples),
+    /// windows/ID.json and windows.parquet.
+    #[arg(long, value_name = "LENGTH_S[,HOP_S]")]
+    windows: Option<String>,
     /// When stderr is not a terminal (batch logs), print a progress line
     /// (runs done, rate, ETA) every SECS seconds; 0: none. On a terminal a
     /// bar is drawn instead.
@@ -128,11 +134,17 @@ pub fn run(args: Args) -> CliResult {
         Some(n) => n,
         None => DatasetOptions::default().jobs,
     };
+    let windows = args
+        .windows
+        .as_deref()
+        .map(rotordaq::dataset::windows::WindowSpec::parse)
+        .transpose()?;
     let opts = DatasetOptions {
         jobs,
         shard,
         features: args.features,
         retry_failed: args.retry_failed,
+        windows,
         progress: if stderr_is_terminal() {
             ProgressMode::Bar
         } else if args.progress_every > 0.0 {

@@ -16,6 +16,7 @@ pub mod shard;
 pub mod split;
 pub mod sweep;
 pub mod table;
+pub mod windows;
 
 pub use features::{Features, features};
 pub use manifest::Row;

@@ -47,6 +47,9 @@ pub struct DatasetOptions {
     /// Progress on stderr (the CLI draws a bar on a terminal, plain lines
     /// elsewhere).
     pub progress: ProgressMode,
+    /// Also cut every run into waveform windows with labels
+    /// ([`super::windows`]).
+    pub windows: Option<super::windows::WindowSpec>,
 }
 
 /// How [`run_sweep`] reports its progress on stderr.
@@ -71,6 +74,7 @@ impl Default for DatasetOptions {
             features: false,
             retry_failed: false,
             progress: ProgressMode::Off,
+            windows: None,
         }
     }
 }
@@ -800,6 +804,9 @@ pub fn run_sweep(
     let ran = prog.done;
     let rows: Vec<Row> = kept.into_values().collect();
     finish_dir(dir, &rows, &pf.axes)?;
+    if let Some(spec) = opts.windows {
+        super::windows::write_all(dir, &rows, spec, opts.jobs)?;
+    }
     write_card(dir, &pf, &rows)?;
     let confusion = if opts.features {
         let (c, w) = write_features_csv(dir, &rows)?;
@@ -1138,6 +1145,15 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<MergeSummary, String> {
         }
         let dst = out.join(&r.path);
         place(&src, &dst)?;
+        for ext in ["npy", "json"] {
+            let w = d.join("windows").join(format!("{}.{ext}", r.run_id));
+            if w.exists() {
+                let wd = out.join("windows");
+                std::fs::create_dir_all(&wd)
+                    .map_err(|e| format!("{}: cannot create: {e}", wd.display()))?;
+                place(&w, &wd.join(format!("{}.{ext}", r.run_id)))?;
+            }
+        }
         let fs = d.join("features").join(format!("{}.json", r.run_id));
         let has = fs.exists();
         if has {
@@ -1166,6 +1182,14 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<MergeSummary, String> {
     let pp = out.join("sweep.json");
     write_atomic(&pp, pj.as_bytes()).map_err(io(&pp))?;
     card::copy_provenance(&first, out, &merged.card)?;
+    let windowed = joined.iter().filter(|r| r.status == "ok").all(|r| {
+        out.join("windows")
+            .join(format!("{}.json", r.run_id))
+            .exists()
+    });
+    if windowed && out.join("windows").exists() {
+        super::windows::write_index(out, &joined)?;
+    }
     write_card(out, &merged, &joined)?;
     if all_features {
         write_features_csv(out, &joined)?;

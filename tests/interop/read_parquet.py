@@ -18,6 +18,7 @@ import re
 import sys
 from pathlib import Path
 
+import numpy as np
 import pyarrow.parquet as pq
 
 IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
@@ -87,6 +88,20 @@ def main():
                "acc_ped_y__1X1_amp": "m/s^2", "prox13x__2X1_ratio": "1"})
     if "prox13x__1_over_2X1_ratio" not in f.column_names:
         fail("features.parquet: no prox13x__1_over_2X1_ratio")
+    w = d / "windows.parquet"
+    if w.exists():
+        t = pq.read_table(w).to_pydict()
+        runs = {}
+        for run, k, path in zip(t["run_id"], t["window"], t["file"]):
+            runs.setdefault((run, path), []).append(k)
+        for (run, path), ks in runs.items():
+            a = np.load(d / path)
+            side = json.loads((d / path).with_suffix(".json").read_text())
+            if a.dtype != np.float32 or a.shape != (len(ks), len(side["channels"]), side["samples"]):
+                fail(f"{path}: {a.dtype} {a.shape}, index has {len(ks)} windows")
+            if ks != list(range(len(ks))):
+                fail(f"{path}: window indices {ks}")
+        print(f"{w}: {len(t['run_id'])} windows of {len(runs)} runs match their .npy arrays")
 
 
 if __name__ == "__main__":
