@@ -307,3 +307,75 @@ fn analyze_interactive_page_embeds_the_analysed_data() {
         }
     }
 }
+
+/// `completions SHELL` gives a script the shell itself accepts (bash
+/// registers a completion function for `rotordaq`), naming every
+/// subcommand and option; `man` gives roff pages of the same definitions,
+/// one per subcommand with `--dir`; a shell it does not know is an error
+/// that lists the ones it does.
+#[test]
+fn completions_and_man_pages_come_from_the_argument_definitions() {
+    let (ok, bash, err) = run(&["completions", "bash"]);
+    assert!(ok, "{err}");
+    for word in [
+        "simulate",
+        "analyze",
+        "dataset",
+        "configs",
+        "--windows",
+        "--units",
+    ] {
+        assert!(bash.contains(word), "bash completion lacks {word}");
+    }
+    let d = std::env::temp_dir().join(format!("rotordaq-cli-{}-shell", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    let script = d.join("rotordaq.bash");
+    std::fs::write(&script, &bash).unwrap();
+    let o = Command::new("bash")
+        .arg("-c")
+        .arg(format!(
+            "source '{}' && complete -p rotordaq",
+            script.display()
+        ))
+        .output()
+        .unwrap();
+    let reg = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success() && reg.contains("rotordaq"),
+        "{reg} {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    for sh in ["zsh", "fish", "powershell", "elvish"] {
+        let (ok, out, err) = run(&["completions", sh]);
+        assert!(
+            ok && out.contains("rotordaq") && out.contains("simulate"),
+            "{sh}: {err}"
+        );
+    }
+    let (ok, _, err) = run(&["completions", "tcsh"]);
+    assert!(!ok && err.contains("bash") && err.contains("zsh"), "{err}");
+
+    let (ok, page, err) = run(&["man"]);
+    assert!(ok, "{err}");
+    assert!(
+        page.starts_with(".ie") || page.contains(".TH rotordaq"),
+        "{}",
+        &page[..200.min(page.len())]
+    );
+    assert!(page.contains("simulate") && page.contains("dataset"));
+    let (ok, _, err) = run(&["man", "--dir", d.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    for f in [
+        "rotordaq.1",
+        "rotordaq-simulate.1",
+        "rotordaq-dataset.1",
+        "rotordaq-analyze.1",
+    ] {
+        let t = std::fs::read_to_string(d.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+        assert!(t.contains(".TH"), "{f}");
+    }
+    let sim = std::fs::read_to_string(d.join("rotordaq-simulate.1")).unwrap();
+    assert!(sim.contains("duration"), "simulate page lacks --duration");
+    let _ = std::fs::remove_dir_all(&d);
+}

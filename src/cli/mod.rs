@@ -11,6 +11,7 @@ mod export;
 mod import;
 mod info;
 mod modes;
+mod shell;
 mod simulate;
 
 use clap::{Parser, Subcommand};
@@ -59,6 +60,12 @@ enum Command {
     /// The config files built into the binary: `list`, `show NAME`, `copy
     /// NAME DIR` (any `--config NAME` takes one when no file NAME exists).
     Configs(configs::Args),
+    /// Shell completion script for bash, zsh, fish, elvish or powershell,
+    /// to stdout.
+    Completions(shell::CompletionArgs),
+    /// The man page (roff) to stdout, or one page per subcommand with
+    /// `--dir DIR`.
+    Man(shell::ManArgs),
 }
 
 /// Entry point of the binary.
@@ -81,6 +88,8 @@ pub fn main() -> ExitCode {
         Command::Demo(a) => demo::run(a),
         Command::Dataset(a) => dataset::run(a),
         Command::Configs(a) => configs::run(a),
+        Command::Completions(a) => shell::completions(a),
+        Command::Man(a) => shell::man(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
