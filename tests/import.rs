@@ -437,6 +437,102 @@ fn no_mapping_gives_generic_channels_and_a_warning() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("warning:"));
 }
 
+/// A log imported without a mapping cannot be analysed, and `analyze` says
+/// how to fix it (listing the channels with their kinds); `import --kind
+/// accelerometer --unit m/s^2` makes the same CSV analysable, and the 1X of
+/// its 25 Hz tone comes out at the written amplitude. Pulse kinds and
+/// unknown kinds are refused, naming what is expected.
+#[test]
+fn import_kind_makes_an_unmapped_log_analysable() {
+    let d = dir("kind");
+    let csv = d.join("acc.csv");
+    let fs = 5120.0;
+    let mut text = String::from("t,acc\n");
+    for k in 0..(4.0 * fs) as usize {
+        let t = k as f64 / fs;
+        text += &format!(
+            "{t},{}\n",
+            2.0 * (2.0 * std::f64::consts::PI * 25.0 * t).sin()
+        );
+    }
+    std::fs::write(&csv, text).unwrap();
+    let plain = d.join("plain.mcap");
+    assert!(
+        bin(&[
+            "import",
+            csv.to_str().unwrap(),
+            "-o",
+            plain.to_str().unwrap()
+        ])
+        .status
+        .success()
+    );
+    let o = bin(&[
+        "analyze",
+        plain.to_str().unwrap(),
+        "--speed",
+        "shaft=1500rpm",
+    ]);
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("acc (generic, unknown)") && e.contains("--kind accelerometer"),
+        "{e}"
+    );
+
+    let acc = d.join("acc.mcap");
+    let o = bin(&[
+        "import",
+        csv.to_str().unwrap(),
+        "--kind",
+        "accelerometer",
+        "--unit",
+        "m/s^2",
+        "-o",
+        acc.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let js = d.join("r.json");
+    let o = bin(&[
+        "analyze",
+        acc.to_str().unwrap(),
+        "--speed",
+        "shaft=1500rpm",
+        "--json",
+        js.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&js).unwrap()).unwrap();
+    let ch = &r["channels"][0];
+    assert_eq!(ch["kind"], "accelerometer");
+    assert_eq!(ch["unit"], "m/s^2");
+    let x1 = ch["orders"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|o| o["label"].as_str().is_some_and(|l| l.starts_with("1X")))
+        .unwrap();
+    let a = x1["amplitude"].as_f64().unwrap();
+    assert!((a - 2.0).abs() < 0.02, "1X amplitude {a} (written 2.0)");
+
+    for (k, want) in [
+        ("keyphasor", "needs a mapping"),
+        ("seismic", "expected proximity"),
+    ] {
+        let o = bin(&[
+            "import",
+            csv.to_str().unwrap(),
+            "--kind",
+            k,
+            "-o",
+            d.join("x.mcap").to_str().unwrap(),
+        ]);
+        assert!(!o.status.success());
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(e.contains(want), "{k}: {e}");
+    }
+}
+
 // ---------------------------------------------------------------- writers
 
 /// A `.npy` (version 1) of `descr`, `shape`, raw little- or big-endian

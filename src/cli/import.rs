@@ -22,6 +22,15 @@ pub struct Args {
     /// .npz; overrides the mapping and the file).
     #[arg(long)]
     rate: Option<f64>,
+    /// Sensor kind of every channel the mapping does not name (all of them
+    /// without --map): proximity, accelerometer, velocity or generic
+    /// (default: generic, recorded but not analysed).
+    #[arg(long, value_name = "KIND")]
+    kind: Option<String>,
+    /// Unit of those channels (e.g. m/s^2, g, um, V; default: the file's,
+    /// else `unknown`).
+    #[arg(long, value_name = "UNIT")]
+    unit: Option<String>,
     /// Output MCAP log.
     #[arg(short, long)]
     out: PathBuf,
@@ -37,9 +46,19 @@ pub fn run(args: Args) -> CliResult {
         &[("-o", Some(&args.out))],
     )?;
     let mapping = args.map.as_deref().map(Mapping::from_file).transpose()?;
+    let kind = args
+        .kind
+        .as_deref()
+        .map(rotordaq::import::mapping::Kind::for_all)
+        .transpose()?;
+    if args.unit.as_deref().is_some_and(|u| u.trim().is_empty()) {
+        return Err("--unit: empty; expected a unit such as m/s^2, g, um or V".into());
+    }
     let opts = ImportOptions {
         format: args.format,
         sample_rate_hz: args.rate,
+        kind,
+        unit: args.unit,
         ..ImportOptions::default()
     };
     let s = import_to_mcap(&args.input, mapping.as_ref(), &args.out, &opts)?;

@@ -67,6 +67,25 @@ impl Kind {
             Kind::Generic => "generic",
         }
     }
+    /// The kind `import --kind NAME` gives every channel no `[[channel]]`
+    /// names: `proximity`, `accelerometer`, `velocity` or `generic`.
+    /// Pulse channels need a mapping (shaft, threshold, pulses per rev).
+    pub fn for_all(name: &str) -> Result<Kind, String> {
+        match name {
+            "proximity" => Ok(Kind::Proximity),
+            "accelerometer" => Ok(Kind::Accelerometer),
+            "velocity" => Ok(Kind::Velocity),
+            "generic" => Ok(Kind::Generic),
+            "keyphasor" | "tachometer" => Err(format!(
+                "--kind {name}: a {name} channel needs its shaft and pulse threshold, so it needs a \
+                 mapping (`[[channel]] kind = \"{name}\"`, docs/import.md)"
+            )),
+            o => Err(format!(
+                "--kind {o}: expected proximity, accelerometer, velocity or generic"
+            )),
+        }
+    }
+
     /// Keyphasor or tachometer.
     pub fn is_pulse(self) -> bool {
         matches!(self, Kind::Keyphasor | Kind::Tachometer)

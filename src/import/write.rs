@@ -34,6 +34,12 @@ pub struct ImportOptions {
     /// Recorder settings (default: zstd level 1, since float samples
     /// compress little and level 1 keeps the import fast).
     pub recorder: RecorderOptions,
+    /// `--kind`: sensor kind of every channel no `[[channel]]` names
+    /// (default generic: recorded, not analysed).
+    pub kind: Option<Kind>,
+    /// `--unit`: unit of every channel no `[[channel]]` names (default: the
+    /// file's, else `unknown`).
+    pub unit: Option<String>,
 }
 
 impl Default for ImportOptions {
@@ -43,6 +49,8 @@ impl Default for ImportOptions {
             sample_rate_hz: None,
             block_len: 4096,
             recorder: RecorderOptions::new().compression_level(1),
+            kind: None,
+            unit: None,
         }
     }
 }
@@ -142,6 +150,16 @@ fn default_map(source: &str) -> ChannelMap {
         threshold: None,
         sample_rate_hz: None,
     }
+}
+
+/// [`default_map`] with `--kind` and `--unit` applied.
+fn default_map_with(source: &str, opts: &ImportOptions) -> ChannelMap {
+    let mut m = default_map(source);
+    if let Some(k) = opts.kind {
+        m.kind = k;
+    }
+    m.unit = opts.unit.clone();
+    m
 }
 
 /// A channel name usable in a topic.
@@ -450,14 +468,24 @@ fn plan(
     let mut picked: Vec<(usize, ChannelMap)> = Vec::new();
     match mapping {
         None => {
-            warnings.push(format!(
-                "{}: no mapping (--map): {} channels imported as generic sensors (recorded, not \
-                 analysed) with the file's units, else `unknown`; see docs/import.md",
-                input.display(),
-                chans.len()
-            ));
+            match opts.kind {
+                None | Some(Kind::Generic) => warnings.push(format!(
+                    "{}: no mapping (--map): {} channels imported as generic sensors (recorded, not \
+                     analysed) with the file's units, else `unknown`; give --kind (e.g. \
+                     accelerometer) or a mapping, see docs/import.md",
+                    input.display(),
+                    chans.len()
+                )),
+                Some(k) => warnings.push(format!(
+                    "{}: no mapping (--map): {} channels imported as {} sensors (--kind), no \
+                     location, speeds from keyphasors only if a mapping names them",
+                    input.display(),
+                    chans.len(),
+                    k.name()
+                )),
+            }
             for (i, c) in chans.iter().enumerate() {
-                picked.push((i, default_map(&c.name)));
+                picked.push((i, default_map_with(&c.name, opts)));
             }
         }
         Some(m) => {
@@ -499,7 +527,7 @@ fn plan(
                     ));
                 }
                 for i in rest {
-                    picked.push((i, default_map(&chans[i].name)));
+                    picked.push((i, default_map_with(&chans[i].name, opts)));
                 }
             }
         }

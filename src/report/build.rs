@@ -442,8 +442,25 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
         selected.push((w.clone(), meta));
     }
     if selected.is_empty() {
+        let list: Vec<String> = rec
+            .waveforms
+            .iter()
+            .map(|w| {
+                let k = metas.get(&w.name).map(|m| m.kind.as_str()).unwrap_or("");
+                format!(
+                    "{} ({}, {})",
+                    w.name,
+                    if k.is_empty() { "no kind" } else { k },
+                    w.unit
+                )
+            })
+            .collect();
         return Err(format!(
-            "{file}: no proximity, velocity or accelerometer waveform channels to analyse"
+            "{file}: no proximity, velocity or accelerometer waveform channels to analyse \
+             (channels: {}); a log imported without a mapping has generic channels: import it \
+             again with `--kind accelerometer --unit m/s^2` (or proximity, velocity), or with a \
+             mapping that gives each channel its kind (`--map`, docs/import.md)",
+            list.join(", ")
         ));
     }
 
