@@ -243,7 +243,7 @@ pub fn render(
     let mut labels: Vec<String> = Vec::new();
     let mut states: Vec<String> = Vec::new();
     for r in rows {
-        let t = tallies.entry(split_name(&r.split)).or_default();
+        let t = tallies.entry(r.split.as_str()).or_default();
         t.runs += 1;
         if r.status != "ok" {
             t.failed += 1;
@@ -331,8 +331,4 @@ pub fn render(
         let _ = writeln!(w, "Cite as: {}", info.text.citation.trim());
     }
     s
-}
-
-fn split_name(s: &str) -> &'static str {
-    SPLITS.iter().find(|x| **x == s).copied().unwrap_or("test")
 }

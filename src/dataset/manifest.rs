@@ -270,11 +270,7 @@ pub fn to_csv(rows: &[Row], axes: &[String]) -> String {
 /// of integers int64, else string), empty strings and absent values null.
 pub fn to_columns(rows: &[Row], axes: &[String]) -> Vec<super::table::Column> {
     use super::table::{Column, Values};
-    let col = |source: &str, unit: &str, values: Values| Column {
-        source: source.into(),
-        unit: unit.into(),
-        values,
-    };
+    let col = Column::new;
     let s = |f: fn(&Row) -> &String| {
         Values::Str(
             rows.iter()

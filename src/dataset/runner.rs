@@ -304,6 +304,17 @@ struct FeatureFile {
     loose_detected: bool,
 }
 
+impl FeatureFile {
+    /// The `analyzer_faults` cell: the findings, or why the analysis failed.
+    fn faults_text(&self) -> String {
+        if self.error.is_empty() {
+            self.faults.join(";")
+        } else {
+            format!("error: {}", self.error)
+        }
+    }
+}
+
 fn analyze_file(path: &Path) -> Result<Features, String> {
     let rec = Recording::open(path).map_err(|e| e.to_string())?;
     let report = analyze(&rec, &AnalyzeOptions::default())?;
@@ -903,15 +914,10 @@ pub fn write_features_csv(dir: &Path, rows: &[Row]) -> Result<(Confusion, Vec<St
             out.push(',');
             out.push_str(&csv_f64(map.get(c).copied().flatten().unwrap_or(f64::NAN)));
         }
-        let faults = if f.error.is_empty() {
-            f.faults.join(";")
-        } else {
-            format!("error: {}", f.error)
-        };
         out.push_str(&format!(
             ",{},{}\n",
             u8::from(f.loose_detected),
-            csv_field(&faults)
+            csv_field(&f.faults_text())
         ));
     }
     let p = dir.join("features.csv");
@@ -927,65 +933,37 @@ pub fn write_features_csv(dir: &Path, rows: &[Row]) -> Result<(Confusion, Vec<St
         table::Values::Str(table.iter().map(|(r, _, _)| Some(g(r).clone())).collect())
     };
     let mut columns = vec![
-        Column {
-            source: "run_id".into(),
-            unit: String::new(),
-            values: text(|r| &r.run_id),
-        },
-        Column {
-            source: "split".into(),
-            unit: String::new(),
-            values: text(|r| &r.split),
-        },
-        Column {
-            source: "label".into(),
-            unit: String::new(),
-            values: text(|r| &r.label),
-        },
-        Column {
-            source: "configured_state".into(),
-            unit: String::new(),
-            values: text(|r| &r.configured_state),
-        },
+        Column::new("run_id", "", text(|r| &r.run_id)),
+        Column::new("split", "", text(|r| &r.split)),
+        Column::new("label", "", text(|r| &r.label)),
+        Column::new("configured_state", "", text(|r| &r.configured_state)),
     ];
     for c in &cols {
-        columns.push(Column {
-            source: c.clone(),
-            unit: unit_of.get(c.as_str()).copied().unwrap_or("").to_string(),
-            values: table::Values::F64(
-                table
-                    .iter()
-                    .map(|(_, map, _)| map.get(c).map(|v| v.unwrap_or(f64::NAN)))
-                    .collect(),
-            ),
-        });
+        let unit = unit_of.get(c.as_str()).copied().unwrap_or("");
+        let v = table
+            .iter()
+            .map(|(_, map, _)| map.get(c).map(|v| v.unwrap_or(f64::NAN)))
+            .collect();
+        columns.push(Column::new(c, unit, table::Values::F64(v)));
     }
-    columns.push(Column {
-        source: "analyzer_loose".into(),
-        unit: String::new(),
-        values: table::Values::Bool(
-            table
-                .iter()
-                .map(|(_, _, f)| Some(f.loose_detected))
-                .collect(),
-        ),
-    });
-    columns.push(Column {
-        source: "analyzer_faults".into(),
-        unit: String::new(),
-        values: table::Values::Str(
-            table
-                .iter()
-                .map(|(_, _, f)| {
-                    Some(if f.error.is_empty() {
-                        f.faults.join(";")
-                    } else {
-                        format!("error: {}", f.error)
-                    })
-                })
-                .collect(),
-        ),
-    });
+    let loose = table
+        .iter()
+        .map(|(_, _, f)| Some(f.loose_detected))
+        .collect();
+    columns.push(Column::new(
+        "analyzer_loose",
+        "",
+        table::Values::Bool(loose),
+    ));
+    let faults = table
+        .iter()
+        .map(|(_, _, f)| Some(f.faults_text()))
+        .collect();
+    columns.push(Column::new(
+        "analyzer_faults",
+        "",
+        table::Values::Str(faults),
+    ));
     table::write_parquet(&dir.join("features.parquet"), &columns, "run_id")?;
     Ok((conf, warnings))
 }

@@ -42,6 +42,17 @@ pub struct Column {
     pub values: Values,
 }
 
+impl Column {
+    /// A column named `source` (its CSV name) in `unit`.
+    pub fn new(source: &str, unit: &str, values: Values) -> Self {
+        Self {
+            source: source.into(),
+            unit: unit.into(),
+            values,
+        }
+    }
+}
+
 /// The Parquet column name for a CSV name: `.` becomes `__`, `/` `_over_`,
 /// `+` `_plus_`, `-` `_minus_`, any other character outside `[A-Za-z0-9_]`
 /// `_`, and a leading digit gets a `c` before it:

@@ -134,44 +134,50 @@ pub fn windows_of(
     } else {
         (n - len) / hop + 1
     };
-    // Truth: contact samples and impacts.
+    // Truth, in one pass over the file: contact samples (time, an edge
+    // off its seat, largest lift) and impacts (time, with rebound).
     let mut contacts: Vec<(f64, bool, f64)> = Vec::new();
-    rec.for_each_json("/truth/contacts", |_, v| {
-        let t = v["time"].as_f64().unwrap_or(f64::NAN);
-        let mut off = false;
-        let mut lift = f64::NEG_INFINITY;
-        for e in v["edges"].as_array().into_iter().flatten() {
-            off |= e["regime"].as_str().is_some_and(|r| r != "contact");
-            lift = lift.max(e["lift"].as_f64().unwrap_or(f64::NEG_INFINITY));
-        }
-        contacts.push((t, off, lift));
-        true
-    })
-    .map_err(|e| e.to_string())?;
     let mut impacts: Vec<(f64, bool)> = Vec::new();
-    rec.for_each_json("/truth/impacts", |_, v| {
+    rec.for_each_json_of(&["/truth/contacts", "/truth/impacts"], |topic, _, v| {
         let t = v["time"].as_f64().unwrap_or(f64::NAN);
-        impacts.push((t, v["restitution"].as_f64().unwrap_or(0.0) > 0.0));
+        if topic == 0 {
+            let mut off = false;
+            let mut lift = f64::NEG_INFINITY;
+            for e in v["edges"].as_array().into_iter().flatten() {
+                off |= e["regime"].as_str().is_some_and(|r| r != "contact");
+                lift = lift.max(e["lift"].as_f64().unwrap_or(f64::NEG_INFINITY));
+            }
+            contacts.push((t, off, lift));
+        } else {
+            impacts.push((t, v["restitution"].as_f64().unwrap_or(0.0) > 0.0));
+        }
         true
     })
     .map_err(|e| e.to_string())?;
+    contacts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    impacts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    // the entries of a time-sorted list with ts <= t < te
+    fn span<T>(v: &[T], t: impl Fn(&T) -> f64, ts: f64, te: f64) -> &[T] {
+        let a = v.partition_point(|x| t(x) < ts);
+        let b = v.partition_point(|x| t(x) < te);
+        &v[a..b.max(a)]
+    }
     let mut windows = Vec::with_capacity(count);
     let mut npy = npy_header(&[count, names.len(), len]);
     npy.reserve(count * names.len() * len * 4);
     for k in 0..count {
         let a = k * hop;
         let (ts, te) = (t0 + a as f64 * dt, t0 + (a + len) as f64 * dt);
-        let inside: Vec<&(f64, bool, f64)> =
-            contacts.iter().filter(|c| c.0 >= ts && c.0 < te).collect();
+        let inside = span(&contacts, |c| c.0, ts, te);
         let lifted = (!inside.is_empty())
             .then(|| inside.iter().filter(|c| c.1).count() as f64 / inside.len() as f64);
         let max_lift = inside
             .iter()
             .map(|c| c.2)
             .fold(None, |m: Option<f64>, x| Some(m.map_or(x, |m| m.max(x))));
-        let hits = impacts.iter().filter(|i| i.0 >= ts && i.0 < te);
-        let rebound = hits.clone().filter(|i| i.1).count() as u64;
-        let seating = hits.filter(|i| !i.1).count() as u64;
+        let hits = span(&impacts, |i| i.0, ts, te);
+        let rebound = hits.iter().filter(|i| i.1).count() as u64;
+        let seating = hits.len() as u64 - rebound;
         windows.push(WindowLabels {
             t_start_s: ts,
             t_end_s: te,
@@ -281,11 +287,7 @@ pub fn write_index(dir: &Path, rows: &[Row]) -> Result<(), String> {
             counts[1].push(Some(w.impacts_seating as i64));
         }
     }
-    let c = |source: &str, unit: &str, values: Values| Column {
-        source: source.into(),
-        unit: unit.into(),
-        values,
-    };
+    let c = Column::new;
     let [split, label, state, file] = cols;
     let [ts, te, lf, ml] = span;
     let [ir, is] = counts;
