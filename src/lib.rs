@@ -17,11 +17,13 @@ pub mod import;
 pub mod linalg;
 pub mod model;
 pub mod pipeline;
+pub mod progress;
 pub mod record;
 pub mod recording;
 pub mod report;
 pub mod solver;
 pub mod spectrum;
+pub mod summary;
 
 /// The crate version (`Cargo.toml`).
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");

@@ -72,8 +72,8 @@ pub struct PipelineOptions {
     pub truth_interval: Option<f64>,
     /// Recorder settings.
     pub recorder: RecorderOptions,
-    /// Print `progress: t = X s` to stderr every simulated second.
-    pub progress: bool,
+    /// Progress of the run on stderr (default off).
+    pub progress: crate::progress::ProgressMode,
     /// Also write `<waveform topic>/preview`: every channel decimated by
     /// [`PREVIEW_DECIMATION`] as one JSON number per message, for plotters
     /// such as Foxglove's Plot panel (default false).
@@ -90,7 +90,7 @@ impl Default for PipelineOptions {
             truth: true,
             truth_interval: None,
             recorder: RecorderOptions::new(),
-            progress: false,
+            progress: crate::progress::ProgressMode::Off,
             foxglove: false,
         }
     }
@@ -119,7 +119,7 @@ struct Recording<'a> {
     logged_impacts: usize,
     truth: bool,
     acquire: bool,
-    progress: bool,
+    progress: crate::progress::RunMeter,
     steps_per_second: u64,
 }
 
@@ -362,6 +362,9 @@ impl Recording<'_> {
 }
 
 impl RunObserver for Recording<'_> {
+    fn progress(&mut self, done: u64, _total: u64, run_in: bool) {
+        self.progress.update(done, run_in);
+    }
     fn dofs(&self) -> Option<Watch> {
         let mut w = if self.acquire {
             self.acq.state_dofs()
@@ -418,9 +421,6 @@ impl RunObserver for Recording<'_> {
         }
         self.steps += 1;
         if self.steps.is_multiple_of(self.steps_per_second) {
-            if self.progress {
-                eprintln!("progress: t = {t:.3} s");
-            }
             self.log_impacts(t, it)?;
         }
         if self.steps.is_multiple_of(256) {
@@ -844,7 +844,12 @@ pub fn simulate_to_mcap(
         logged_impacts: 0,
         truth: opts.truth,
         acquire: loaded.run.daq.enabled,
-        progress: opts.progress,
+        progress: crate::progress::RunMeter::new(
+            opts.progress,
+            loaded.run.solver.run_in,
+            loaded.run.solver.duration,
+            dt,
+        ),
         steps_per_second: ((1.0 / dt).round() as u64).max(1),
     };
     if opts.foxglove {

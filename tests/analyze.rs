@@ -23,15 +23,22 @@ fn tmp(name: &str) -> PathBuf {
 
 /// Runs `analyze FILE --json OUT`: (stdout, report).
 fn analyze(file: &Path) -> (String, Value) {
+    analyze_with(file, &[])
+}
+
+/// Runs `analyze FILE --json OUT EXTRA...`: (stdout, report).
+fn analyze_with(file: &Path, extra: &[&str]) -> (String, Value) {
     let out = tmp(&format!(
-        "{}.json",
-        file.file_stem().unwrap().to_string_lossy()
+        "{}{}.json",
+        file.file_stem().unwrap().to_string_lossy(),
+        extra.join("")
     ));
     let o = bin()
         .arg("analyze")
         .arg(file)
         .arg("--json")
         .arg(&out)
+        .args(extra)
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&o.stdout).to_string();
@@ -214,7 +221,7 @@ fn json_report_structure() {
 
 #[test]
 fn speeds_come_from_the_keyphasors_and_are_printed() {
-    let (out, r) = analyze(&sample("paper_case1_loose.mcap"));
+    let (out, r) = analyze_with(&sample("paper_case1_loose.mcap"), &["--verbose"]);
     assert!(out.contains("speeds used:"), "{out}");
     assert!(out.contains("source: keyphasor"), "{out}");
     assert_eq!(r["speeds"]["source"], "keyphasor");
@@ -447,5 +454,72 @@ fn report_does_not_depend_on_threads() {
     assert!(reports[0].len() > 1000);
     for (k, r) in reports.iter().enumerate().skip(1) {
         assert!(*r == reports[0], "report {k} differs from --threads 1");
+    }
+}
+
+/// Without `--verbose`, `analyze` prints one screen: the file, channel count
+/// and speeds with their source, one line per finding of the JSON report
+/// (location, shaft, fault, confidence) and under it up to three figures,
+/// then the verdict on looseness and where the detail is. `--verbose` gives
+/// the full text (spectra, orders, subharmonic tests, vectors).
+#[test]
+fn analyze_prints_a_one_screen_summary_unless_verbose() {
+    for (name, loose) in [
+        ("paper_case1_loose.mcap", true),
+        ("paper_case1_normal.mcap", false),
+    ] {
+        let (out, r) = analyze(&sample(name));
+        let lines: Vec<&str> = out.lines().collect();
+        assert!(lines.len() <= 24, "{} lines:\n{out}", lines.len());
+        // paths (the file, what was written) are as long as they are
+        let text = lines
+            .iter()
+            .filter(|l| !l.contains("/tmp/") && !l.contains("sample_logs/"));
+        assert!(text.clone().all(|l| l.chars().count() <= 100), "{out}");
+        assert!(lines[0].ends_with(name), "{out}");
+        assert!(lines[1].ends_with("(keyphasor)"), "{out}");
+        assert!(lines[1].contains("inner 4200 rpm, outer 5400 rpm"), "{out}");
+        let n = r["channels"].as_array().unwrap().len();
+        assert!(lines[1].contains(&format!("{n} channels")), "{out}");
+        let findings = r["diagnosis"].as_array().unwrap();
+        for f in findings {
+            let head = format!(
+                "{:<30} {:<6} {}",
+                f["location"].as_str().unwrap(),
+                f["shaft"].as_str().unwrap(),
+                f["fault"].as_str().unwrap()
+            );
+            let i = lines
+                .iter()
+                .position(|l| l.trim_start().starts_with(&head))
+                .unwrap_or_else(|| panic!("no line `{head}`:\n{out}"));
+            let conf = format!("confidence {:.2}", f["confidence"].as_f64().unwrap());
+            assert!(lines[i].ends_with(&conf), "{}", lines[i]);
+            // the figures: `name value >= threshold` (or `<` when failed)
+            let figs: Vec<&str> = lines[i + 1].trim().split("; ").collect();
+            assert!((1..=3).contains(&figs.len()), "{}", lines[i + 1]);
+            for g in figs {
+                assert!(
+                    [" >= ", " < ", " <= ", " > "].iter().any(|c| g.contains(c)),
+                    "{g}"
+                );
+            }
+        }
+        let verdict = lines
+            .iter()
+            .find(|l| l.starts_with("pedestal looseness: "))
+            .unwrap_or_else(|| panic!("no verdict:\n{out}"));
+        let declared = findings.iter().any(|f| f["fault"] == "pedestal_looseness");
+        assert_eq!(declared, loose, "{name}");
+        assert_eq!(
+            verdict.starts_with("pedestal looseness: yes, at node 13"),
+            loose,
+            "{out}"
+        );
+        assert!(out.contains("--verbose"), "{out}");
+        assert!(!out.contains("subharmonic tests"), "{out}");
+        let (full, _) = analyze_with(&sample(name), &["--verbose"]);
+        assert!(full.lines().count() > 3 * lines.len(), "{full}");
+        assert!(full.contains("subharmonic tests") && full.contains("orbit node 13"));
     }
 }

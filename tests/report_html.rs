@@ -72,9 +72,13 @@ fn analyze_writes_a_self_contained_page() {
 #[test]
 fn demo_records_analyses_and_renders_both_cases() {
     let dir = tmp_dir("demo");
+    let summary = dir.join("demo.json");
+    std::fs::create_dir_all(&dir).unwrap();
     let o = bin()
         .args(["demo", "--duration", "0.5", "--out-dir"])
         .arg(&dir)
+        .arg("--json")
+        .arg(&summary)
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&o.stdout);
@@ -95,6 +99,49 @@ fn demo_records_analyses_and_renders_both_cases() {
         );
     }
     assert!(stdout.contains("pedestal_looseness"), "{stdout}");
+    // one screen: per case its header, the summary of its analysis, its
+    // files; the verdicts are those of the JSON summary
+    let lines: Vec<&str> = stdout.lines().collect();
+    assert!(lines.len() <= 30, "{} lines:\n{stdout}", lines.len());
+    assert!(!stdout.contains("subharmonic tests"), "{stdout}");
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&summary).unwrap()).unwrap();
+    assert_eq!(v["command"], "demo");
+    let runs = v["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 2);
+    let verdicts: Vec<&str> = lines
+        .iter()
+        .filter(|l| l.starts_with("pedestal looseness: "))
+        .copied()
+        .collect();
+    assert_eq!(verdicts.len(), 2, "{stdout}");
+    for (run, (state, verdict)) in runs.iter().zip(["loose", "normal"].iter().zip(&verdicts)) {
+        assert_eq!(run["state"], *state);
+        let found = run["looseness_found"].as_bool().unwrap();
+        assert_eq!(
+            verdict.starts_with("pedestal looseness: yes"),
+            found,
+            "{verdict}"
+        );
+        assert!(
+            dir.join(format!("case1_{state}.mcap"))
+                .ends_with(run["mcap"].as_str().unwrap())
+        );
+        for f in run["findings"].as_array().unwrap() {
+            let loc = f["location"].as_str().unwrap();
+            assert!(
+                lines.iter().any(|l| l.trim_start().starts_with(loc)),
+                "{loc}"
+            );
+        }
+    }
+    assert!(
+        runs[0]["looseness_found"].as_bool().unwrap(),
+        "the loose case"
+    );
+    assert!(
+        !runs[1]["looseness_found"].as_bool().unwrap(),
+        "the normal case"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 

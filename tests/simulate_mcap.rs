@@ -185,7 +185,7 @@ fn killed_recording_keeps_its_data() {
     let run = write_run(&dir, 60.0, "");
     let out = dir.join("killed.mcap");
     let mut child = bin()
-        .args(["simulate", "--progress", "--config"])
+        .args(["simulate", "--progress-every", "0.2", "--config"])
         .arg(&run)
         .arg("--out")
         .arg(&out)
@@ -193,7 +193,7 @@ fn killed_recording_keeps_its_data() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // read progress lines "t = X s" until the run is past 3 s of output
+    // read progress lines "t = X s of ..." until the run is past 3 s of output
     use std::io::BufRead;
     let stderr = child.stderr.take().unwrap();
     let mut reached = 0.0;
@@ -201,7 +201,7 @@ fn killed_recording_keeps_its_data() {
     for line in std::io::BufReader::new(stderr).lines() {
         let line = line.unwrap();
         if let Some(t) = line
-            .strip_prefix("progress: t = ")
+            .strip_prefix("progress: simulate t = ")
             .and_then(|r| r.split(' ').next())
         {
             reached = t.parse::<f64>().unwrap();

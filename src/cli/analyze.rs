@@ -17,13 +17,14 @@ pub struct Args {
     /// Only these channels (comma-separated names).
     #[arg(long, value_delimiter = ',')]
     channels: Vec<String>,
-    /// Shaft speeds when the log has no keyphasor events, e.g.
-    /// inner=4200rpm,outer=5400rpm (rpm by default; `hz` also accepted).
-    #[arg(long = "speed")]
+    /// Shaft speeds when the log has no keyphasor events, SHAFT=SPEED (rpm,
+    /// or `hz`) as a comma list or repeated: e.g. `--speed
+    /// inner=4200rpm,outer=5400rpm` or `--speed inner=70hz --speed outer=90hz`.
+    #[arg(long = "speed", value_name = "SHAFT=SPEED[,...]")]
     speeds: Vec<String>,
     /// Write the report as JSON (schemas/report.schema.json) to this file
-    /// (`-` for stdout, which then carries the JSON only).
-    #[arg(long)]
+    /// (`-` or no value: stdout, which then carries the JSON only).
+    #[arg(long, value_name = "OUT", num_args = 0..=1, default_missing_value = "-")]
     json: Option<PathBuf>,
     /// Also write a self-contained HTML report (plots and diagnosis) to this file.
     #[arg(long)]
@@ -167,10 +168,28 @@ pub fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         println!("{}", serde_json::to_string_pretty(&report)?);
         return Ok(());
     }
-    print!("{}", report.render_text());
+    let verbose = super::common::ui().verbose;
+    if verbose {
+        print!("{}", report.render_text());
+    } else {
+        print!("{}", report.render_summary());
+    }
     if let Some(p) = &args.json {
         std::fs::write(p, serde_json::to_string_pretty(&report)?)
             .map_err(|e| format!("{}: cannot write: {e}", p.display()))?;
+    }
+    let written: Vec<String> = [&args.html, &args.json, &args.foxglove_log]
+        .into_iter()
+        .flatten()
+        .map(|p| p.display().to_string())
+        .collect();
+    if !written.is_empty() {
+        println!("wrote {}", written.join(", "));
+    }
+    if !verbose {
+        println!(
+            "full detail (spectra, orders, orbits, vectors): --verbose, --html OUT.html or --json OUT.json"
+        );
     }
     Ok(())
 }

@@ -3,6 +3,25 @@
 use rotordaq::config::{DEFAULT_RUN, Kind, LoadedRun, Resolved};
 use std::path::{Path, PathBuf};
 
+/// The global `--quiet` and `--verbose` flags.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Ui {
+    pub quiet: bool,
+    pub verbose: bool,
+}
+
+static UI: std::sync::OnceLock<Ui> = std::sync::OnceLock::new();
+
+/// Sets the global flags (once, from `main`).
+pub fn set_ui(ui: Ui) {
+    let _ = UI.set(ui);
+}
+
+/// The global flags.
+pub fn ui() -> Ui {
+    UI.get().copied().unwrap_or_default()
+}
+
 /// Boxed error for the CLI.
 pub type CliResult = Result<(), Box<dyn std::error::Error>>;
 
@@ -28,35 +47,34 @@ pub fn resolve(arg: &Path, kind: Kind) -> Result<Resolved, Box<dyn std::error::E
 }
 
 fn note(r: &Resolved, arg: &Path) {
+    if ui().quiet {
+        return;
+    }
     if let Some(n) = r.note(arg) {
         eprintln!("{n}");
     }
 }
 
-/// Applies `SHAFT=RPM` overrides to the run's speeds.
+/// Applies `--speed` overrides (each a `SHAFT=RPM[,SHAFT=RPM...]` list,
+/// `rpm` or `hz`, as in `analyze`) to the run's speeds.
 pub fn apply_speeds(
     loaded: &mut LoadedRun,
     speeds: &[String],
 ) -> Result<(), Box<dyn std::error::Error>> {
-    for s in speeds {
-        let (name, rpm) = s
-            .split_once('=')
-            .ok_or_else(|| format!("--speed `{s}`: expected SHAFT=RPM, e.g. inner=4200"))?;
-        let rpm: f64 = rpm
-            .trim()
-            .trim_end_matches("rpm")
-            .parse()
-            .map_err(|_| format!("--speed `{s}`: `{rpm}` is not a number of rpm"))?;
-        if !loaded.rig.shafts.iter().any(|sh| sh.name == name) {
-            let names: Vec<_> = loaded.rig.shafts.iter().map(|s| s.name.as_str()).collect();
-            return Err(format!(
-                "--speed `{s}`: no shaft `{name}` (shafts: {})",
-                names.join(", ")
-            )
-            .into());
+    for text in speeds {
+        for s in rotordaq::report::parse_speed_list(text, true)? {
+            let name = s.shaft.as_str();
+            if !loaded.rig.shafts.iter().any(|sh| sh.name == name) {
+                let names: Vec<_> = loaded.rig.shafts.iter().map(|s| s.name.as_str()).collect();
+                return Err(format!(
+                    "--speed `{text}`: no shaft `{name}` (shafts: {})",
+                    names.join(", ")
+                )
+                .into());
+            }
+            loaded.run.speeds.insert(name.to_string(), s.rpm);
+            loaded.mark_override(&format!("speeds.{name}"), "--speed");
         }
-        loaded.run.speeds.insert(name.to_string(), rpm);
-        loaded.mark_override(&format!("speeds.{name}"), "--speed");
     }
     if !speeds.is_empty() {
         loaded.revalidate()?;
@@ -80,4 +98,21 @@ pub fn check_outputs(
         .filter_map(|(w, p)| p.map(|p| (*w, p)))
         .collect();
     rotordaq::fsutil::check_outputs(&iv, &ov)
+}
+
+/// The `--json [OUT]` option of every command: JSON to the file OUT, or to
+/// stdout for `-` or no value (stdout then carries the JSON only).
+pub fn emit_json(out: &Path, text: &str) -> Result<(), String> {
+    if json_to_stdout(out) {
+        println!("{text}");
+        Ok(())
+    } else {
+        std::fs::write(out, format!("{text}\n"))
+            .map_err(|e| format!("{}: cannot write: {e}", out.display()))
+    }
+}
+
+/// Whether `--json OUT` means stdout.
+pub fn json_to_stdout(out: &Path) -> bool {
+    out == Path::new("-")
 }

@@ -21,16 +21,17 @@ pub struct Args {
     /// command fails and lists the channels.
     #[arg(long = "pair")]
     pairs: Vec<String>,
-    /// Shaft speeds of log A when it has no keyphasor events, as
-    /// `analyze --speed` (e.g. inner=4200rpm,outer=5400rpm).
-    #[arg(long = "speed-a")]
+    /// Shaft speeds of log A when it has no keyphasor events, in the
+    /// `--speed` syntax of `analyze` (a comma list or repeated; e.g.
+    /// inner=4200rpm,outer=5400rpm).
+    #[arg(long = "speed-a", value_name = "SHAFT=SPEED[,...]")]
     speeds_a: Vec<String>,
     /// The same for log B.
-    #[arg(long = "speed-b")]
+    #[arg(long = "speed-b", value_name = "SHAFT=SPEED[,...]")]
     speeds_b: Vec<String>,
     /// Write the comparison as JSON (schemas/compare.schema.json) to this
-    /// file (`-` for stdout, which then carries the JSON only).
-    #[arg(long)]
+    /// file (`-` or no value: stdout, which then carries the JSON only).
+    #[arg(long, value_name = "OUT", num_args = 0..=1, default_missing_value = "-")]
     json: Option<PathBuf>,
     /// Also write a self-contained HTML page with the overlays.
     #[arg(long)]

@@ -3,8 +3,8 @@
 
 use super::common::CliResult;
 use rotordaq::config::Kind;
-use rotordaq::dataset::runner::{ProgressMode, fmt_secs, stderr_is_terminal};
 use rotordaq::dataset::{DatasetOptions, Shard, Sweep, merge, run_sweep};
+use rotordaq::progress::{ProgressMode, fmt_secs};
 use std::path::{Path, PathBuf};
 
 /// Arguments of `dataset`.
@@ -47,6 +47,11 @@ pub struct Args {
     /// Check the sweep and list the runs without simulating.
     #[arg(long)]
     dry_run: bool,
+    /// Also write the sweep's summary as JSON
+    /// (schemas/dataset.summary.schema.json) to OUT (`-` or no value:
+    /// stdout, which then carries the JSON only).
+    #[arg(long, value_name = "OUT", num_args = 0..=1, default_missing_value = "-")]
+    json: Option<PathBuf>,
 }
 
 #[derive(clap::Subcommand)]
@@ -145,17 +150,18 @@ pub fn run(args: Args) -> CliResult {
         features: args.features,
         retry_failed: args.retry_failed,
         windows,
-        progress: if stderr_is_terminal() {
-            ProgressMode::Bar
-        } else if args.progress_every > 0.0 {
-            ProgressMode::Lines(args.progress_every)
-        } else {
-            ProgressMode::Off
-        },
+        progress: ProgressMode::auto(args.progress_every, super::common::ui().quiet),
     };
     let s = run_sweep(&sweep, &out, &opts)?;
     for w in &s.warnings {
         eprintln!("warning: {w}");
+    }
+    if let Some(j) = &args.json {
+        let summary = rotordaq::summary::DatasetJson::new(&out, shard.map(|sh| sh.to_string()), &s);
+        super::common::emit_json(j, &serde_json::to_string_pretty(&summary)?)?;
+        if super::common::json_to_stdout(j) {
+            return Ok(());
+        }
     }
     let mut labels = std::collections::BTreeMap::new();
     for r in &s.rows {

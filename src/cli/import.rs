@@ -34,6 +34,11 @@ pub struct Args {
     /// Output MCAP log.
     #[arg(short, long)]
     out: PathBuf,
+    /// Also write the import's summary as JSON
+    /// (schemas/import.summary.schema.json) to OUT (`-` or no value:
+    /// stdout, which then carries the JSON only).
+    #[arg(long, value_name = "OUT", num_args = 0..=1, default_missing_value = "-")]
+    json: Option<PathBuf>,
 }
 
 /// Runs `import`.
@@ -43,7 +48,7 @@ pub fn run(args: Args) -> CliResult {
             ("the input", Some(&args.input)),
             ("--map", args.map.as_deref()),
         ],
-        &[("-o", Some(&args.out))],
+        &[("-o", Some(&args.out)), ("--json", args.json.as_deref())],
     )?;
     let mapping = args.map.as_deref().map(Mapping::from_file).transpose()?;
     let kind = args
@@ -64,6 +69,13 @@ pub fn run(args: Args) -> CliResult {
     let s = import_to_mcap(&args.input, mapping.as_ref(), &args.out, &opts)?;
     for w in &s.warnings {
         eprintln!("warning: {w}");
+    }
+    if let Some(j) = &args.json {
+        let summary = rotordaq::summary::ImportJson::new(&args.input, &args.out, &s);
+        super::common::emit_json(j, &serde_json::to_string_pretty(&summary)?)?;
+        if super::common::json_to_stdout(j) {
+            return Ok(());
+        }
     }
     println!(
         "rotordaq import: {} ({}, sha256 {})",

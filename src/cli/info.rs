@@ -8,9 +8,9 @@ use std::path::PathBuf;
 pub struct Args {
     /// The MCAP log.
     file: PathBuf,
-    /// Print JSON instead of text.
-    #[arg(long)]
-    json: bool,
+    /// JSON instead of text, to stdout or to the file OUT.
+    #[arg(long, value_name = "OUT", num_args = 0..=1, default_missing_value = "-")]
+    json: Option<PathBuf>,
 }
 
 /// Runs `info`. Returns whether warnings were raised (exit status 2).
@@ -19,7 +19,7 @@ pub fn run(args: Args) -> Result<bool, Box<dyn std::error::Error>> {
     for w in &rec.warnings {
         eprintln!("warning: {}: {w}", args.file.display());
     }
-    if args.json {
+    if let Some(json_out) = &args.json {
         let out = serde_json::json!({
             "file": args.file.display().to_string(),
             "bytes": rec.bytes,
@@ -31,7 +31,7 @@ pub fn run(args: Args) -> Result<bool, Box<dyn std::error::Error>> {
             "metadata": rec.metadata.iter().map(|(k, v)| (k.clone(), v.keys().cloned().collect::<Vec<_>>())).collect::<std::collections::BTreeMap<_, _>>(),
             "attachments": rec.attachments.iter().map(|(n, m, d)| serde_json::json!({"name": n, "media_type": m, "bytes": d.len()})).collect::<Vec<_>>(),
         });
-        println!("{}", serde_json::to_string_pretty(&out)?);
+        super::common::emit_json(json_out, &serde_json::to_string_pretty(&out)?)?;
         return Ok(!rec.warnings.is_empty());
     }
     print_text(&rec, &args);

@@ -14,7 +14,7 @@ mod modes;
 mod shell;
 mod simulate;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 use std::process::ExitCode;
 
 /// Virtual DAQ and analyzer for a dual-rotor rig with a loose bearing pedestal.
@@ -22,11 +22,21 @@ use std::process::ExitCode;
 #[command(
     name = "rotordaq",
     version = concat!(env!("CARGO_PKG_VERSION"), " (", env!("ROTORDAQ_GIT_COMMIT"), ")"),
+    propagate_version = true,
     about
 )]
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// No progress and no notes on stderr (errors and warnings still go
+    /// there); the summary on stdout stays.
+    #[arg(long, short, global = true, conflicts_with = "verbose")]
+    quiet: bool,
+    /// The full detail on stdout (`analyze`, `demo`: every spectrum, order,
+    /// orbit, subharmonic test and vector; the default is a one-screen
+    /// summary).
+    #[arg(long, short, global = true)]
+    verbose: bool,
 }
 
 #[derive(Subcommand)]
@@ -68,9 +78,33 @@ enum Command {
     Man(shell::ManArgs),
 }
 
+/// The argument definitions: `Cli`'s, with every value allowed to be a
+/// negative number (`--x -1` as well as `--x=-1`). `--help`, the
+/// completions and the man page all come from this.
+fn command() -> clap::Command {
+    fn negatives(cmd: clap::Command) -> clap::Command {
+        cmd.mut_args(|a| {
+            if a.get_action().takes_values() {
+                a.allow_negative_numbers(true)
+            } else {
+                a
+            }
+        })
+        .mut_subcommands(negatives)
+    }
+    negatives(Cli::command())
+}
+
 /// Entry point of the binary.
 pub fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::from_arg_matches(&command().get_matches()) {
+        Ok(c) => c,
+        Err(e) => e.exit(),
+    };
+    common::set_ui(common::Ui {
+        quiet: cli.quiet,
+        verbose: cli.verbose,
+    });
     let result = match cli.command {
         Command::Simulate(a) => simulate::run(a),
         Command::Modes(a) => modes::modes(a),

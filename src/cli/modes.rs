@@ -1,6 +1,6 @@
 //! `rotordaq modes`, `campbell` and `unbalance-response`.
 
-use super::common::{CliResult, apply_speeds, load};
+use super::common::{CliResult, apply_speeds, emit_json, load};
 use rotordaq::config::LoadedRun;
 use rotordaq::model::Model;
 use rotordaq::solver::modal::{CampbellSweep, Mode, complex_modes};
@@ -14,15 +14,16 @@ pub struct ModesArgs {
     /// (`rotordaq configs list`); default: the embedded paper case 1, loose.
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Shaft speed override, SHAFT=RPM (repeatable); e.g. --speed inner=0.
-    #[arg(long = "speed")]
+    /// Shaft speeds, SHAFT=SPEED (rpm, or `hz`), as a comma list or
+    /// repeated: e.g. `--speed inner=4200rpm,outer=90hz`, `--speed inner=0`.
+    #[arg(long = "speed", value_name = "SHAFT=SPEED[,...]")]
     speeds: Vec<String>,
     /// Number of modes to list.
     #[arg(long, default_value_t = 12)]
     count: usize,
-    /// Print JSON instead of a table.
-    #[arg(long)]
-    json: bool,
+    /// JSON instead of a table, to stdout or to the file OUT.
+    #[arg(long, value_name = "OUT", num_args = 0..=1, default_missing_value = "-")]
+    json: Option<PathBuf>,
 }
 
 /// Arguments of `campbell`.
@@ -35,6 +36,10 @@ pub struct CampbellArgs {
     /// Shaft whose speed is swept; the others keep their ratio to it.
     #[arg(long)]
     shaft: Option<String>,
+    /// Shaft speeds, SHAFT=SPEED (rpm, or `hz`), as a comma list or
+    /// repeated, as in `modes`: they set the ratios kept in the sweep.
+    #[arg(long = "speed", value_name = "SHAFT=SPEED[,...]")]
+    speeds: Vec<String>,
     /// Lowest speed of the swept shaft, rpm.
     #[arg(long, default_value_t = 0.0)]
     from: f64,
@@ -47,9 +52,9 @@ pub struct CampbellArgs {
     /// Number of mode branches.
     #[arg(long, default_value_t = 10)]
     count: usize,
-    /// JSON output.
-    #[arg(long, conflicts_with = "csv")]
-    json: bool,
+    /// JSON output, to stdout or to the file OUT.
+    #[arg(long, value_name = "OUT", num_args = 0..=1, default_missing_value = "-", conflicts_with = "csv")]
+    json: Option<PathBuf>,
     /// CSV output.
     #[arg(long)]
     csv: bool,
@@ -66,12 +71,13 @@ pub struct UnbalanceArgs {
     /// (`rotordaq configs list`); default: the embedded paper case 1, loose.
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Shaft speed override, SHAFT=RPM (repeatable).
-    #[arg(long = "speed")]
+    /// Shaft speeds, SHAFT=SPEED (rpm, or `hz`), as a comma list or
+    /// repeated, as in `modes`.
+    #[arg(long = "speed", value_name = "SHAFT=SPEED[,...]")]
     speeds: Vec<String>,
-    /// JSON output.
-    #[arg(long)]
-    json: bool,
+    /// JSON output, to stdout or to the file OUT.
+    #[arg(long, value_name = "OUT", num_args = 0..=1, default_missing_value = "-")]
+    json: Option<PathBuf>,
 }
 
 /// Modes of `loaded` linearized about static equilibrium at its speeds.
@@ -100,7 +106,7 @@ pub fn modes(args: ModesArgs) -> CliResult {
     let model = Model::build(&loaded.rig, loaded.run.fault.as_ref())?;
     let mut modes = modes_of(&loaded, &model)?;
     modes.truncate(args.count);
-    if args.json {
+    if let Some(json_out) = &args.json {
         let out = serde_json::json!({
             "config": loaded.run_source.path.display().to_string(),
             "speeds_rpm": loaded.run.speeds,
@@ -113,7 +119,7 @@ pub fn modes(args: ModesArgs) -> CliResult {
                 "eigenvalue": [m.eigenvalue.0, m.eigenvalue.1],
             })).collect::<Vec<_>>(),
         });
-        println!("{}", serde_json::to_string_pretty(&out)?);
+        emit_json(json_out, &serde_json::to_string_pretty(&out)?)?;
         return Ok(());
     }
     println!(
@@ -139,7 +145,8 @@ pub fn modes(args: ModesArgs) -> CliResult {
 
 /// Runs `campbell`.
 pub fn campbell(args: CampbellArgs) -> CliResult {
-    let loaded = load(&args.config)?;
+    let mut loaded = load(&args.config)?;
+    apply_speeds(&mut loaded, &args.speeds)?;
     let model = Model::build(&loaded.rig, loaded.run.fault.as_ref())?;
     let reference = args
         .shaft
@@ -163,14 +170,14 @@ pub fn campbell(args: CampbellArgs) -> CliResult {
     let (ratios, points) = (&sweep.ratios, &sweep.points);
     // 1X of each shaft against the forward branches
     let criticals = sweep.criticals_1x();
-    if args.json {
+    if let Some(json_out) = &args.json {
         let out = serde_json::json!({
             "swept_shaft": reference,
             "speed_ratios": ratios.iter().map(|(k, r)| (k.clone(), *r)).collect::<std::collections::BTreeMap<_, _>>(),
             "points": points,
             "critical_speeds": criticals.iter().map(|(k, c)| (format!("1X {k}"), c)).collect::<std::collections::BTreeMap<_, _>>(),
         });
-        println!("{}", serde_json::to_string(&out)?);
+        emit_json(json_out, &serde_json::to_string(&out)?)?;
     } else {
         let nb = points.first().map(|p| p.modes.len()).unwrap_or(0);
         let mut head = format!("{reference}_rpm");
@@ -246,12 +253,12 @@ pub fn unbalance(args: UnbalanceArgs) -> CliResult {
             "nodes": nodes,
         }));
     }
-    if args.json {
+    if let Some(json_out) = &args.json {
         let out = serde_json::json!({
             "convention": "x(t) = A cos(w t + phase); zero-to-peak amplitude, m; phase relative to the unbalance at t = 0",
             "responses": shafts,
         });
-        println!("{}", serde_json::to_string_pretty(&out)?);
+        emit_json(json_out, &serde_json::to_string_pretty(&out)?)?;
         return Ok(());
     }
     for sh in &shafts {

@@ -2,7 +2,6 @@
 //! (clap_complete) and the man page (clap_mangen, roff) generated from the
 //! same argument definitions as `--help`, so they cannot drift from it.
 
-use clap::CommandFactory;
 use std::io::Write;
 
 /// Arguments of `rotordaq completions`.
@@ -24,14 +23,14 @@ pub struct ManArgs {
 /// Prints the completion script for `shell` to stdout, e.g.
 /// `rotordaq completions bash > ~/.local/share/bash-completion/completions/rotordaq`.
 pub fn completions(a: CompletionArgs) -> Result<(), Box<dyn std::error::Error>> {
-    let mut cmd = super::Cli::command();
+    let mut cmd = super::command();
     clap_complete::generate(a.shell, &mut cmd, "rotordaq", &mut std::io::stdout());
     Ok(())
 }
 
 /// Prints the man page (roff) to stdout, or writes every page into `--dir`.
 pub fn man(a: ManArgs) -> Result<(), Box<dyn std::error::Error>> {
-    let cmd = super::Cli::command();
+    let cmd = super::command();
     match a.dir {
         None => {
             let mut out = Vec::new();

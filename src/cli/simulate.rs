@@ -1,11 +1,13 @@
 //! `rotordaq simulate`: run a transient and write the ground truth.
 
-use super::common::{CliResult, check_outputs, load};
+use super::common::{CliResult, apply_speeds, check_outputs, emit_json, json_to_stdout, load};
 use rotordaq::config::{LoadedRun, Method};
 use rotordaq::fsutil::{OutputLock, io_error, remove_stale_partials, split_out};
 use rotordaq::model::Model;
 use rotordaq::pipeline::{PipelineOptions, simulate_to_mcap};
-use rotordaq::solver::transient::{RunSummary, Trace, run as transient_run};
+use rotordaq::progress::{ProgressMode, RunMeter};
+use rotordaq::solver::transient::{RunSummary, Trace, run_reporting as transient_run};
+use rotordaq::summary::SimulateSummary;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -47,9 +49,39 @@ pub struct Args {
     /// Foxglove's Plot panel draws (message path `.../preview.value`).
     #[arg(long)]
     foxglove: bool,
-    /// Report the simulated time on stderr every simulated second.
-    #[arg(long)]
+    /// Shaft speeds, SHAFT=SPEED (rpm, or `hz`), as a comma list or
+    /// repeated, as in `modes` and `analyze` (overrides `speeds`).
+    #[arg(long = "speed", value_name = "SHAFT=SPEED[,...]")]
+    speeds: Vec<String>,
+    /// When stderr is not a terminal (batch logs), print a progress line
+    /// (run-in or output time, %, elapsed, ETA) every SECS seconds; 0:
+    /// none. On a terminal a bar is drawn instead; `--quiet`: neither.
+    #[arg(long, value_name = "SECS", default_value_t = 10.0)]
+    progress_every: f64,
+    /// Also write the run's summary as JSON (schemas/simulate.summary.schema.json)
+    /// to OUT (`-` or no value: stdout, which then carries the JSON only).
+    #[arg(long, value_name = "OUT", num_args = 0..=1, default_missing_value = "-")]
+    json: Option<PathBuf>,
+    /// Same as `--progress-every 1` (kept for scripts).
+    #[arg(long, hide = true)]
     progress: bool,
+}
+
+impl Args {
+    fn progress_mode(&self) -> Result<ProgressMode, String> {
+        let every = if self.progress {
+            1.0
+        } else {
+            self.progress_every
+        };
+        if !(every >= 0.0 && every.is_finite()) {
+            return Err(format!(
+                "--progress-every {}: expected seconds >= 0 (0: no progress lines)",
+                self.progress_every
+            ));
+        }
+        Ok(ProgressMode::auto(every, super::common::ui().quiet))
+    }
 }
 
 fn parse_method(s: &str) -> Result<Method, String> {
@@ -86,13 +118,15 @@ pub fn run(args: Args) -> CliResult {
         loaded.run.solver.method = m;
         loaded.mark_override("solver.method", "--method");
     }
+    apply_speeds(&mut loaded, &args.speeds)?;
     loaded.revalidate()?;
+    let progress = args.progress_mode()?;
     check_outputs(
         &[
             ("--config", Some(&loaded.run_source.path)),
             ("its rig config", Some(&loaded.rig_source.path)),
         ],
-        &[("--out", Some(&args.out))],
+        &[("--out", Some(&args.out)), ("--json", args.json.as_deref())],
     )?;
     let is_csv = args
         .out
@@ -104,7 +138,7 @@ pub fn run(args: Args) -> CliResult {
     // OUT at the end.
     let _lock = OutputLock::take(&args.out)?;
     if !is_csv {
-        return run_mcap(&loaded, &args);
+        return run_mcap(&loaded, &args, progress);
     }
     let tmp = Partial::new(&args.out)?;
     let werr = |e: std::io::Error| {
@@ -120,42 +154,56 @@ pub fn run(args: Args) -> CliResult {
     let mut header_done = false;
     let mut row = String::new();
     let mut peaks: Vec<(f64, f64)> = Vec::new();
-    let (model, summary) = transient_run(&loaded, |t, it| {
-        let model = it.model();
-        if !header_done {
-            let names = Trace::channel_names(model, &nodes);
-            writeln!(w, "time,{}", names.join(",")).map_err(werr)?;
-            peaks = vec![(f64::INFINITY, f64::NEG_INFINITY); 2 * nodes.len()];
-            header_done = true;
-        }
-        row.clear();
-        row.push_str(&format!("{t:.7}"));
-        for (k, &n) in nodes.iter().enumerate() {
-            let d = model.node_dof(n).unwrap_or(0);
-            for j in 0..2 {
-                let x = it.u[d + j];
-                let p = &mut peaks[2 * k + j];
-                p.0 = p.0.min(x);
-                p.1 = p.1.max(x);
-                row.push_str(&format!(",{x:.9e}"));
+    let sv = &loaded.run.solver;
+    let mut meter = RunMeter::new(progress, sv.run_in, sv.duration, sv.dt);
+    let (model, summary) = transient_run(
+        &loaded,
+        |t, it| {
+            let model = it.model();
+            if !header_done {
+                let names = Trace::channel_names(model, &nodes);
+                writeln!(w, "time,{}", names.join(",")).map_err(werr)?;
+                peaks = vec![(f64::INFINITY, f64::NEG_INFINITY); 2 * nodes.len()];
+                header_done = true;
             }
-        }
-        for p in &model.pedestals {
-            let d = p.geometry.dof;
-            for x in &it.u[d..d + 3] {
-                row.push_str(&format!(",{x:.9e}"));
+            row.clear();
+            row.push_str(&format!("{t:.7}"));
+            for (k, &n) in nodes.iter().enumerate() {
+                let d = model.node_dof(n).unwrap_or(0);
+                for j in 0..2 {
+                    let x = it.u[d + j];
+                    let p = &mut peaks[2 * k + j];
+                    p.0 = p.0.min(x);
+                    p.1 = p.1.max(x);
+                    row.push_str(&format!(",{x:.9e}"));
+                }
             }
-        }
-        let lifts = it.lifts();
-        for (e, r) in it.regimes().iter().enumerate() {
-            row.push_str(&format!(",{:.9e},{}", lifts[e], r.code()));
-        }
-        writeln!(w, "{row}").map_err(werr)
-    })?;
+            for p in &model.pedestals {
+                let d = p.geometry.dof;
+                for x in &it.u[d..d + 3] {
+                    row.push_str(&format!(",{x:.9e}"));
+                }
+            }
+            let lifts = it.lifts();
+            for (e, r) in it.regimes().iter().enumerate() {
+                row.push_str(&format!(",{:.9e},{}", lifts[e], r.code()));
+            }
+            writeln!(w, "{row}").map_err(werr)
+        },
+        |done, _, run_in| meter.update(done, run_in),
+    )?;
+    drop(meter);
     w.flush().map_err(werr)?;
     drop(w);
     tmp.commit(&args.out)?;
 
+    if let Some(j) = &args.json {
+        let summary = SimulateSummary::new(&loaded, &model, &summary, &args.out, None);
+        emit_json(j, &serde_json::to_string_pretty(&summary)?)?;
+        if json_to_stdout(j) {
+            return Ok(());
+        }
+    }
     print_header(&loaded, &model);
     print_summary(&model, &summary);
     for (k, n) in nodes.iter().enumerate() {
@@ -268,16 +316,26 @@ impl Drop for Partial {
     }
 }
 
-fn run_mcap(loaded: &LoadedRun, args: &Args) -> CliResult {
+fn run_mcap(loaded: &LoadedRun, args: &Args, progress: ProgressMode) -> CliResult {
     let opts = PipelineOptions {
         truth: !args.no_truth,
         foxglove: args.foxglove,
-        progress: args.progress,
+        progress,
         ..PipelineOptions::default()
     };
     let model = Model::build(&loaded.rig, loaded.run.fault.as_ref())?;
-    print_header(loaded, &model);
+    let text = !args.json.as_deref().is_some_and(json_to_stdout);
+    if text {
+        print_header(loaded, &model);
+    }
     let out = simulate_to_mcap(loaded, &args.out, &opts)?;
+    if let Some(j) = &args.json {
+        let summary = SimulateSummary::new(loaded, &out.model, &out.run, &args.out, Some(&out));
+        emit_json(j, &serde_json::to_string_pretty(&summary)?)?;
+    }
+    if !text {
+        return Ok(());
+    }
     print_summary(&out.model, &out.run);
     let r = &out.record;
     println!(

@@ -23,11 +23,11 @@ use super::shard::Shard;
 use super::sweep::{PlannedRun, Sweep, value_text};
 use super::table::{self, Column};
 use crate::pipeline::{PipelineError, PipelineOptions, simulate_to_mcap};
+use crate::progress::{Meter, Unit};
 use crate::recording::Recording;
 use crate::report::{AnalyzeOptions, analyze};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashMap, HashSet};
-use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -52,19 +52,7 @@ pub struct DatasetOptions {
     pub windows: Option<super::windows::WindowSpec>,
 }
 
-/// How [`run_sweep`] reports its progress on stderr.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub enum ProgressMode {
-    /// Nothing until the summary.
-    #[default]
-    Off,
-    /// A bar redrawn in place (a terminal).
-    Bar,
-    /// A plain line every so many seconds, and at the start and the end:
-    /// logs of a batch system (Slurm, Kubernetes), where `\r` redraws
-    /// would pile up or never show.
-    Lines(f64),
-}
+pub use crate::progress::{ProgressMode, fmt_secs, stderr_is_terminal};
 
 impl Default for DatasetOptions {
     fn default() -> Self {
@@ -519,86 +507,13 @@ pub fn par_map<T: Sync, R: Send>(items: &[T], jobs: usize, f: impl Fn(&T) -> R +
         .collect()
 }
 
-struct Progress {
-    mode: ProgressMode,
-    start: Instant,
-    total: usize,
-    done: usize,
-    failed: usize,
-    last: Option<Instant>,
-}
-
-impl Progress {
-    fn draw(&mut self, force: bool) {
-        let every = match self.mode {
-            ProgressMode::Off => return,
-            ProgressMode::Bar => 0.2,
-            ProgressMode::Lines(s) => s,
-        };
-        let now = Instant::now();
-        if !force
-            && self
-                .last
-                .is_some_and(|l| now.duration_since(l).as_secs_f64() < every)
-        {
-            return;
-        }
-        self.last = Some(now);
-        let el = self.start.elapsed().as_secs_f64();
-        let frac = self.done as f64 / self.total.max(1) as f64;
-        let w = 30;
-        let fill = ((frac * w as f64) as usize).min(w);
-        let eta = if self.done > 0 {
-            fmt_secs(el / self.done as f64 * (self.total - self.done) as f64)
-        } else {
-            "--".into()
-        };
-        let failed = if self.failed > 0 {
-            format!(", {} failed", self.failed)
-        } else {
-            String::new()
-        };
-        if let ProgressMode::Lines(_) = self.mode {
-            let rate = if el > 0.0 {
-                format!("{:.2} runs/s", self.done as f64 / el)
-            } else {
-                "-- runs/s".into()
-            };
-            eprintln!(
-                "progress: {}/{} runs{failed}, {rate}, {} elapsed, ETA {eta}",
-                self.done,
-                self.total,
-                fmt_secs(el)
-            );
-            return;
-        }
-        eprint!(
-            "\r\x1b[2K[{}{}] {}/{} runs{failed}, {} elapsed, ETA {eta}",
-            "#".repeat(fill),
-            ".".repeat(w - fill),
-            self.done,
-            self.total,
-            fmt_secs(el)
-        );
-        let _ = std::io::stderr().flush();
-    }
-}
-
-/// `1h02m`, `3m05s`, `12s`.
-pub fn fmt_secs(s: f64) -> String {
-    let s = s.max(0.0).round() as u64;
-    if s >= 3600 {
-        format!("{}h{:02}m", s / 3600, (s % 3600) / 60)
-    } else if s >= 60 {
-        format!("{}m{:02}s", s / 60, s % 60)
+/// `2 failed`, or nothing.
+fn failed_note(failed: usize) -> String {
+    if failed > 0 {
+        format!("{failed} failed")
     } else {
-        format!("{s}s")
+        String::new()
     }
-}
-
-/// Whether stderr is a terminal (where the CLI draws progress).
-pub fn stderr_is_terminal() -> bool {
-    std::io::stderr().is_terminal()
 }
 
 fn io(p: &Path) -> impl Fn(std::io::Error) -> String + '_ {
@@ -749,14 +664,13 @@ pub fn run_sweep(
         .collect();
     let skipped = kept.len();
     let mut app = Appender::open(&mpath).map_err(io(&mpath))?;
-    let mut prog = Progress {
-        mode: opts.progress,
-        start: Instant::now(),
-        total: todo.len(),
-        done: 0,
-        failed: 0,
-        last: None,
-    };
+    let mut prog = Meter::new(
+        opts.progress,
+        "dataset",
+        Unit::Items("runs"),
+        todo.len() as u64,
+    );
+    let (mut done, mut failed) = (0usize, 0usize);
     let mut simulated = 0.0;
     let mut write_err = None;
     let (tx, rx) = std::sync::mpsc::channel::<(Row, Option<Pending>)>();
@@ -779,7 +693,7 @@ pub fn run_sweep(
             });
         }
         drop(tx);
-        prog.draw(true);
+        prog.line_now();
         for (mut row, pending) in rx {
             if let Some(p) = pending {
                 p.commit(&mut row);
@@ -791,28 +705,22 @@ pub fn run_sweep(
                 // Stop handing out work; runs in flight finish.
                 next.store(usize::MAX / 2, Ordering::Relaxed);
             }
-            prog.done += 1;
+            done += 1;
             if row.status != "ok" {
-                prog.failed += 1;
+                failed += 1;
             } else {
                 simulated += row.simulated_s;
             }
             kept.insert(row.run_id.clone(), row);
-            prog.draw(false);
+            prog.set(done as u64, &failed_note(failed));
         }
     });
-    match prog.mode {
-        ProgressMode::Off => {}
-        ProgressMode::Bar => {
-            prog.draw(true);
-            eprintln!();
-        }
-        ProgressMode::Lines(_) => prog.draw(true),
-    }
+    prog.line_now();
+    prog.finish();
     if let Some(e) = write_err {
         return Err(e);
     }
-    let ran = prog.done;
+    let ran = done;
     let rows: Vec<Row> = kept.into_values().collect();
     finish_dir(dir, &rows, &pf.axes)?;
     if let Some(spec) = opts.windows {

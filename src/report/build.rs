@@ -23,8 +23,16 @@ pub struct SpeedOverride {
     pub rpm: f64,
 }
 
-/// Parses `inner=4200rpm,outer=5400rpm` (units `rpm` (default) or `hz`).
+/// Parses `inner=4200rpm,outer=5400rpm` (units `rpm` (default) or `hz`):
+/// the `--speed` syntax of every command, given once as a comma list or
+/// repeated. Speeds must be positive (a log is analysed at running speed).
 pub fn parse_speeds(text: &str) -> Result<Vec<SpeedOverride>, String> {
+    parse_speed_list(text, false)
+}
+
+/// [`parse_speeds`], also taking `SHAFT=0` when `allow_zero` (the model
+/// commands: a shaft at rest).
+pub fn parse_speed_list(text: &str, allow_zero: bool) -> Result<Vec<SpeedOverride>, String> {
     let mut out = Vec::new();
     for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
         let (name, val) = part
@@ -41,8 +49,14 @@ pub fn parse_speeds(text: &str) -> Result<Vec<SpeedOverride>, String> {
         let x: f64 = num.trim().parse().map_err(|_| {
             format!("--speed `{part}`: `{val}` is not a speed (e.g. 4200rpm, 70hz)")
         })?;
-        if !(x > 0.0 && x.is_finite()) {
-            return Err(format!("--speed `{part}`: the speed must be positive"));
+        let ok = x.is_finite() && (x > 0.0 || (allow_zero && x == 0.0));
+        if !ok {
+            let what = if allow_zero {
+                "zero or positive"
+            } else {
+                "positive"
+            };
+            return Err(format!("--speed `{part}`: the speed must be {what}"));
         }
         out.push(SpeedOverride {
             shaft: name.trim().to_string(),

@@ -11,6 +11,7 @@ pub mod html;
 pub mod interactive;
 pub mod speeds;
 pub mod subharmonic;
+mod summary;
 pub mod trend;
 pub mod units;
 pub mod vectors;
@@ -21,7 +22,9 @@ use crate::diagnosis::Finding;
 use serde::Serialize;
 use std::fmt::Write;
 
-pub use build::{AnalyzeOptions, SpeedOverride, analyze, parse_slow_roll, parse_speeds};
+pub use build::{
+    AnalyzeOptions, SpeedOverride, analyze, parse_slow_roll, parse_speed_list, parse_speeds,
+};
 
 /// The whole analysis of one log.
 #[derive(Debug, Clone, Serialize)]

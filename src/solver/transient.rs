@@ -117,16 +117,29 @@ pub trait RunObserver {
     fn run_in_step(&mut self, _k: u64, _n: u64, _it: &Integrator) -> Result<(), String> {
         Ok(())
     }
+    /// Every [`PROGRESS_STEPS`] steps and at the end: `done` of `total`
+    /// steps (run-in included), `run_in` while in the run-in. Reads no state.
+    fn progress(&mut self, _done: u64, _total: u64, _run_in: bool) {}
 }
 
-struct SampleFn<F>(F);
+/// Steps between two [`RunObserver::progress`] calls.
+pub const PROGRESS_STEPS: u64 = 1024;
 
-impl<F: FnMut(f64, &Integrator) -> Result<(), String>> RunObserver for SampleFn<F> {
+struct SampleFn<F, P>(F, P);
+
+impl<F, P> RunObserver for SampleFn<F, P>
+where
+    F: FnMut(f64, &Integrator) -> Result<(), String>,
+    P: FnMut(u64, u64, bool),
+{
     fn sample(&mut self, t: f64, it: &Integrator) -> Result<(), String> {
         (self.0)(t, it)
     }
     fn observes_steps(&self) -> bool {
         false
+    }
+    fn progress(&mut self, done: u64, total: u64, run_in: bool) {
+        (self.1)(done, total, run_in)
     }
 }
 
@@ -136,8 +149,22 @@ pub fn run<F>(loaded: &LoadedRun, observe: F) -> Result<(Model, RunSummary), Run
 where
     F: FnMut(f64, &Integrator) -> Result<(), String>,
 {
+    run_reporting(loaded, observe, |_, _, _| {})
+}
+
+/// [`run`], also calling `progress(done, total, run_in)` as
+/// [`RunObserver::progress`].
+pub fn run_reporting<F, P>(
+    loaded: &LoadedRun,
+    observe: F,
+    progress: P,
+) -> Result<(Model, RunSummary), RunError>
+where
+    F: FnMut(f64, &Integrator) -> Result<(), String>,
+    P: FnMut(u64, u64, bool),
+{
     let model = Model::build(&loaded.rig, loaded.run.fault.as_ref())?;
-    let summary = run_model(loaded, &model, &mut SampleFn(observe))?;
+    let summary = run_model(loaded, &model, &mut SampleFn(observe, progress))?;
     Ok((model, summary))
 }
 
@@ -168,8 +195,12 @@ pub fn run_model(
     let steps_observed = obs.observes_steps();
     let start = Instant::now();
     let run_in_from = obs.run_in_from(run_in_steps);
+    let total_steps = run_in_steps + out_steps;
     for k in 1..=run_in_steps {
         it.step()?;
+        if k.is_multiple_of(PROGRESS_STEPS) {
+            obs.progress(k, total_steps, true);
+        }
         if run_in_from.is_some_and(|f| k >= f) && k < run_in_steps {
             if run_in_from == Some(k) {
                 it.expand_all();
@@ -202,7 +233,11 @@ pub fn run_model(
             it.expand();
             obs.sample(t, &it).map_err(RunError::Output)?;
         }
+        if (run_in_steps + k).is_multiple_of(PROGRESS_STEPS) {
+            obs.progress(run_in_steps + k, total_steps, false);
+        }
     }
+    obs.progress(total_steps, total_steps, false);
     Ok(RunSummary {
         steps: it.stats.steps,
         wall_time: start.elapsed().as_secs_f64(),
