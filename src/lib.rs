@@ -20,6 +20,7 @@ pub mod pipeline;
 pub mod record;
 pub mod recording;
 pub mod report;
+pub mod schemas;
 pub mod solver;
 pub mod spectrum;
 

@@ -84,7 +84,7 @@ impl Default for VectorOptions {
 }
 
 /// One filtered vector.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, schemars::JsonSchema)]
 pub struct VectorPoint {
     /// Middle of the block, s (the keyphasor clock).
     pub time: f64,
@@ -282,7 +282,7 @@ pub fn slow_roll_compensate(
 }
 
 /// A resonance seen in one channel's Bode plot.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, schemars::JsonSchema)]
 pub struct BodeCritical {
     /// Speed at the amplitude peak, rpm (parabola through the three points
     /// around the largest one).

@@ -193,8 +193,12 @@ fn quantity_name(q: i32) -> &'static str {
     }
 }
 
-/// One row of the peak table.
-#[derive(Debug, Clone, Serialize)]
+/// One row of the peak table: amplitudes 0-pk in the pair's unit (A's).
+/// The side without a reported peak is that log's spectrum read at the
+/// order-mapped frequency; `status` is `matched` when the line is present
+/// in both (a reported peak or a reading of at least `present_over_floor`
+/// times the noise floor).
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct LineRow {
     /// Order label (in A's speeds, else B's), or null.
     pub label: Option<String>,
@@ -217,22 +221,25 @@ pub struct LineRow {
     /// `matched`, `only_a`, `only_b`, or `shaft_not_in_b`/`shaft_not_in_a`
     /// (a line of a shaft the other log does not have: not read in the
     /// other log, not scored).
+    #[schemars(extend("enum" = ["matched", "only_a", "only_b", "shaft_not_in_b", "shaft_not_in_a"]))]
     pub status: String,
     /// max(amplitude_a, amplitude_b): the line's weight in the absolute score.
     pub weight: f64,
     /// Absolute: min/max of the two amplitudes (null when the units have
     /// no conversion, or for a shaft the other log lacks).
+    #[schemars(range(min = 0, max = 1))]
     pub score: Option<f64>,
     /// Pattern: amplitude over the same log's 1X1 amplitude (null when a
     /// 1X1 line is not above the noise floor).
     pub relative_a: Option<f64>,
     pub relative_b: Option<f64>,
     /// Pattern: min/max of the two relative amplitudes.
+    #[schemars(range(min = 0, max = 1))]
     pub pattern_score: Option<f64>,
 }
 
 /// One order of the order table.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct OrderRow {
     /// `1X1`, `2X1`, ..., `X2-X1`, `X1+X2`.
     pub label: String,
@@ -249,11 +256,13 @@ pub struct OrderRow {
     pub present_a: bool,
     pub present_b: bool,
     /// Absolute: min/max of the amplitudes (null without a unit conversion).
+    #[schemars(range(min = 0, max = 1))]
     pub score: Option<f64>,
     /// Pattern: the order over the same log's 1X1 (harmonic ratio nX/1X).
     pub relative_a: Option<f64>,
     pub relative_b: Option<f64>,
     /// Pattern: min/max of the two harmonic ratios.
+    #[schemars(range(min = 0, max = 1))]
     pub pattern_score: Option<f64>,
 }
 

@@ -55,9 +55,10 @@ pub fn parse_pair(text: &str) -> Result<(String, String), String> {
 }
 
 /// Speeds of one shaft label in both logs.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct SpeedRow {
     /// `X1` or `X2`.
+    #[schemars(extend("enum" = ["X1", "X2"]))]
     pub label: String,
     pub shaft_a: String,
     pub shaft_b: String,
@@ -71,12 +72,15 @@ pub struct SpeedRow {
 /// and the common band are in orders of X1, not in Hz.
 pub const ORDER_AXIS_ABOVE: f64 = 0.03;
 
-/// The axis spectra are compared and drawn on.
-#[derive(Debug, Clone, Serialize)]
+/// The axis the spectra are compared and drawn on: orders of each log's
+/// X1 when the X1 speeds differ by more than 3 %, else Hz.
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct Axis {
     /// `order` (orders of each log's X1) or `hz`.
+    #[schemars(extend("enum" = ["order", "hz"]))]
     pub kind: String,
     /// The reference shaft label (`X1`) and each log's shaft there.
+    #[schemars(extend("const" = "X1"))]
     pub reference: String,
     pub shaft_a: String,
     pub shaft_b: String,
@@ -89,7 +93,7 @@ pub struct Axis {
 }
 
 /// The frequency band both logs' spectra are compared over.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct Band {
     /// Upper limit, Hz (on the order axis: A's limit; B's is `fmax_b_hz`).
     pub fmax_hz: f64,
@@ -113,12 +117,13 @@ pub struct Band {
 }
 
 /// One channel pair.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct PairComparison {
     pub channel_a: String,
     pub channel_b: String,
     /// `--pair`, `location`, `location (different sensor kind)`, `name`,
     /// `role`.
+    #[schemars(extend("enum" = ["--pair", "location", "location (different sensor kind)", "name", "role"]))]
     pub paired_by: String,
     /// How the pair was made, in words (role pairs; else empty).
     pub pairing_note: String,
@@ -153,18 +158,24 @@ pub struct PairComparison {
 /// Scores of one pair (null: nothing to score). `lines`, `orders`,
 /// `waveform` are absolute; `lines_pattern`, `harmonics`, `waveform_shape`
 /// are pattern scores.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct PairScores {
+    #[schemars(range(min = 0, max = 1))]
     pub lines: Option<f64>,
+    #[schemars(range(min = 0, max = 1))]
     pub orders: Option<f64>,
+    #[schemars(range(min = 0, max = 1))]
     pub waveform: Option<f64>,
+    #[schemars(range(min = 0, max = 1))]
     pub lines_pattern: Option<f64>,
+    #[schemars(range(min = 0, max = 1))]
     pub harmonics: Option<f64>,
+    #[schemars(range(min = 0, max = 1))]
     pub waveform_shape: Option<f64>,
 }
 
 /// Two orbits whose probes are paired.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct OrbitComparison {
     pub location_a: String,
     pub location_b: String,
@@ -173,19 +184,27 @@ pub struct OrbitComparison {
     pub channels_b: [String; 2],
     pub features: Vec<FeatureRow>,
     /// Absolute (sizes) and pattern (shape, whirl) scores.
+    #[schemars(range(min = 0, max = 1))]
     pub score: Option<f64>,
+    #[schemars(range(min = 0, max = 1))]
     pub shape_score: Option<f64>,
 }
 
 /// One family's score and verdict.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct FamilyScore {
     /// `lines`, `orders`, `orbit`, `waveform` (absolute), `lines_pattern`,
     /// `harmonics`, `orbit_shape`, `waveform_shape` (pattern), `diagnosis`.
+    #[schemars(extend("enum" = [
+        "lines", "orders", "orbit", "waveform", "lines_pattern", "harmonics", "orbit_shape",
+        "waveform_shape", "diagnosis"
+    ]))]
     pub family: String,
     /// `absolute`, `pattern` or `verdict` (diagnosis).
+    #[schemars(extend("enum" = ["absolute", "pattern", "verdict"]))]
     pub basis: String,
     /// Null when the family has nothing to compare.
+    #[schemars(range(min = 0, max = 1))]
     pub score: Option<f64>,
     pub threshold: f64,
     /// score >= threshold (false when null).
@@ -193,13 +212,16 @@ pub struct FamilyScore {
 }
 
 /// The scores of the whole comparison.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct Scores {
     pub families: Vec<FamilyScore>,
     /// Mean of the family scores that are not null.
+    #[schemars(range(min = 0, max = 1))]
     pub overall: Option<f64>,
     /// Mean of the scored absolute families, and of the pattern families.
+    #[schemars(range(min = 0, max = 1))]
     pub absolute: Option<f64>,
+    #[schemars(range(min = 0, max = 1))]
     pub pattern: Option<f64>,
     /// Every scored family at or above its threshold (and at least one scored).
     pub basically_same: bool,
@@ -208,7 +230,7 @@ pub struct Scores {
 }
 
 /// Each log in brief.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct LogSummary {
     pub file: String,
     /// From the `run` metadata (null when not stated).
@@ -220,10 +242,20 @@ pub struct LogSummary {
     pub warnings: Vec<String>,
 }
 
-/// The comparison of log A with log B.
-#[derive(Debug, Clone, Serialize)]
+/// The comparison of log A with log B: the output of `rotordaq compare
+/// A.mcap B.mcap --json OUT` (compare_version 2). Amplitudes are 0-pk in
+/// the unit of log A's channel (B converted, see `conversion`; in B's own
+/// scale when the pair's `absolute` is false); ratios are B/A. Scores are
+/// in [0, 1], null when the family had nothing to compare; each family is
+/// labelled `absolute` (levels, needs a unit conversion), `pattern`
+/// (level-free: normalized to each log's 1X, or shape numbers) or
+/// `verdict` (diagnosis). Non-finite numbers are written as null. See
+/// docs/validation.md.
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
+#[schemars(title = "rotordaq.Comparison")]
 pub struct Comparison {
     /// Format version of this JSON.
+    #[schemars(extend("const" = 2))]
     pub compare_version: u32,
     pub a: LogSummary,
     pub b: LogSummary,

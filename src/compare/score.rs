@@ -107,16 +107,18 @@ pub fn mean(v: impl Iterator<Item = Option<f64>>) -> Option<f64> {
 }
 
 /// One compared feature.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct FeatureRow {
     pub name: String,
     /// `absolute` (a level, needs the unit conversion) or `pattern`
     /// (level-free shape number).
+    #[schemars(extend("enum" = ["absolute", "pattern"]))]
     pub basis: String,
     pub a: f64,
     /// In A's unit where the feature has one.
     pub b: f64,
     /// Null when not comparable (see `note`).
+    #[schemars(range(min = 0, max = 1))]
     pub score: Option<f64>,
     /// How the score is made.
     pub note: String,
@@ -309,7 +311,7 @@ pub fn rows_score(rows: &[FeatureRow], basis: &str) -> Option<f64> {
 }
 
 /// The faults found at one compared location and shaft.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct DiagnosisRow {
     pub location_a: String,
     pub location_b: String,
@@ -321,10 +323,12 @@ pub struct DiagnosisRow {
     /// log has no finding here, or its required evidence could not be
     /// evaluated, e.g. no 1X line above the noise floor: its `normal` is a
     /// default, not a result).
+    #[schemars(extend("enum" = ["assessed", "not_assessed"]))]
     pub status: String,
     /// Which log was not assessed, and why (empty when assessed).
     pub note: String,
     /// |A and B| / |A or B| of the fault sets; null when not assessed.
+    #[schemars(range(min = 0, max = 1))]
     pub score: Option<f64>,
 }
 

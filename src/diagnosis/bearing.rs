@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 
 /// Defect frequencies in orders of the shaft speed (outer race fixed,
 /// inner race turning with the shaft).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct DefectOrders {
     /// Ball pass frequency, outer race.
     pub bpfo: f64,
@@ -41,7 +41,7 @@ impl DefectOrders {
 }
 
 /// A bearing at a measuring plane, as the `rig` metadata carries it.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct BearingInfo {
     /// Measuring plane / pedestal name at its housing.
     pub plane: Option<String>,

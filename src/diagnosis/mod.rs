@@ -507,13 +507,15 @@ impl LocationInput {
 }
 
 /// One row of an evidence table.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct Evidence {
     pub signature: String,
     /// Channel the value comes from.
     pub channel: Option<String>,
+    /// The measured value; null: not applicable (left out of the score).
     pub measured: f64,
     /// `>=` or `<=`.
+    #[schemars(extend("enum" = [">=", "<="]))]
     pub comparison: String,
     pub threshold: f64,
     pub pass: bool,
@@ -523,20 +525,28 @@ pub struct Evidence {
 }
 
 /// A diagnosis at a location for a shaft.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct Finding {
     pub location: String,
     pub shaft: String,
     /// `normal`, `not_assessed`, `pedestal_looseness`, `unbalance`,
     /// `misalignment`, `rub`, `bearing_*`.
+    #[schemars(extend("enum" = [
+        "normal", "not_assessed", "pedestal_looseness", "unbalance", "misalignment", "rub",
+        "bearing_outer_race", "bearing_inner_race", "bearing_rolling_element", "bearing_cage",
+        "bearing_defect"
+    ]))]
     pub fault: String,
     /// `slight`, `moderate`, `severe` (looseness only).
+    #[schemars(extend("enum" = ["slight", "moderate", "severe", null]))]
     pub severity: Option<String>,
     /// Harmonic index behind the severity (looseness only).
     pub severity_index: Option<f64>,
     /// Weighted share of passed signatures of this rule.
+    #[schemars(range(min = 0, max = 1))]
     pub score: f64,
     /// 0..1.
+    #[schemars(range(min = 0, max = 1))]
     pub confidence: f64,
     pub evidence: Vec<Evidence>,
     /// Why a location is `not_assessed`, or other remarks.

@@ -23,11 +23,18 @@ use std::fmt::Write;
 
 pub use build::{AnalyzeOptions, SpeedOverride, analyze, parse_slow_roll, parse_speeds};
 
-/// The whole analysis of one log.
-#[derive(Debug, Clone, Serialize)]
+/// The whole analysis of one log: the report of `rotordaq analyze
+/// FILE.mcap --json OUT` (report_version 1). Amplitudes are 0-pk in the
+/// channel's unit; ratios are displacement-equivalent (acceleration order
+/// n divided by n^2). Non-finite numbers are written as null. See
+/// docs/diagnosis.md.
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
+#[schemars(title = "rotordaq.AnalyzeReport")]
 pub struct Report {
     /// Report format version.
+    #[schemars(extend("const" = 1))]
     pub report_version: u32,
+    /// The analysed log's path.
     pub file: String,
     /// The file had no footer (cut or unfinished): analysed as far as it goes.
     pub truncated: bool,
@@ -36,35 +43,49 @@ pub struct Report {
     pub channels: Vec<ChannelReport>,
     pub orbits: Vec<OrbitReport>,
     pub diagnosis: Vec<Finding>,
-    /// Comparison with a healthy recording (`--baseline`).
+    /// `--baseline FILE`: each channel's order lines against the same
+    /// channel of a healthy recording (each at its own speeds); null
+    /// without one.
     pub baseline: Option<BaselineReport>,
     /// Keyphasor-synchronous tests of period 2 and 3 per shaft and channel
-    /// (empty without keyphasor events).
+    /// (docs/analysis.md); empty without keyphasor events.
     pub subharmonic_tests: Vec<subharmonic::SubharmonicTestReport>,
-    /// Filtered 1X and 2X vectors (amplitude, phase lag) per shaft with
-    /// keyphasor events and channel, with the Bode critical speeds.
+    /// Filtered vectors (docs/analysis.md, 'Filtered vectors'): per shaft
+    /// with keyphasor events, channel and order (1X, 2X), the 0-pk
+    /// amplitude and phase lag (deg from the keyphasor event to the next
+    /// positive peak, in the order's cycle, [0, 360)) per block of
+    /// revolutions, their complex mean, and the critical speeds of the Bode
+    /// plot.
     pub vectors: Vec<vectors::VectorReport>,
     /// For a simulated run-up or coast-down: the critical speeds the log's
-    /// own rig predicts (Campbell diagram) beside the Bode plots'.
+    /// own rig (rig and run metadata) predicts, as `rotordaq campbell`
+    /// computes them, and each 1X Bode critical beside the nearest
+    /// prediction of its shaft (within 15 %); null otherwise.
     pub model_criticals: Option<vectors::ModelCriticals>,
-    /// Speed variation seen in the keyphasor events; `Some` when it is
-    /// large enough for the HTML report to draw a waterfall.
+    /// Speed variation seen in the keyphasor events when it is large
+    /// enough for the HTML report to draw a waterfall, else null.
     pub waterfall: Option<waterfall::SpeedVariation>,
-    /// Rolling-element bearing assessment per location.
+    /// Rolling-element bearing assessment per location (docs/diagnosis.md,
+    /// 'Bearing defects'): `assessed` where the log's rig metadata places a
+    /// `[[bearing]]` and an accelerometer measures, else `not_assessed`
+    /// with the reason.
     pub bearings: Vec<BearingReport>,
 }
 
 /// The bearing-defect rule at one location.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct BearingReport {
     pub location: String,
     /// `assessed` or `not_assessed`.
+    #[schemars(extend("enum" = ["assessed", "not_assessed"]))]
     pub status: String,
     /// Why not assessed.
     pub reason: Option<String>,
     pub shaft: Option<String>,
     pub shaft_hz: Option<f64>,
-    /// The bearing (orders, geometry).
+    /// The bearing: plane/node, geometry (null when given as orders) and
+    /// the defect orders bpfo, bpfi, bsf (ball spin), ftf of the shaft
+    /// speed.
     pub bearing: Option<crate::diagnosis::BearingInfo>,
     /// Per accelerometer channel: band, kurtosis, defect lines.
     pub channels: Vec<BearingChannelReport>,
@@ -73,7 +94,7 @@ pub struct BearingReport {
 }
 
 /// Envelope analysis of one channel at a bearing.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct BearingChannelReport {
     pub channel: String,
     pub band_hz: [f64; 2],
@@ -101,7 +122,7 @@ pub struct BearingChannelReport {
 }
 
 /// One envelope line.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct BearingLineReport {
     pub label: String,
     pub expected_hz: f64,
@@ -210,7 +231,7 @@ impl BearingReport {
 
 /// The order lines of each channel against a healthy baseline recording
 /// of the same machine (each log at its own shaft speeds).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct BaselineReport {
     pub file: String,
     /// The baseline's speeds.
@@ -226,7 +247,7 @@ pub struct BaselineReport {
 }
 
 /// One channel against its baseline.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct BaselineChannel {
     pub channel: String,
     pub unit: String,
@@ -234,7 +255,7 @@ pub struct BaselineChannel {
 }
 
 /// One order line: current and baseline amplitude (0-pk, channel unit).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct BaselineLine {
     pub label: String,
     pub current: f64,
@@ -244,9 +265,10 @@ pub struct BaselineLine {
 }
 
 /// The shaft speeds the analysis used.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct SpeedsUsed {
     /// `keyphasor`, `command_line`, `metadata` or `estimated`.
+    #[schemars(extend("enum" = ["keyphasor", "command_line", "metadata", "estimated"]))]
     pub source: String,
     /// Explanation (e.g. how an estimate was made).
     pub note: String,
@@ -277,7 +299,7 @@ impl SpeedsUsed {
 
 /// The data's 1X estimate and how far to trust it
 /// (see [`crate::analysis::speed::SpeedEstimate`]).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct SpeedEstimateReport {
     pub hz: f64,
     pub rpm: f64,
@@ -298,28 +320,33 @@ pub struct SpeedEstimateReport {
 }
 
 /// One shaft's speed.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct ShaftSpeed {
     pub name: String,
     /// `X1`, `X2`, or `-` beyond the second shaft.
+    #[schemars(extend("enum" = ["X1", "X2", "-"]))]
     pub label: String,
     pub rpm: f64,
     pub hz: f64,
 }
 
 /// Per-channel results.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct ChannelReport {
     pub name: String,
+    /// Sensor kind from the `daq` metadata (`proximity`, `velocity`,
+    /// `accelerometer`, ...), else guessed from the unit (`unknown` when
+    /// it cannot be).
     pub kind: String,
     pub unit: String,
+    /// `node N`, `pedestal NAME` or `channel NAME`.
     pub location: String,
     pub shaft: Option<String>,
     pub sample_rate_hz: f64,
     /// Samples in the record (all of them feed the spectrum and moments).
     pub samples: usize,
     /// The first samples, kept for orbits, the speed search and plots
-    /// (all of them unless the record is longer than
+    /// (all of them unless the record is longer than 2^20 samples,
     /// [`build::TIME_DOMAIN_SAMPLES`]).
     pub time_domain_samples: usize,
     pub spectrum: SpectrumInfo,
@@ -335,7 +362,7 @@ pub struct ChannelReport {
 }
 
 /// How the spectrum was made.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct SpectrumInfo {
     pub method: String,
     pub window: String,
@@ -354,7 +381,7 @@ pub struct SpectrumInfo {
 }
 
 /// A spectral peak.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct PeakReport {
     pub frequency_hz: f64,
     pub amplitude: f64,
@@ -367,9 +394,10 @@ pub struct PeakReport {
 }
 
 /// Amplitude at an order of a shaft (or a combination line).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct OrderReport {
-    /// `1X1`, `2X1`, `1/2X2`, `X2-X1`, ...
+    /// `1X1`..`10X1`, `1/2X1`, `1/3X1`, `3/2X1`, `5/2X1`, likewise X2,
+    /// `X2-X1`, `X1+X2`.
     pub label: String,
     /// Shaft, or null for combination lines.
     pub shaft: Option<String>,
@@ -378,14 +406,15 @@ pub struct OrderReport {
     /// Amplitude over the same channel's 1X of that shaft, both in the
     /// channel's own quantity (not displacement-equivalent).
     pub ratio_to_1x: Option<f64>,
-    /// Median of the spectrum around the line (`lines.local_floor_halfwidth_bins`).
+    /// Median of the spectrum within `lines.local_floor_halfwidth_bins` of
+    /// the line, its own +-2 bins left out.
     pub local_floor: f64,
     /// Amplitude over the local floor, dB.
     pub over_local_floor_db: f64,
 }
 
 /// Waveform features (see docs/analysis.md).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct WaveformReport {
     pub mean: f64,
     pub rms: f64,
@@ -404,7 +433,7 @@ pub struct WaveformReport {
 }
 
 /// An X-Y probe pair's orbit.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct OrbitReport {
     pub location: String,
     pub x_channel: String,
@@ -422,7 +451,7 @@ pub struct OrbitReport {
 }
 
 /// The orbit filtered at one shaft's 1X.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct FilteredOrbitReport {
     pub shaft: String,
     pub frequency_hz: f64,
@@ -431,6 +460,7 @@ pub struct FilteredOrbitReport {
     pub ratio: f64,
     pub inclination_deg: f64,
     /// `forward`, `backward`, `linear`.
+    #[schemars(extend("enum" = ["forward", "backward", "linear"]))]
     pub whirl: String,
 }
 

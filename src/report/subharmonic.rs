@@ -10,13 +10,15 @@ use crate::recording::Recording;
 use serde::Serialize;
 
 /// One test: a channel, a shaft, a period of 2 or 3 revolutions.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct SubharmonicTestReport {
     pub channel: String,
     pub shaft: String,
     /// `1/2X1`, `1/3X2`, ...
     pub order: String,
     pub frequency_hz: f64,
+    /// Revolutions per period: 2 or 3.
+    #[schemars(extend("enum" = [2, 3]))]
     pub period_revs: usize,
     /// Blocks of `period_revs` revolutions averaged.
     pub averages: usize,
@@ -35,6 +37,7 @@ pub struct SubharmonicTestReport {
     /// `ambiguous` (locked, but a combination tone lies within the record's
     /// resolution 1/T: the two shafts are phase-locked and the data cannot
     /// tell a subharmonic from the combination).
+    #[schemars(extend("enum" = ["period_2", "no_period_2", "period_3", "no_period_3", "ambiguous"]))]
     pub verdict: String,
     /// One sentence for people.
     pub text: String,

@@ -12,13 +12,14 @@ use crate::recording::Recording;
 use serde::Serialize;
 
 /// The vectors of one order of one shaft in one channel.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct VectorReport {
     pub channel: String,
     pub shaft: String,
     /// `1X1`, `2X1`, `1X2`, ... (order, then the shaft's label).
     pub order: String,
     /// Order number n.
+    #[schemars(range(min = 1))]
     pub n: u32,
     /// Unit of the amplitudes (the channel's).
     pub unit: String,
@@ -27,11 +28,15 @@ pub struct VectorReport {
     /// metadata), 0 when the log states none.
     pub delay_s: f64,
     /// Where the delay came from: `daq metadata` or `not stated`.
+    #[schemars(extend("enum" = ["daq metadata", "not stated"]))]
     pub delay_source: String,
     /// Complex mean over the blocks: 0-pk amplitude, phase lag (deg), and
     /// the RMS scatter of the blocks about it relative to the amplitude.
     pub amplitude: f64,
+    /// Phase lag of the complex mean, deg in `[0, 360)`.
     pub phase_deg: f64,
+    /// RMS distance of the blocks from their mean, relative to its
+    /// amplitude.
     pub scatter: f64,
     /// Speed range of the blocks, rpm.
     pub rpm_range: [f64; 2],
@@ -42,12 +47,12 @@ pub struct VectorReport {
     pub blocks: Vec<VectorPoint>,
     /// Resonances in the Bode plot (run-ups and coast-downs).
     pub criticals: Vec<BodeCritical>,
-    /// The slow-roll vector subtracted (`--slow-roll`), if any.
+    /// The slow-roll vector subtracted (`--slow-roll`), else null.
     pub slow_roll: Option<SlowRoll>,
 }
 
 /// A subtracted slow-roll vector.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct SlowRoll {
     /// Speed range averaged, rpm.
     pub rpm_range: [f64; 2],
@@ -193,7 +198,7 @@ pub fn is_transient(v: &VectorReport) -> bool {
 /// computes them: modes linearized about static equilibrium, each shaft's
 /// 1X line against the forward branches), and each Bode critical beside
 /// the nearest prediction for its shaft.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct ModelCriticals {
     /// What was swept: shaft and rpm range.
     pub swept_shaft: String,
@@ -205,7 +210,8 @@ pub struct ModelCriticals {
     pub comparisons: Vec<CriticalComparison>,
 }
 
-#[derive(Debug, Clone, Serialize)]
+/// A critical speed the rig model predicts.
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct PredictedCritical {
     pub shaft: String,
     pub rpm: f64,
@@ -214,7 +220,8 @@ pub struct PredictedCritical {
     pub mode: usize,
 }
 
-#[derive(Debug, Clone, Serialize)]
+/// A Bode critical speed beside the nearest prediction of its shaft.
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct CriticalComparison {
     pub channel: String,
     pub order: String,

@@ -21,7 +21,7 @@ pub const MAX_CHANNELS: usize = 4;
 const DB_RANGE: f64 = 60.0;
 
 /// The speed range of one shaft in its keyphasor events.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct ShaftRange {
     pub shaft: String,
     pub min_rpm: f64,
@@ -31,11 +31,12 @@ pub struct ShaftRange {
 }
 
 /// Why the report has a waterfall.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct SpeedVariation {
     /// Every shaft with keyphasor events.
     pub shafts: Vec<ShaftRange>,
-    /// The [`VARYING_SPEED`] threshold applied.
+    /// The relative speed range from which a waterfall is drawn
+    /// ([`VARYING_SPEED`]).
     pub threshold: f64,
 }
 
