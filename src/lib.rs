@@ -21,6 +21,7 @@ pub mod progress;
 pub mod record;
 pub mod recording;
 pub mod report;
+pub mod schemas;
 pub mod solver;
 pub mod spectrum;
 pub mod summary;
