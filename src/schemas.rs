@@ -24,6 +24,22 @@ const ENTRIES: &[(&str, Make)] = &[
         "compare.schema.json",
         generate::<crate::compare::Comparison>,
     ),
+    (
+        "simulate.summary.schema.json",
+        generate::<crate::summary::SimulateSummary>,
+    ),
+    (
+        "import.summary.schema.json",
+        generate::<crate::summary::ImportJson>,
+    ),
+    (
+        "dataset.summary.schema.json",
+        generate::<crate::summary::DatasetJson>,
+    ),
+    (
+        "demo.summary.schema.json",
+        generate::<crate::summary::DemoJson>,
+    ),
 ];
 
 /// Each generated schema: its file name in `schemas/` and its text (pretty

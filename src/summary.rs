@@ -1,6 +1,6 @@
 //! What `simulate`, `import`, `dataset` and `demo` print with `--json`:
 //! one JSON object per command (schemas in `schemas/*.summary.schema.json`,
-//! generated from these types). Wall times are measured, so unlike the
+//! generated from these types by [`crate::schemas`]). Wall times are measured, so unlike the
 //! recordings these objects differ between two identical runs.
 
 use crate::config::LoadedRun;
@@ -18,11 +18,14 @@ use std::path::Path;
 pub const SUMMARY_VERSION: u32 = 1;
 
 /// `rotordaq simulate --json`.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
+#[schemars(title = "rotordaq.SimulateSummary")]
 pub struct SimulateSummary {
     /// Always [`SUMMARY_VERSION`].
+    #[schemars(extend("const" = 1))]
     pub summary_version: u32,
     /// `simulate`.
+    #[schemars(extend("const" = "simulate"))]
     pub command: String,
     /// Version and commit of the binary.
     pub rotordaq: String,
@@ -67,7 +70,7 @@ pub struct SimulateSummary {
 }
 
 /// One pedestal edge of a run.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct EdgeSummary {
     pub pedestal: String,
     /// `A` or `B`.
@@ -78,7 +81,7 @@ pub struct EdgeSummary {
 }
 
 /// Counts of a written MCAP file.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct RecordFigures {
     pub waveform_blocks: u64,
     pub samples: u64,
@@ -151,11 +154,14 @@ impl SimulateSummary {
 }
 
 /// `rotordaq import --json`.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
+#[schemars(title = "rotordaq.ImportSummary")]
 pub struct ImportJson {
     /// Always [`SUMMARY_VERSION`].
+    #[schemars(extend("const" = 1))]
     pub summary_version: u32,
     /// `import`.
+    #[schemars(extend("const" = "import"))]
     pub command: String,
     pub rotordaq: String,
     /// The recording read.
@@ -175,7 +181,7 @@ pub struct ImportJson {
 }
 
 /// One imported channel.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct ImportedChannelJson {
     /// Name in the log.
     pub name: String,
@@ -222,11 +228,14 @@ impl ImportJson {
 }
 
 /// `rotordaq dataset --json`.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
+#[schemars(title = "rotordaq.DatasetSummary")]
 pub struct DatasetJson {
     /// Always [`SUMMARY_VERSION`].
+    #[schemars(extend("const" = 1))]
     pub summary_version: u32,
     /// `dataset`.
+    #[schemars(extend("const" = "dataset"))]
     pub command: String,
     pub rotordaq: String,
     /// The dataset directory.
@@ -263,14 +272,14 @@ pub struct DatasetJson {
 }
 
 /// A failed run of a sweep.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct FailedRun {
     pub run_id: String,
     pub error: String,
 }
 
 /// The analyzer's verdicts on the runs of one label.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct AnalyzerCounts {
     pub looseness_found: usize,
     pub looseness_not_found: usize,
@@ -333,11 +342,14 @@ impl DatasetJson {
 }
 
 /// `rotordaq demo --json`.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
+#[schemars(title = "rotordaq.DemoSummary")]
 pub struct DemoJson {
     /// Always [`SUMMARY_VERSION`].
+    #[schemars(extend("const" = 1))]
     pub summary_version: u32,
     /// `demo`.
+    #[schemars(extend("const" = "demo"))]
     pub command: String,
     pub rotordaq: String,
     /// The loose run, then the normal one.
@@ -345,7 +357,7 @@ pub struct DemoJson {
 }
 
 /// One run of the demo.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct DemoRun {
     /// `loose` or `normal`: the pedestal simulated.
     pub state: String,
@@ -358,7 +370,7 @@ pub struct DemoRun {
 
 /// A finding without its evidence (that is in the HTML and in
 /// `analyze --json`).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct FindingBrief {
     pub location: String,
     pub shaft: String,

@@ -264,3 +264,103 @@ fn real_outputs_validate_against_the_schemas() {
         assert!(out.contains(&format!("invalid at {at}:")), "{at}: {out}");
     }
 }
+
+/// The `--json` summaries of `simulate`, `import`, `dataset` and `demo`,
+/// from real runs, validate against their generated schemas, and carry the
+/// figures of what was written.
+#[test]
+fn command_summaries_validate_against_the_schemas() {
+    let Some(py) = interop_python("the jsonschema validation of the command summaries") else {
+        return;
+    };
+    let d = tmp("summaries");
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    let sim = d.join("sim.json");
+    let mcap = d.join("sim.mcap");
+    run(bin()
+        .args(["simulate", "--duration", "0.1", "-o"])
+        .arg(&mcap)
+        .arg("--json")
+        .arg(&sim));
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(&sim).unwrap()).unwrap();
+    assert_eq!(
+        v["record"]["bytes"],
+        std::fs::metadata(&mcap).unwrap().len()
+    );
+
+    let csv = d.join("tone.csv");
+    let mut text = String::from("t,acc\n");
+    for k in 0..2048 {
+        let t = k as f64 / 1024.0;
+        text += &format!("{t},{}\n", (2.0 * std::f64::consts::PI * 30.0 * t).sin());
+    }
+    std::fs::write(&csv, text).unwrap();
+    let imp = d.join("import.json");
+    run(bin()
+        .arg("import")
+        .arg(&csv)
+        .args(["--kind", "accelerometer", "-o"])
+        .arg(d.join("tone.mcap"))
+        .arg("--json")
+        .arg(&imp));
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(&imp).unwrap()).unwrap();
+    assert_eq!(v["channels"][0]["samples"], 2048);
+
+    let sweep = d.join("sweep.toml");
+    std::fs::write(
+        &sweep,
+        format!(
+            "[sweep]\nname = \"s\"\nbase = \"{}\"\nseed = 3\nsamples = 1\n\n[set]\n\
+             \"run.solver.duration\" = 0.1\n\"run.solver.run_in\" = 0.05\n\n[[axis]]\n\
+             name = \"state\"\nkey = \"run.fault.state\"\nvalues = [\"loose\", \"normal\"]\n",
+            repo().join("configs/paper_case1_loose.toml").display()
+        ),
+    )
+    .unwrap();
+    let ds = d.join("dataset.json");
+    run(bin()
+        .arg("dataset")
+        .arg(&sweep)
+        .arg("-o")
+        .arg(d.join("ds"))
+        .args(["--features", "--jobs", "1", "--json"])
+        .arg(&ds));
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(&ds).unwrap()).unwrap();
+    assert_eq!((v["total"].as_u64(), v["ran"].as_u64()), (Some(2), Some(2)));
+    assert!(v["analyzer"].is_object(), "--features fills `analyzer`");
+
+    let demo = d.join("demo.json");
+    run(bin()
+        .args(["demo", "--duration", "0.2", "--out-dir"])
+        .arg(d.join("demo"))
+        .arg("--json")
+        .arg(&demo));
+
+    let schemas = repo().join("schemas");
+    let mut cmd = Command::new(&py);
+    cmd.arg(repo().join("tests/interop/validate_json.py"));
+    for (i, (schema, doc)) in [
+        ("simulate", &sim),
+        ("import", &imp),
+        ("dataset", &ds),
+        ("demo", &demo),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        if i > 0 {
+            cmd.arg("--");
+        }
+        cmd.arg(schemas.join(format!("{schema}.summary.schema.json")))
+            .arg(doc);
+    }
+    let o = cmd.output().unwrap_or_else(|e| panic!("{py}: {e}"));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{out}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert_eq!(out.matches(": valid").count(), 4, "{out}");
+}
