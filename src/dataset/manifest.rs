@@ -159,13 +159,23 @@ impl Appender {
     }
 }
 
-/// Quotes a CSV field when it holds `,`, `"` or a line break (RFC 4180).
-pub fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n', '\r']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
+/// Records as CSV text through the `csv` crate: a field is quoted (RFC
+/// 4180) when it holds `,`, `"` or a line break; lines end with `\n`.
+pub fn csv_text<R, F>(records: impl IntoIterator<Item = R>) -> String
+where
+    R: IntoIterator<Item = F>,
+    F: AsRef<[u8]>,
+{
+    let mut w = csv::WriterBuilder::new()
+        .flexible(true)
+        .from_writer(Vec::new());
+    for r in records {
+        // Writing to memory cannot fail (and `flexible` allows any width).
+        w.write_record(r).expect("CSV to memory");
     }
+    let bytes = w.into_inner().expect("CSV to memory");
+    // Every field is UTF-8 text, and so is the quoting.
+    String::from_utf8(bytes).expect("UTF-8 fields")
 }
 
 /// A float for CSV: shortest round-trip text, `NaN` for NaN.
@@ -222,31 +232,28 @@ pub const CSV_TAIL: &[&str] = &[
 /// The manifest as CSV: [`CSV_HEAD`], `param.NAME` per axis (in `axes`
 /// order), [`CSV_TAIL`].
 pub fn to_csv(rows: &[Row], axes: &[String]) -> String {
-    let mut out = String::new();
     let mut head: Vec<String> = CSV_HEAD.iter().map(|s| s.to_string()).collect();
-    head.extend(axes.iter().map(|a| csv_field(&format!("param.{a}"))));
+    head.extend(axes.iter().map(|a| format!("param.{a}")));
     head.extend(CSV_TAIL.iter().map(|s| s.to_string()));
-    out.push_str(&head.join(","));
-    out.push('\n');
-    for r in rows {
+    let lines = rows.iter().map(|r| {
         let opt = |v: Option<String>| v.unwrap_or_default();
         let mut cells = vec![
-            csv_field(&r.run_id),
+            r.run_id.clone(),
             r.status.clone(),
             r.split.clone(),
             r.label.clone(),
             r.configured_state.clone(),
             r.loose_side.clone(),
-            csv_field(&r.pedestal),
+            r.pedestal.clone(),
             opt(r.lifted_off.map(|b| b.to_string())),
             opt(r.impacts.map(|b| b.to_string())),
             opt(r.max_lift_m.map(csv_f64)),
         ];
         for a in axes {
-            cells.push(csv_field(&json_cell(r.params.get(a))));
+            cells.push(json_cell(r.params.get(a)));
         }
         cells.extend([
-            csv_field(&r.path),
+            r.path.clone(),
             r.sha256.clone(),
             r.bytes.to_string(),
             r.seed.to_string(),
@@ -255,14 +262,13 @@ pub fn to_csv(rows: &[Row], axes: &[String]) -> String {
             csv_f64(r.simulated_s),
             r.steps.to_string(),
             r.config_sha256.clone(),
-            csv_field(&r.rotordaq),
-            csv_field(&r.error),
+            r.rotordaq.clone(),
+            r.error.clone(),
             r.failure.clone(),
         ]);
-        out.push_str(&cells.join(","));
-        out.push('\n');
-    }
-    out
+        cells
+    });
+    csv_text(std::iter::once(head).chain(lines))
 }
 
 /// The manifest as Parquet columns (`manifest.parquet`): the CSV's columns,

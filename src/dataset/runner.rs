@@ -18,7 +18,7 @@
 use super::card::{self, CardInfo};
 use super::features::{Features, features};
 use super::hash::{file_sha256, sha256_hex};
-use super::manifest::{self, Appender, Row, csv_f64, csv_field, sync_dir, write_atomic};
+use super::manifest::{self, Appender, Row, csv_f64, csv_text, sync_dir, write_atomic};
 use super::shard::Shard;
 use super::sweep::{PlannedRun, Sweep, value_text};
 use super::table::{self, Column};
@@ -896,30 +896,28 @@ pub fn write_features_csv(dir: &Path, rows: &[Row]) -> Result<(Confusion, Vec<St
         }
         table.push((r, map, f));
     }
-    let mut out = String::from("run_id,split,label,configured_state");
-    for c in &cols {
-        out.push(',');
-        out.push_str(&csv_field(c));
-    }
-    out.push_str(",analyzer_loose,analyzer_faults\n");
-    for (r, map, f) in &table {
-        out.push_str(&format!(
-            "{},{},{},{}",
-            csv_field(&r.run_id),
-            r.split,
-            r.label,
-            r.configured_state
-        ));
-        for c in &cols {
-            out.push(',');
-            out.push_str(&csv_f64(map.get(c).copied().flatten().unwrap_or(f64::NAN)));
-        }
-        out.push_str(&format!(
-            ",{},{}\n",
-            u8::from(f.loose_detected),
-            csv_field(&f.faults_text())
-        ));
-    }
+    let mut head: Vec<String> = ["run_id", "split", "label", "configured_state"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    head.extend(cols.iter().cloned());
+    head.extend(["analyzer_loose".into(), "analyzer_faults".into()]);
+    let lines = table.iter().map(|(r, map, f)| {
+        let mut cells = vec![
+            r.run_id.clone(),
+            r.split.clone(),
+            r.label.clone(),
+            r.configured_state.clone(),
+        ];
+        cells.extend(
+            cols.iter()
+                .map(|c| csv_f64(map.get(c).copied().flatten().unwrap_or(f64::NAN))),
+        );
+        cells.push(u8::from(f.loose_detected).to_string());
+        cells.push(f.faults_text());
+        cells
+    });
+    let out = csv_text(std::iter::once(head).chain(lines));
     let p = dir.join("features.csv");
     write_atomic(&p, out.as_bytes()).map_err(io(&p))?;
     // The same table as Parquet, units from the feature files.

@@ -1,36 +1,60 @@
 //! Delimited text: a header row of column names (`name`, `name (unit)` or
 //! `name [unit]`), then one row per sample instant.
 //!
-//! The delimiter (tab, `;`, `,`, `|`) and the decimal separator (`.` or
-//! `,`, as European loggers write with `;`) are detected from the header
-//! and the first data row unless given. A time column (named `time`, `t`,
-//! `timestamp`, `time (s)`, `time [ms]`, ...) gives the sample rate; it must
-//! be uniform. Rows are parsed in batches into per-channel queues, so
-//! channels read in step (as the import does) hold a bounded amount.
+//! Fields are split by the `csv` crate (RFC 4180: quoted fields with
+//! delimiters, doubled quotes and line breaks inside; LF or CRLF line
+//! ends); files whose columns are runs of blanks are split per line. What
+//! sits on top is ours: the delimiter (tab, `;`, `,`, `|`, blanks) and the
+//! decimal separator (`.` or `,`, as European loggers write with `;`) are
+//! detected from the header and the first data rows unless given; a time
+//! column (named `time`, `t`, `timestamp`, `time (s)`, `time [ms]`, ...)
+//! gives the sample rate and must be uniform; units come from the header
+//! cells. Rows are parsed in batches into per-channel queues, so channels
+//! read in step (as the import does) hold a bounded amount.
 
 use super::source::{ImportError, SampleSource, SourceChannel};
 use super::{OpenOptions, SAMPLE_FORMAT_PROPERTY};
 use std::collections::VecDeque;
 use std::fs::File;
-use std::io::{BufRead, BufReader};
+use std::io::{BufRead, BufReader, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
 /// Rows parsed per refill of the queues.
 const BATCH_ROWS: usize = 4096;
 /// Data rows looked at to detect the delimiter and decimal separator.
 const PEEK_ROWS: usize = 20;
+/// Bytes at the start of the file looked at for the header and those rows.
+const PEEK_BYTES: u64 = 1 << 20;
 /// Rows used to measure the sample rate from the time column.
 const RATE_ROWS: usize = 1024;
+
+/// Where the data rows come from.
+enum Rows {
+    /// One delimiter byte: the `csv` crate's reader.
+    Csv {
+        reader: csv::Reader<File>,
+        record: csv::ByteRecord,
+    },
+    /// Runs of blanks (spaces or tabs): one row per line.
+    Blanks {
+        reader: BufReader<File>,
+        buf: Vec<u8>,
+        /// Lines read so far.
+        lines: u64,
+    },
+}
 
 /// A CSV file open for reading.
 pub struct CsvSource {
     path: PathBuf,
-    reader: BufReader<File>,
+    rows_in: Rows,
     channels: Vec<SourceChannel>,
     /// Column of each channel.
     cols: Vec<usize>,
     ncols: usize,
     header_line: u64,
+    /// Lines before the first data line (the header's last line).
+    line_base: u64,
     delimiter: u8,
     decimal: u8,
     time_col: Option<usize>,
@@ -40,13 +64,14 @@ pub struct CsvSource {
     clock: Option<(f64, f64)>,
     /// Sample rate from the time column, Hz.
     rate: f64,
-    /// Time values of the first rows, until the rate is measured.
-    first_times: Vec<f64>,
+    /// Time values (and their lines) of the first rows, until the rate is
+    /// measured.
+    first_times: Vec<(f64, u64)>,
     rows: u64,
+    /// Line of the last row read.
     line: u64,
     queues: Vec<VecDeque<f64>>,
     done: bool,
-    buf: Vec<u8>,
     cell: Vec<u8>,
     values: Vec<f64>,
 }
@@ -71,10 +96,39 @@ fn split_unit(h: &str) -> (String, Option<String>) {
 /// First characters that a spreadsheet reads as a formula.
 const FORMULA_START: [char; 6] = ['=', '+', '-', '@', '\t', '\r'];
 
-/// A text cell for CSV: quoted per RFC 4180 when it holds the delimiter,
-/// `"`, a line break or leading/trailing blanks, and with a `'` put before
-/// a leading `=`, `+`, `-`, `@`, tab or CR so that a spreadsheet does not
-/// run it as a formula (OWASP). [`header_cells`] takes the `'` off again.
+/// One field as the `csv` crate writes it with delimiter `delim`: quoted
+/// (RFC 4180) when it holds the delimiter, `"` or a line break, or always
+/// when `always`.
+pub fn csv_quoted(s: &str, delim: u8, always: bool) -> String {
+    if s.is_empty() && !always {
+        return String::new(); // (a record of one empty field would be `""`)
+    }
+    let mut w = csv::WriterBuilder::new()
+        .delimiter(delim)
+        .quote_style(if always {
+            csv::QuoteStyle::Always
+        } else {
+            csv::QuoteStyle::Necessary
+        })
+        .from_writer(Vec::new());
+    // A record of one field (the quote closes with the record), its line
+    // end taken off. Writing to memory cannot fail.
+    let mut bytes = w
+        .write_record([s])
+        .ok()
+        .and_then(|()| w.into_inner().ok())
+        .unwrap_or_default();
+    if bytes.last() == Some(&b'\n') {
+        bytes.pop();
+    }
+    String::from_utf8(bytes).unwrap_or_default()
+}
+
+/// A text cell for CSV: quoted per RFC 4180 (by the `csv` crate) when it
+/// holds the delimiter, `"`, a line break or leading/trailing blanks, and
+/// with a `'` put before a leading `=`, `+`, `-`, `@`, tab or CR so that a
+/// spreadsheet does not run it as a formula (OWASP). The importer takes the
+/// `'` off again ([`header_cell`]).
 pub fn text_cell(s: &str, delim: char) -> String {
     let needs_mark = s.starts_with(FORMULA_START)
         || (s.starts_with('\'') && s[1..].starts_with(FORMULA_START.as_slice()))
@@ -84,98 +138,152 @@ pub fn text_cell(s: &str, delim: char) -> String {
     } else {
         s.to_string()
     };
-    if s.contains([delim, '"', '\n', '\r']) || s.trim() != s {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s
+    let mut d = [0u8; 4];
+    let d = delim.encode_utf8(&mut d).as_bytes();
+    if d.len() != 1 {
+        // Not a one-byte delimiter: RFC 4180 quoting of everything.
+        return format!("\"{}\"", s.replace('"', "\"\""));
+    }
+    csv_quoted(&s, d[0], s.trim() != s)
+}
+
+/// A header cell as read (unquoted by the `csv` crate) to a column name:
+/// blanks around it trimmed, a `"name"` written after blanks (`a, "b"`)
+/// unquoted, and the `'` that [`text_cell`] puts before a formula
+/// character taken off.
+fn header_cell(raw: &[u8]) -> String {
+    let c = String::from_utf8_lossy(raw);
+    let mut t = c.trim().to_string();
+    if c.starts_with([' ', '\t']) && t.len() >= 2 && t.starts_with('"') && t.ends_with('"') {
+        t = t[1..t.len() - 1].replace("\"\"", "\"");
+    }
+    match t.strip_prefix('\'') {
+        Some(r) if r.starts_with(FORMULA_START) || r.starts_with('\'') => r.to_string(),
+        _ => t,
     }
 }
 
-/// Whether `line` leaves a `"` open (the header then goes on in the next
-/// line: a quoted name with a line break).
-fn quote_open(line: &str) -> bool {
-    line.bytes().filter(|&b| b == b'"').count() % 2 == 1
+/// Whether a field is empty or blanks only.
+fn blank(f: &[u8]) -> bool {
+    f.iter().all(|b| matches!(b, b' ' | b'\t' | b'\r' | b'\n'))
 }
 
-/// The header's cells: RFC 4180 quoting (doubled `""`, delimiters and line
-/// breaks inside quotes), blanks around unquoted cells trimmed, and the `'`
-/// that [`text_cell`] puts before a formula character taken off.
-fn header_cells(line: &str, delim: u8) -> Vec<String> {
-    if delim == b' ' && !line.contains('"') {
-        return line.split_whitespace().map(str::to_string).collect();
+/// The fields of a record that count: with a tab delimiter trailing blank
+/// fields are dropped (loggers end lines with a tab); a record that is one
+/// blank field is a blank line (0).
+fn used_fields(rec: &csv::ByteRecord, delim: u8) -> usize {
+    let mut n = rec.len();
+    if delim == b'\t' {
+        while n > 0 && blank(&rec[n - 1]) {
+            n -= 1;
+        }
+    } else if n == 1 && blank(&rec[0]) {
+        n = 0;
     }
-    let delim = delim as char;
-    let mut out = Vec::new();
-    let mut cell = String::new();
-    let mut quoted = false;
-    let mut was_quoted = false;
-    let mut chars = line.chars().peekable();
-    let push = |cell: &mut String, was_quoted: bool, out: &mut Vec<String>| {
-        let c = if was_quoted {
-            std::mem::take(cell)
-        } else {
-            let t = cell.trim().to_string();
-            cell.clear();
-            t
-        };
-        let c = match c.strip_prefix('\'') {
-            Some(r) if r.starts_with(FORMULA_START) || r.starts_with('\'') => r.to_string(),
-            _ => c,
-        };
-        out.push(c);
-    };
-    while let Some(c) = chars.next() {
-        if quoted {
-            if c == '"' {
-                if chars.peek() == Some(&'"') {
-                    cell.push('"');
-                    chars.next();
-                } else {
-                    quoted = false;
-                }
-            } else {
-                cell.push(c);
-            }
-        } else if c == '"' && cell.trim().is_empty() {
-            cell.clear();
-            quoted = true;
-            was_quoted = true;
-        } else if c == delim {
-            push(&mut cell, was_quoted, &mut out);
-            was_quoted = false;
-            if delim == ' ' {
-                while chars.peek() == Some(&' ') {
-                    chars.next();
-                }
-            }
-        } else if !(was_quoted && c.is_whitespace()) {
-            cell.push(c);
+    n
+}
+
+/// A `csv` reader of the data after the header, with `delim`.
+fn csv_builder(delim: u8) -> csv::ReaderBuilder {
+    let mut b = csv::ReaderBuilder::new();
+    b.delimiter(delim)
+        .has_headers(false)
+        .flexible(true)
+        .buffer_capacity(1 << 16);
+    b
+}
+
+/// The header and first rows of the file's start as one delimiter splits
+/// them.
+struct Sample {
+    /// Header cells (column names, unquoted and trimmed).
+    header: Vec<String>,
+    /// Bytes of the header (to the start of the first data line), and its
+    /// lines.
+    header_bytes: u64,
+    header_lines: u64,
+    /// The first non-blank data rows: their fields.
+    rows: Vec<Vec<Vec<u8>>>,
+    /// Whether the file ends inside the header's quotes.
+    open_quote: bool,
+}
+
+/// Splits `body` (the file from the header on, cut at a line end) with
+/// delimiter `delim` (`b' '`: runs of blanks).
+fn sample(body: &[u8], delim: u8, complete: bool) -> Sample {
+    if delim == b' ' {
+        return sample_blanks(body);
+    }
+    let mut r = csv_builder(delim).from_reader(body);
+    let mut rec = csv::ByteRecord::new();
+    let mut header = Vec::new();
+    let ok = r.read_byte_record(&mut rec).unwrap_or(false);
+    if ok {
+        let n = used_fields(&rec, delim);
+        header = rec.iter().take(n).map(header_cell).collect();
+    }
+    let pos = r.position().clone();
+    let end_quote = ok && pos.byte() as usize >= body.len() && complete;
+    let open_quote = end_quote && body.iter().filter(|&&b| b == b'"').count() % 2 == 1;
+    let mut rows = Vec::new();
+    while rows.len() < PEEK_ROWS && r.read_byte_record(&mut rec).unwrap_or(false) {
+        let n = used_fields(&rec, delim);
+        if n > 0 {
+            rows.push(rec.iter().take(n).map(<[u8]>::to_vec).collect());
         }
     }
-    push(&mut cell, was_quoted, &mut out);
-    out
-}
-
-/// The header with its quoted parts blanked (for delimiter detection).
-fn unquoted_part(line: &str) -> String {
-    let mut q = false;
-    line.chars()
-        .filter(|&c| {
-            if c == '"' {
-                q = !q;
-            }
-            c != '"' && !q
-        })
-        .collect()
-}
-
-/// Splits a line into fields (no quoting inside fields).
-fn fields(line: &str, delim: u8) -> Vec<&str> {
-    if delim == b' ' {
-        line.split_whitespace().collect()
-    } else {
-        line.split(delim as char).collect()
+    Sample {
+        header,
+        header_bytes: pos.byte(),
+        header_lines: pos.line().saturating_sub(1),
+        rows,
+        open_quote,
     }
+}
+
+/// [`sample`] for columns separated by runs of blanks: the header is one
+/// line (its cells may be quoted), each row one line.
+fn sample_blanks(body: &[u8]) -> Sample {
+    let mut lines = body.split_inclusive(|&b| b == b'\n');
+    let first = lines.next().unwrap_or_default();
+    let header = blank_cells(first);
+    let rows = lines
+        .map(|l| {
+            l.split(|&b| matches!(b, b' ' | b'\t' | b'\r' | b'\n'))
+                .filter(|f| !f.is_empty())
+                .map(<[u8]>::to_vec)
+                .collect::<Vec<_>>()
+        })
+        .filter(|r| !r.is_empty())
+        .take(PEEK_ROWS)
+        .collect();
+    Sample {
+        header,
+        header_bytes: first.len() as u64,
+        header_lines: u64::from(first.ends_with(b"\n")),
+        rows,
+        open_quote: false,
+    }
+}
+
+/// The cells of a header line whose columns are runs of blanks; quoted
+/// names (with blanks inside) are unquoted by the `csv` crate.
+fn blank_cells(line: &[u8]) -> Vec<String> {
+    let text = String::from_utf8_lossy(line);
+    if !text.contains('"') {
+        return text.split_whitespace().map(str::to_string).collect();
+    }
+    let mut r = csv_builder(b' ').from_reader(text.trim().as_bytes());
+    let mut rec = csv::ByteRecord::new();
+    let mut out = Vec::new();
+    if r.read_byte_record(&mut rec).unwrap_or(false) {
+        out = rec
+            .iter()
+            .filter(|f| !f.is_empty())
+            .map(header_cell)
+            .collect();
+    }
+    out
 }
 
 fn is_time_name(name: &str) -> bool {
@@ -319,65 +427,62 @@ impl CsvSource {
             at: format!("line {line}"),
             message,
         };
-        let mut reader = BufReader::with_capacity(1 << 20, File::open(path).map_err(io)?);
-        let mut line = 0u64;
-        let mut buf = Vec::new();
+        let mut head = Vec::new();
+        File::open(path)
+            .map_err(io)?
+            .take(PEEK_BYTES)
+            .read_to_end(&mut head)
+            .map_err(io)?;
+        let complete = (head.len() as u64) < PEEK_BYTES;
         // Header: the first line that is neither blank nor a `#` comment.
-        let header = loop {
-            buf.clear();
-            if reader.read_until(b'\n', &mut buf).map_err(io)? == 0 {
+        let mut start = 0usize;
+        let mut line = 0u64;
+        loop {
+            if start >= head.len() {
                 return Err(fmt(
                     line.max(1),
                     "no header row (expected a row of column names)".into(),
                 ));
             }
+            if start == 0 && head.starts_with("\u{feff}".as_bytes()) {
+                start = 3;
+            }
+            let end = head[start..]
+                .iter()
+                .position(|&b| b == b'\n')
+                .map_or(head.len(), |p| start + p + 1);
+            let text = String::from_utf8_lossy(&head[start..end]);
+            let text = text.trim();
+            if !text.is_empty() && !text.starts_with('#') {
+                break;
+            }
             line += 1;
-            let text = String::from_utf8_lossy(&buf);
-            let text = text.trim_start_matches('\u{feff}').trim_end();
-            if !text.trim().is_empty() && !text.starts_with('#') {
-                let mut text = text.to_string();
-                // A quoted name with a line break goes on in the next line.
-                while quote_open(&text) {
-                    buf.clear();
-                    if reader.read_until(b'\n', &mut buf).map_err(io)? == 0 {
-                        return Err(fmt(line, "the header ends inside a quoted name".into()));
-                    }
-                    line += 1;
-                    let more = String::from_utf8_lossy(&buf);
-                    text.push('\n');
-                    text.push_str(more.trim_end_matches(['\n', '\r']));
-                }
-                break text;
-            }
-        };
-        let header_line = line;
-        // Peek at the first data rows (BufReader keeps them for the parser).
-        let peek: Vec<String> = {
-            let b = reader.fill_buf().map_err(io)?;
-            let text = String::from_utf8_lossy(b);
-            let mut rows: Vec<String> = text
-                .lines()
-                .map(|l| l.trim_end().to_string())
-                .filter(|l| !l.trim().is_empty())
-                .take(PEEK_ROWS + 1)
-                .collect();
-            if b.len() == reader.capacity() && rows.len() > PEEK_ROWS {
-                rows.pop(); // possibly cut at the buffer's end
-            }
-            rows.truncate(PEEK_ROWS);
-            rows
-        };
+            start = end;
+        }
+        let header_line = line + 1;
+        // The rows looked at: up to the last whole line in the buffer.
+        let mut body = &head[start..];
+        if !complete && let Some(p) = body.iter().rposition(|&b| b == b'\n') {
+            body = &body[..=p];
+        }
         let delimiter = match opts.delimiter {
             Some(d) => d,
-            None => detect_delimiter(&unquoted_part(&header), &peek),
+            None => detect_delimiter(body, complete),
         };
+        let s = sample(body, delimiter, complete);
+        if s.open_quote {
+            return Err(fmt(
+                header_line,
+                "the header ends inside a quoted name".into(),
+            ));
+        }
         let decimal = match opts.decimal {
             Some(d) => d,
             None => {
-                let cells: Vec<&str> = peek.iter().flat_map(|l| fields(l, delimiter)).collect();
+                let cells = || s.rows.iter().flatten();
                 if delimiter != b','
-                    && cells.iter().any(|c| c.contains(','))
-                    && !cells.iter().any(|c| c.contains('.'))
+                    && cells().any(|c| c.contains(&b','))
+                    && !cells().any(|c| c.contains(&b'.'))
                 {
                     b','
                 } else {
@@ -394,15 +499,23 @@ impl CsvSource {
                 ),
             ));
         }
-        let raw: Vec<String> = header_cells(&header, delimiter);
+        let raw: Vec<String> = s.header.clone();
         let names: Vec<(String, Option<String>)> = raw.iter().map(|h| split_unit(h)).collect();
         if names
             .iter()
             .any(|(n, _)| n.parse::<f64>().is_ok() || n.replace(',', ".").parse::<f64>().is_ok())
         {
+            let first = body
+                .split(|&b| b == b'\n')
+                .next()
+                .map(String::from_utf8_lossy)
+                .unwrap_or_default();
             return Err(fmt(
                 header_line,
-                format!("expected a header row of column names, found `{header}`"),
+                format!(
+                    "expected a header row of column names, found `{}`",
+                    first.trim()
+                ),
             ));
         }
         let ncols = names.len();
@@ -474,14 +587,32 @@ impl CsvSource {
                 ),
             ));
         }
+        // The data rows: from the end of the header on.
+        let mut file = File::open(path).map_err(io)?;
+        file.seek(SeekFrom::Start(start as u64 + s.header_bytes))
+            .map_err(io)?;
+        let rows_in = if delimiter == b' ' {
+            Rows::Blanks {
+                reader: BufReader::with_capacity(1 << 20, file),
+                buf: Vec::new(),
+                lines: 0,
+            }
+        } else {
+            Rows::Csv {
+                reader: csv_builder(delimiter).from_reader(file),
+                record: csv::ByteRecord::new(),
+            }
+        };
+        let line_base = line + s.header_lines;
         let n = channels.len();
         let mut s = CsvSource {
             path: path.to_path_buf(),
-            reader,
+            rows_in,
             channels,
             cols,
             ncols,
             header_line,
+            line_base,
             delimiter,
             decimal,
             time_col,
@@ -490,10 +621,9 @@ impl CsvSource {
             rate: 0.0,
             first_times: Vec::new(),
             rows: 0,
-            line,
+            line: line_base,
             queues: vec![VecDeque::new(); n],
             done: false,
-            buf,
             cell: Vec::new(),
             values: vec![0.0; ncols],
         };
@@ -527,7 +657,7 @@ impl CsvSource {
 
     /// Measures the sample interval from the first rows' times.
     fn measure_clock(&mut self) -> Result<(), ImportError> {
-        let t = &self.first_times;
+        let t: Vec<f64> = self.first_times.iter().map(|&(t, _)| t).collect();
         if t.len() < 2 {
             return Err(self.err(
                 self.line,
@@ -537,7 +667,7 @@ impl CsvSource {
         let dt = (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64;
         if !(dt > 0.0) || !dt.is_finite() {
             return Err(self.err(
-                self.header_line + 1,
+                self.first_times[0].1,
                 format!(
                     "the time column does not increase ({} s .. {} s over the first {} rows)",
                     t[0],
@@ -557,8 +687,8 @@ impl CsvSource {
             self.clock = Some((t[0], dt));
         }
         let first = std::mem::take(&mut self.first_times);
-        for (k, &tk) in first.iter().enumerate() {
-            self.check_time(k as u64, tk, self.header_line + 1 + k as u64)?;
+        for (k, &(tk, line)) in first.iter().enumerate() {
+            self.check_time(k as u64, tk, line)?;
         }
         Ok(())
     }
@@ -589,80 +719,85 @@ impl CsvSource {
         let batch = BATCH_ROWS
             .min(super::MAX_ROUND_SAMPLES / self.ncols.max(1))
             .max(1);
+        let io = |path: &Path, source| ImportError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
         while rows < batch {
-            self.buf.clear();
-            let n = self
-                .reader
-                .read_until(b'\n', &mut self.buf)
-                .map_err(|source| ImportError::Io {
-                    path: self.path.clone(),
-                    source,
-                })?;
-            if n == 0 {
+            // The next row's fields, parsed into `values`.
+            let parsed = match &mut self.rows_in {
+                Rows::Csv { reader, record } => {
+                    let more =
+                        reader
+                            .read_byte_record(record)
+                            .map_err(|e| match e.into_kind() {
+                                csv::ErrorKind::Io(source) => io(&self.path, source),
+                                k => ImportError::Format {
+                                    path: self.path.clone(),
+                                    at: format!("line {}", self.line + 1),
+                                    message: format!("{k:?}"),
+                                },
+                            })?;
+                    if !more {
+                        None
+                    } else {
+                        self.line = self.line_base + record.position().map_or(0, |p| p.line());
+                        let n = used_fields(record, self.delimiter);
+                        if n == 0 {
+                            continue; // blank line
+                        }
+                        Some(parse_row(
+                            record.iter().take(n),
+                            self.decimal,
+                            &mut self.values,
+                            &mut self.cell,
+                        ))
+                    }
+                }
+                Rows::Blanks { reader, buf, lines } => {
+                    buf.clear();
+                    let got = reader
+                        .read_until(b'\n', buf)
+                        .map_err(|source| io(&self.path, source))?;
+                    if got == 0 {
+                        None
+                    } else {
+                        *lines += 1;
+                        self.line = self.line_base + *lines;
+                        let fields = buf
+                            .split(|&b| matches!(b, b' ' | b'\t' | b'\r' | b'\n'))
+                            .filter(|f| !f.is_empty());
+                        let r = parse_row(fields, self.decimal, &mut self.values, &mut self.cell);
+                        if r == Ok(0) {
+                            continue; // blank line
+                        }
+                        Some(r)
+                    }
+                }
+            };
+            let Some(parsed) = parsed else {
                 self.done = true;
                 if self.clock.is_none() && self.time_col.is_some() {
                     self.measure_clock()?;
                 }
                 return Ok(());
-            }
-            self.line += 1;
+            };
             let line = self.line;
-            let mut end = self.buf.len();
-            while end > 0 && matches!(self.buf[end - 1], b'\n' | b'\r' | b' ' | b'\t') {
-                end -= 1;
-            }
-            if end == 0 {
-                continue; // blank line
-            }
-            // Split and parse the cells: the fast parser reads a number up
-            // to the delimiter; anything else goes through `parse_cell`.
-            let bytes = &self.buf[..end];
-            let delim = self.delimiter;
-            let whitespace = delim == b' ';
-            let len = bytes.len();
-            let mut k = 0;
-            let mut i = 0;
-            loop {
-                if whitespace {
-                    while i < len && (bytes[i] == b' ' || bytes[i] == b'\t') {
-                        i += 1;
-                    }
+            let k = match parsed {
+                Ok(k) => k,
+                Err((k, text)) => {
+                    let col = self.column_name(k);
+                    return Err(self.err(
+                        line,
+                        format!(
+                            "column {} ({col}): `{text}` is not a number (decimal separator \
+                             `{}`)",
+                            k + 1,
+                            self.decimal as char
+                        ),
+                    ));
                 }
-                let is_delim = |b: u8| b == delim || (whitespace && b == b'\t');
-                let (value, stop) = match parse_prefix(&bytes[i..], self.decimal) {
-                    Some((v, n)) if i + n == len || is_delim(bytes[i + n]) => (Some(v), i + n),
-                    _ => {
-                        let e = bytes[i..]
-                            .iter()
-                            .position(|&b| is_delim(b))
-                            .map_or(len, |p| i + p);
-                        (parse_cell(&bytes[i..e], self.decimal, &mut self.cell), e)
-                    }
-                };
-                if k < self.ncols {
-                    match value {
-                        Some(v) => self.values[k] = v,
-                        None => {
-                            let text = String::from_utf8_lossy(&bytes[i..stop]).trim().to_string();
-                            let col = self.column_name(k);
-                            return Err(self.err(
-                                line,
-                                format!(
-                                    "column {} ({col}): `{text}` is not a number (decimal \
-                                     separator `{}`)",
-                                    k + 1,
-                                    self.decimal as char
-                                ),
-                            ));
-                        }
-                    }
-                }
-                k += 1;
-                if stop >= len {
-                    break;
-                }
-                i = stop + 1;
-            }
+            };
             if k != self.ncols {
                 return Err(self.err(
                     line,
@@ -680,7 +815,7 @@ impl CsvSource {
             if let Some(tc) = self.time_col {
                 let t = self.values[tc] * self.time_factor;
                 if self.clock.is_none() {
-                    self.first_times.push(t);
+                    self.first_times.push((t, line));
                     if self.first_times.len() >= RATE_ROWS {
                         self.measure_clock()?;
                     }
@@ -709,17 +844,39 @@ impl CsvSource {
     }
 }
 
+/// Parses the fields of one row into `values` (those past its length are
+/// counted, not parsed): the number of fields, or the index and text of
+/// the first that is not a number.
+fn parse_row<'a>(
+    fields: impl Iterator<Item = &'a [u8]>,
+    decimal: u8,
+    values: &mut [f64],
+    scratch: &mut Vec<u8>,
+) -> Result<usize, (usize, String)> {
+    let mut k = 0;
+    for f in fields {
+        if let Some(slot) = values.get_mut(k) {
+            match parse_cell(f, decimal, scratch) {
+                Some(v) => *slot = v,
+                None => return Err((k, String::from_utf8_lossy(f).trim().to_string())),
+            }
+        }
+        k += 1;
+    }
+    Ok(k)
+}
+
 /// Picks the delimiter that splits the header and the first data rows into
 /// the same number (> 1) of fields, preferring tab, `;`, `,`, `|`, then
-/// runs of spaces; `,` if none does.
-fn detect_delimiter(header: &str, rows: &[String]) -> u8 {
-    let same = |d: u8| {
-        let a = fields(header, d).len();
-        a > 1 && rows.iter().all(|r| fields(r, d).len() == a)
-    };
+/// runs of blanks; `,` if none does.
+fn detect_delimiter(body: &[u8], complete: bool) -> u8 {
     [b'\t', b';', b',', b'|', b' ']
         .into_iter()
-        .find(|&d| same(d))
+        .find(|&d| {
+            let s = sample(body, d, complete);
+            let a = s.header.len();
+            a > 1 && s.rows.iter().all(|r| r.len() == a)
+        })
         .unwrap_or(b',')
 }
 
@@ -772,14 +929,20 @@ mod tests {
             "x;y",
         ];
         let line: Vec<String> = names.iter().map(|n| text_cell(n, ',')).collect();
-        let line = line.join(",");
+        let line = line.join(",") + "\r\n1,2,3,4,5,6,7,8,9,10,11,12,13\r\n";
         assert!(!line.contains(",=") && !line.starts_with('='), "{line}");
-        let back = header_cells(&line, b',');
+        let back = sample(line.as_bytes(), b',', true);
         assert_eq!(
-            back,
+            back.header,
             names.iter().map(|s| s.to_string()).collect::<Vec<_>>()
         );
-        assert_eq!(header_cells(" a ; \"b;c\" ;d", b';'), ["a", "b;c", "d"]);
+        assert_eq!(back.rows.len(), 1);
+        assert_eq!(back.rows[0].len(), names.len());
+        let back = sample(b" a ;\"b;c\"; \"d\" \n1;2;3\n", b';', true);
+        assert_eq!(back.header, ["a", "b;c", "d"]);
+        // A file that ends inside the header's quotes.
+        assert!(sample(b"t,\"a\n1,2\n", b',', true).open_quote);
+        assert!(!sample(b"t,\"a\nb\"\n1,2\n", b',', true).open_quote);
     }
 
     #[test]
@@ -790,14 +953,13 @@ mod tests {
         );
         assert_eq!(split_unit("a [m/s^2]"), ("a".into(), Some("m/s^2".into())));
         assert_eq!(split_unit("sensor_1"), ("sensor_1".into(), None));
-        let rows = |r: &[&str]| r.iter().map(|s| s.to_string()).collect::<Vec<_>>();
-        assert_eq!(
-            detect_delimiter("t;a;b", &rows(&["0;1;2", "0,1;2,5;3"])),
-            b';'
-        );
-        assert_eq!(detect_delimiter("t,a,b", &rows(&["0.1,2.5,3"])), b',');
-        assert_eq!(detect_delimiter("t\ta", &rows(&["0,1\t2"])), b'\t');
-        assert_eq!(detect_delimiter("t a", &rows(&["0.1   2"])), b' ');
+        assert_eq!(detect_delimiter(b"t;a;b\n0;1;2\n0,1;2,5;3\n", true), b';');
+        assert_eq!(detect_delimiter(b"t,a,b\n0.1,2.5,3\n", true), b',');
+        assert_eq!(detect_delimiter(b"t\ta\n0,1\t2\n", true), b'\t');
+        assert_eq!(detect_delimiter(b"t a\n0.1   2\n", true), b' ');
+        // Trailing tabs (as LabVIEW writes) do not add columns.
+        assert_eq!(detect_delimiter(b"t\ta\t\n0\t2\t\n", true), b'\t');
+        assert_eq!(sample(b"t\ta\t\n0\t2\t\n", b'\t', true).header, ["t", "a"]);
         let mut s = Vec::new();
         assert_eq!(parse_cell(b" 2,5 \r", b',', &mut s), Some(2.5));
         assert_eq!(parse_cell(b"-1.5e-3", b'.', &mut s), Some(-1.5e-3));

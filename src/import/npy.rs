@@ -1,133 +1,151 @@
 //! NumPy `.npy` (format versions 1, 2 and 3) and `.npz` (a zip of `.npy`
-//! members, stored or deflated, zip64 sizes included).
+//! members, stored or deflated, zip64 included).
 //!
-//! A `.npy` is the magic `\x93NUMPY`, a version, a header length and a
-//! Python-literal dict `{'descr': '<f8', 'fortran_order': False, 'shape':
-//! (25000, 4), }`, then the raw elements. Vectors are one channel; 2-D
-//! arrays one channel per column or row (see [`Layout`](super::Layout)). Each channel is
-//! read through its own stream (a seek into the file, or its own inflater).
+//! The `.npy` header (magic, version, the Python-literal dict `{'descr':
+//! '<f8', 'fortran_order': False, 'shape': (25000, 4), }`) is parsed by
+//! `npyz`; the `.npz` central directory and local headers (zip64 sizes and
+//! offsets included) by the `zip` crate. Vectors are one channel; 2-D arrays
+//! one channel per column or row (see [`Layout`](super::Layout)). Each
+//! channel is read through its own stream (a seek into the file, or its own
+//! inflater over the member's bytes), so memory stays bounded whatever the
+//! array size.
 
 use super::OpenOptions;
 use super::array::{ArrayInfo, ArraySource, Dtype, Opener};
 use super::source::{ImportError, SampleSource};
+use npyz::{DType, Endianness, Order, TypeChar, TypeStr};
 use std::fs::File;
 use std::io::{self, BufReader, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
+use zip::CompressionMethod;
 
-/// A parsed `.npy` header.
+/// What the importer needs from a `.npy` header.
 #[derive(Clone, Debug, PartialEq)]
-pub struct NpyHeader {
-    /// `descr`, e.g. `<f8`.
-    pub descr: String,
-    pub fortran_order: bool,
-    pub shape: Vec<u64>,
+struct NpyHeader {
+    /// `descr` as numpy writes it, e.g. `<f8` (for messages).
+    descr: String,
+    dtype: Dtype,
+    big_endian: bool,
+    fortran_order: bool,
+    shape: Vec<u64>,
     /// Bytes from the start of the `.npy` to the first element.
-    pub data_offset: u64,
+    data_offset: u64,
 }
 
-/// The `.npy` header at the start of `bytes` (at least the first 12 bytes
-/// plus the header length). `Err` says what is wrong.
-pub fn parse_npy_header(bytes: &[u8]) -> Result<NpyHeader, String> {
-    if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
-        return Err("not a .npy array (expected the magic bytes \\x93NUMPY)".into());
+/// Longest header text accepted: numpy writes well under 1 KB for any
+/// array; the cap keeps a damaged length field from allocating gigabytes.
+const MAX_HEADER_TEXT: u64 = 1 << 20;
+
+/// Counts the bytes read through it (the header's length in the stream).
+struct Counting<R> {
+    inner: R,
+    n: u64,
+}
+
+impl<R: Read> Read for Counting<R> {
+    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+        let k = self.inner.read(buf)?;
+        self.n += k as u64;
+        Ok(k)
     }
-    let major = bytes[6];
-    let (hlen, start) = match major {
-        1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10),
-        2 | 3 => {
-            if bytes.len() < 12 {
-                return Err("header cut short".into());
-            }
-            (
-                u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize,
-                12,
-            )
+}
+
+/// Parses the `.npy` header at the start of `r` through `npyz`. The outer
+/// `Err` is an I/O failure; the inner one says what is wrong with the
+/// header.
+fn read_header(r: &mut dyn Read) -> io::Result<Result<NpyHeader, String>> {
+    // The fixed prefix (magic, version, text length) is checked first so
+    // that a damaged length is refused before anything is allocated.
+    let mut pre = [0u8; 12];
+    let mut got = 0;
+    while got < pre.len() {
+        match r.read(&mut pre[got..])? {
+            0 => break,
+            k => got += k,
         }
-        v => return Err(format!("format version {v}, expected 1, 2 or 3")),
-    };
-    if bytes.len() < start + hlen {
-        return Err(format!(
-            "header of {hlen} bytes cut short: the file is truncated"
+    }
+    if got < 10 || &pre[..6] != b"\x93NUMPY" {
+        return Ok(Err(
+            "not a .npy array (expected the magic bytes \\x93NUMPY)".into(),
         ));
     }
-    let text = std::str::from_utf8(&bytes[start..start + hlen])
-        .map_err(|_| "header is not text".to_string())?;
-    let value = |key: &str| -> Result<&str, String> {
-        let k = format!("'{key}'");
-        let i = text
-            .find(&k)
-            .ok_or_else(|| format!("header has no {k}: `{}`", text.trim()))?;
-        let rest = text[i + k.len()..].trim_start();
-        rest.strip_prefix(':')
-            .map(str::trim_start)
-            .ok_or_else(|| format!("header: no `:` after {k}"))
+    let text_len = match pre[6] {
+        1 => u64::from(u16::from_le_bytes([pre[8], pre[9]])),
+        2 | 3 if got == 12 => u64::from(u32::from_le_bytes([pre[8], pre[9], pre[10], pre[11]])),
+        2 | 3 => return Ok(Err("header cut short: the file is truncated".into())),
+        v => return Ok(Err(format!("format version {v}, expected 1, 2 or 3"))),
     };
-    let d = value("descr")?;
-    let q = d.chars().next().unwrap_or(' ');
-    if q != '\'' && q != '"' {
-        return Err(format!(
-            "descr `{}` is not a simple type (structured arrays are not waveforms)",
-            d.split(',').next().unwrap_or(d)
-        ));
+    if text_len > MAX_HEADER_TEXT {
+        return Ok(Err(format!(
+            "header of {text_len} bytes, expected at most {MAX_HEADER_TEXT}: damaged"
+        )));
     }
-    let descr = d[1..]
-        .split(q)
-        .next()
-        .ok_or_else(|| "header: unterminated descr".to_string())?
-        .to_string();
-    let fo = value("fortran_order")?;
-    let fortran_order = if fo.starts_with("True") {
-        true
-    } else if fo.starts_with("False") {
-        false
-    } else {
-        return Err(format!("header: fortran_order `{fo}`"));
+    let mut c = Counting {
+        inner: (&pre[..got]).chain(r.take(text_len + 12 - got as u64)),
+        n: 0,
     };
-    let sh = value("shape")?;
-    let sh = sh
-        .strip_prefix('(')
-        .and_then(|s| s.split(')').next())
-        .ok_or_else(|| format!("header: shape `{sh}` is not a tuple"))?;
-    let shape = sh
-        .split(',')
-        .map(str::trim)
-        .filter(|s| !s.is_empty())
-        .map(|s| s.trim_end_matches('L').parse::<u64>())
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|_| format!("header: shape `({sh})` is not a tuple of integers"))?;
-    Ok(NpyHeader {
+    let h = match npyz::NpyHeader::from_reader(&mut c) {
+        Ok(h) => h,
+        Err(e) if e.kind() == io::ErrorKind::UnexpectedEof => {
+            return Ok(Err(format!(
+                "header of {text_len} bytes cut short: the file is truncated"
+            )));
+        }
+        Err(e) if e.kind() == io::ErrorKind::InvalidData => {
+            return Ok(Err(format!(
+                "damaged header ({e}); expected a dict of 'descr', 'fortran_order' and 'shape'"
+            )));
+        }
+        Err(e) => return Err(e),
+    };
+    let dtype = h.dtype();
+    let descr = match &dtype {
+        DType::Plain(t) => t.to_string(),
+        d => d.descr(),
+    };
+    let (dtype, big_endian) = match &dtype {
+        DType::Plain(t) => match dtype_of(t) {
+            Ok(v) => v,
+            Err(m) => return Ok(Err(m)),
+        },
+        _ => {
+            return Ok(Err(format!(
+                "descr `{}` is not a simple type (structured arrays are not waveforms)",
+                descr.chars().take(80).collect::<String>()
+            )));
+        }
+    };
+    Ok(Ok(NpyHeader {
         descr,
-        fortran_order,
-        shape,
-        data_offset: (start + hlen) as u64,
-    })
+        dtype,
+        big_endian,
+        fortran_order: h.order() == Order::Fortran,
+        shape: h.shape().to_vec(),
+        data_offset: c.n,
+    }))
 }
 
-/// `<f8` -> (f64, little-endian).
-fn dtype_of(descr: &str) -> Result<(Dtype, bool), String> {
-    let (order, code) = match descr.as_bytes().first() {
-        Some(b'<' | b'>' | b'|' | b'=') => (descr.as_bytes()[0], &descr[1..]),
-        _ => (b'=', descr),
-    };
-    let dt = match code {
-        "f8" => Dtype::F64,
-        "f4" => Dtype::F32,
-        "i1" | "b" => Dtype::I8,
-        "u1" | "B" => Dtype::U8,
-        "i2" => Dtype::I16,
-        "u2" => Dtype::U16,
-        "i4" => Dtype::I32,
-        "u4" => Dtype::U32,
-        "i8" => Dtype::I64,
-        "u8" => Dtype::U64,
+/// `<f8` -> (f64, little-endian): the real number types a waveform can be.
+fn dtype_of(t: &TypeStr) -> Result<(Dtype, bool), String> {
+    let dt = match (t.type_char(), t.size_field()) {
+        (TypeChar::Float, 8) => Dtype::F64,
+        (TypeChar::Float, 4) => Dtype::F32,
+        (TypeChar::Int, 1) => Dtype::I8,
+        (TypeChar::Uint, 1) => Dtype::U8,
+        (TypeChar::Int, 2) => Dtype::I16,
+        (TypeChar::Uint, 2) => Dtype::U16,
+        (TypeChar::Int, 4) => Dtype::I32,
+        (TypeChar::Uint, 4) => Dtype::U32,
+        (TypeChar::Int, 8) => Dtype::I64,
+        (TypeChar::Uint, 8) => Dtype::U64,
         _ => {
             return Err(format!(
-                "element type `{descr}`, expected a real number type (<f8, <f4, <i2, <i4, <i8, \
+                "element type `{t}`, expected a real number type (<f8, <f4, <i2, <i4, <i8, \
                  u1, ...)"
             ));
         }
     };
-    Ok((dt, order == b'>'))
+    Ok((dt, t.endianness() == Endianness::Big))
 }
 
 /// Array shape -> (rows, cols).
@@ -165,7 +183,7 @@ fn array_info(
     data_len: Option<u64>,
     open: Opener,
 ) -> Result<ArrayInfo, ImportError> {
-    let (dtype, big_endian) = dtype_of(&h.descr).map_err(|m| format_err(path, at, m))?;
+    let (dtype, big_endian) = (h.dtype, h.big_endian);
     let (rows, cols) = rows_cols(&h.shape).map_err(|m| format_err(path, at, m))?;
     let need = rows
         .checked_mul(cols)
@@ -196,35 +214,12 @@ fn array_info(
     })
 }
 
-/// Reads the first `max` bytes (or fewer, to the end) of `r`.
-fn read_prefix(r: &mut dyn Read, max: usize) -> io::Result<Vec<u8>> {
-    let mut v = Vec::new();
-    r.take(max as u64).read_to_end(&mut v)?;
-    Ok(v)
-}
-
-/// Header bytes read to parse a `.npy` header (numpy pads it to 64 bytes;
-/// large headers of v2/v3 are re-read in full).
-const HEADER_PREFIX: usize = 4096;
-
-fn header_from(
-    mut r: impl FnMut(usize) -> io::Result<Vec<u8>>,
-) -> io::Result<Result<NpyHeader, String>> {
-    let b = r(HEADER_PREFIX)?;
-    let h = parse_npy_header(&b);
-    if h.is_err() && b.len() >= 12 && b.len() == HEADER_PREFIX && b[6] >= 2 {
-        let hlen = u32::from_le_bytes([b[8], b[9], b[10], b[11]]) as usize;
-        return Ok(parse_npy_header(&r(12 + hlen)?));
-    }
-    Ok(h)
-}
-
 /// Opens a `.npy` file: channel `stem` (or `stem[k]`).
 pub fn open_npy(path: &Path, opts: &OpenOptions) -> Result<impl SampleSource + use<>, ImportError> {
     let io = io_err(path);
-    let len = std::fs::metadata(path).map_err(&io)?.len();
-    let p = path.to_path_buf();
-    let h = header_from(|n| read_prefix(&mut File::open(&p)?, n))
+    let mut f = BufReader::new(File::open(path).map_err(&io)?);
+    let len = f.get_ref().metadata().map_err(&io)?.len();
+    let h = read_header(&mut f)
         .map_err(&io)?
         .map_err(|m| format_err(path, "header", m))?;
     let stem = path
@@ -257,186 +252,124 @@ pub fn open_npy(path: &Path, opts: &OpenOptions) -> Result<impl SampleSource + u
     Ok(src)
 }
 
-/// A zip member.
-#[derive(Clone, Debug)]
-struct ZipEntry {
-    name: String,
-    method: u16,
-    compressed: u64,
-    uncompressed: u64,
-    local_offset: u64,
-}
-
-fn u16le(b: &[u8], o: usize) -> u16 {
-    u16::from_le_bytes([b[o], b[o + 1]])
-}
-fn u32le(b: &[u8], o: usize) -> u32 {
-    u32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]])
-}
-fn u64le(b: &[u8], o: usize) -> u64 {
-    u64::from_le_bytes(b[o..o + 8].try_into().unwrap_or([0; 8]))
-}
-
-/// Reads the central directory of a zip file.
-fn zip_entries(path: &Path, f: &mut File) -> Result<Vec<ZipEntry>, ImportError> {
-    let io = io_err(path);
-    let bad = |m: String| format_err(path, "zip directory", m);
-    let len = f.metadata().map_err(&io)?.len();
-    let tail_len = len.min(65_557 + 20);
-    f.seek(SeekFrom::Start(len - tail_len)).map_err(&io)?;
-    let mut tail = vec![0; tail_len as usize];
-    f.read_exact(&mut tail).map_err(&io)?;
-    let eocd = (0..tail.len().saturating_sub(21))
-        .rev()
-        .find(|&i| tail[i..i + 4] == [0x50, 0x4b, 0x05, 0x06])
-        .ok_or_else(|| {
-            bad("no end-of-central-directory record: not a zip (.npz) file, or truncated".into())
-        })?;
-    let mut count = u16le(&tail, eocd + 10) as u64;
-    let mut cd_size = u32le(&tail, eocd + 12) as u64;
-    let mut cd_off = u32le(&tail, eocd + 16) as u64;
-    // zip64 end of central directory locator just before
-    if eocd >= 20 && tail[eocd - 20..eocd - 16] == [0x50, 0x4b, 0x06, 0x07] {
-        let z64 = u64le(&tail, eocd - 20 + 8);
-        let mut rec = [0u8; 56];
-        f.seek(SeekFrom::Start(z64)).map_err(&io)?;
-        f.read_exact(&mut rec).map_err(&io)?;
-        if rec[..4] != [0x50, 0x4b, 0x06, 0x06] {
-            return Err(bad("bad zip64 end-of-central-directory record".into()));
+/// The zip crate's error on the archive's directory, in our words.
+fn zip_dir_err(path: &Path, e: zip::result::ZipError) -> ImportError {
+    use zip::result::ZipError;
+    match e {
+        ZipError::Io(source) => ImportError::Io {
+            path: path.to_path_buf(),
+            source,
+        },
+        ZipError::InvalidArchive(m)
+            if m.contains("end of central directory") || m.contains("EOCD") =>
+        {
+            format_err(
+                path,
+                "zip directory",
+                format!(
+                    "no end-of-central-directory record: not a zip (.npz) file, or truncated \
+                     ({m})"
+                ),
+            )
         }
-        count = u64le(&rec, 32);
-        cd_size = u64le(&rec, 40);
-        cd_off = u64le(&rec, 48);
+        e => format_err(
+            path,
+            "zip directory",
+            format!("damaged or unsupported zip (.npz) archive: {e}"),
+        ),
     }
-    if cd_off + cd_size > len || cd_size > 1 << 30 {
-        return Err(bad(format!(
-            "central directory at {cd_off} (+{cd_size} bytes) beyond the {len}-byte file: truncated"
-        )));
-    }
-    f.seek(SeekFrom::Start(cd_off)).map_err(&io)?;
-    let mut cd = vec![0; cd_size as usize];
-    f.read_exact(&mut cd).map_err(&io)?;
-    let mut out = Vec::new();
-    let mut p = 0usize;
-    for _ in 0..count {
-        if p + 46 > cd.len() || cd[p..p + 4] != [0x50, 0x4b, 0x01, 0x02] {
-            return Err(bad(format!("damaged central directory entry at {p}")));
-        }
-        let method = u16le(&cd, p + 10);
-        let mut compressed = u32le(&cd, p + 20) as u64;
-        let mut uncompressed = u32le(&cd, p + 24) as u64;
-        let nlen = u16le(&cd, p + 28) as usize;
-        let xlen = u16le(&cd, p + 30) as usize;
-        let clen = u16le(&cd, p + 32) as usize;
-        let mut local_offset = u32le(&cd, p + 42) as u64;
-        if p + 46 + nlen + xlen > cd.len() {
-            return Err(bad(format!("damaged central directory entry at {p}")));
-        }
-        let name = String::from_utf8_lossy(&cd[p + 46..p + 46 + nlen]).to_string();
-        // zip64 extra field: the 0xffffffff fields, in order
-        let mut x = p + 46 + nlen;
-        let xend = x + xlen;
-        while x + 4 <= xend {
-            let (id, sz) = (u16le(&cd, x), u16le(&cd, x + 2) as usize);
-            if id == 1 {
-                let mut q = x + 4;
-                for field in [&mut uncompressed, &mut compressed, &mut local_offset] {
-                    if *field == 0xffff_ffff && q + 8 <= (x + 4 + sz).min(cd.len()) {
-                        *field = u64le(&cd, q);
-                        q += 8;
-                    }
-                }
-            }
-            x += 4 + sz;
-        }
-        out.push(ZipEntry {
-            name,
-            method,
-            compressed,
-            uncompressed,
-            local_offset,
-        });
-        p += 46 + nlen + xlen + clen;
-    }
-    Ok(out)
 }
 
 /// Opens a `.npz` file: one channel per vector member (`DE.npy` -> `DE`),
 /// `name[k]` for 2-D members; members with fewer than 2 elements are
-/// skipped.
+/// skipped. The directory and each member's header are read through the
+/// `zip` crate; a channel's samples stream from the member's data (stored:
+/// a seek into the file; deflated: an inflater of its own), never the
+/// whole member in memory.
 pub fn open_npz(path: &Path, opts: &OpenOptions) -> Result<impl SampleSource + use<>, ImportError> {
     let io = io_err(path);
-    let mut f = File::open(path).map_err(&io)?;
+    let f = File::open(path).map_err(&io)?;
     let file_len = f.metadata().map_err(&io)?.len();
-    let entries = zip_entries(path, &mut f)?;
+    let mut zip = zip::ZipArchive::new(BufReader::new(f)).map_err(|e| zip_dir_err(path, e))?;
     let mut arrays = Vec::new();
-    for e in entries {
-        let Some(var) = e.name.strip_suffix(".npy") else {
+    for i in 0..zip.len() {
+        let entry = zip.by_index_data(i).map_err(|e| zip_dir_err(path, e))?;
+        let name = String::from_utf8_lossy(entry.name_raw()).to_string();
+        let Some(var) = name.strip_suffix(".npy").map(str::to_string) else {
             continue;
         };
         if let Some(v) = &opts.variables
-            && !v.iter().any(|x| x == var)
+            && !v.iter().any(|x| *x == var)
         {
             continue;
         }
-        let at = format!("member `{}`", e.name);
-        let mut lh = [0u8; 30];
-        f.seek(SeekFrom::Start(e.local_offset)).map_err(&io)?;
-        f.read_exact(&mut lh)
-            .map_err(|_| format_err(path, &at, "local header beyond the end: truncated".into()))?;
-        if lh[..4] != [0x50, 0x4b, 0x03, 0x04] {
-            return Err(format_err(path, &at, "damaged local header".into()));
-        }
-        let start = e.local_offset + 30 + u16le(&lh, 26) as u64 + u16le(&lh, 28) as u64;
-        if start + e.compressed > file_len {
+        let at = format!("member `{name}`");
+        let method = entry.compression();
+        let (comp, size, encrypted) = (entry.compressed_size(), entry.size(), entry.encrypted());
+        if encrypted {
             return Err(format_err(
                 path,
                 &at,
-                format!(
-                    "{} bytes of data at {start} beyond the {file_len}-byte file: truncated",
-                    e.compressed
-                ),
+                "encrypted, expected a plain member".into(),
             ));
         }
-        let method = e.method;
-        if method != 0 && method != 8 {
+        if method != CompressionMethod::Stored && method != CompressionMethod::Deflated {
             return Err(format_err(
                 path,
                 &at,
                 format!("compression method {method}, expected 0 (stored) or 8 (deflate)"),
             ));
         }
+        let mut member = zip.by_index(i).map_err(|e| {
+            format_err(
+                path,
+                &at,
+                format!("damaged local header, or its data beyond the end: truncated ({e})"),
+            )
+        })?;
+        let Some(start) = member.data_start() else {
+            return Err(format_err(path, &at, "damaged local header".into()));
+        };
+        if start.saturating_add(comp) > file_len {
+            return Err(format_err(
+                path,
+                &at,
+                format!(
+                    "{comp} bytes of data at {start} beyond the {file_len}-byte file: truncated"
+                ),
+            ));
+        }
+        let h = read_header(&mut member)
+            .map_err(|err| format_err(path, &at, format!("cannot read its header: {err}")))?
+            .map_err(|m| format_err(path, &at, m))?;
+        drop(member);
+        let off = h.data_offset;
+        let deflated = method == CompressionMethod::Deflated;
+        let data_len = if deflated {
+            size.saturating_sub(off)
+        } else {
+            comp.saturating_sub(off)
+        };
         let p: PathBuf = path.to_path_buf();
-        let comp = e.compressed;
-        // A stream of the member's (uncompressed) bytes from `skip`.
-        let member = move |skip_bytes: u64| -> io::Result<Box<dyn Read>> {
+        // A stream of the member's elements (its bytes after the header).
+        let open: Opener = Box::new(move || {
             let mut f = File::open(&p)?;
-            if method == 0 {
-                f.seek(SeekFrom::Start(start + skip_bytes))?;
-                Ok(Box::new(BufReader::with_capacity(
-                    1 << 16,
-                    f.take(comp.saturating_sub(skip_bytes)),
-                )))
-            } else {
+            if deflated {
                 f.seek(SeekFrom::Start(start))?;
                 let mut d: Box<dyn Read> = Box::new(flate2::read::DeflateDecoder::new(
                     BufReader::with_capacity(1 << 16, f.take(comp)),
                 ));
-                io::copy(&mut (&mut d).take(skip_bytes), &mut io::sink())?;
+                io::copy(&mut (&mut d).take(off), &mut io::sink())?;
                 Ok(d)
+            } else {
+                f.seek(SeekFrom::Start(start + off))?;
+                Ok(Box::new(BufReader::with_capacity(
+                    1 << 16,
+                    f.take(comp.saturating_sub(off)),
+                )))
             }
-        };
-        let h = header_from(|n| read_prefix(&mut member(0)?, n))
-            .map_err(|err| format_err(path, &at, format!("cannot read its header: {err}")))?
-            .map_err(|m| format_err(path, &at, m))?;
-        let off = h.data_offset;
-        let data_len = if method == 0 {
-            Some(e.compressed.saturating_sub(off))
-        } else {
-            Some(e.uncompressed.saturating_sub(off))
-        };
-        let open: Opener = Box::new(move || member(off));
-        let info = array_info(path, var, &at, &h, data_len, open)?;
+        });
+        let info = array_info(path, &var, &at, &h, Some(data_len), open)?;
         if info.rows * info.cols < 2 {
             continue;
         }
@@ -461,4 +394,81 @@ pub fn open_npz(path: &Path, opts: &OpenOptions) -> Result<impl SampleSource + u
         ));
     }
     Ok(ArraySource::new(path, arrays, opts.layout))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn npy_v(version: u8, dict: &str) -> Vec<u8> {
+        let mut v = b"\x93NUMPY".to_vec();
+        v.extend([version, 0]);
+        let mut text = dict.to_string();
+        let pre = if version == 1 { 10 } else { 12 };
+        while (pre + text.len() + 1) % 64 != 0 {
+            text.push(' ');
+        }
+        text.push('\n');
+        if version == 1 {
+            v.extend((text.len() as u16).to_le_bytes());
+        } else {
+            v.extend((text.len() as u32).to_le_bytes());
+        }
+        v.extend(text.as_bytes());
+        v
+    }
+
+    /// Versions 1-3 give the same header; the data starts right after it
+    /// (64-byte aligned as numpy pads it).
+    #[test]
+    fn npy_headers_of_every_version_parse() {
+        for version in [1u8, 2, 3] {
+            let b = npy_v(
+                version,
+                "{'descr': '>i2', 'fortran_order': True, 'shape': (3, 7), }",
+            );
+            let h = read_header(&mut &b[..]).unwrap().unwrap();
+            assert_eq!(h.data_offset, b.len() as u64);
+            assert_eq!(h.data_offset % 64, 0);
+            assert_eq!((h.dtype, h.big_endian), (Dtype::I16, true));
+            assert!(h.fortran_order);
+            assert_eq!(h.shape, [3, 7]);
+            assert_eq!(h.descr, ">i2");
+        }
+    }
+
+    #[test]
+    fn npy_header_errors_say_what_was_expected() {
+        let err = |b: &[u8]| read_header(&mut &b[..]).unwrap().unwrap_err();
+        assert!(err(b"PK\x03\x04 not npy").contains("expected the magic bytes"));
+        assert!(err(&npy_v(4, "{}")).contains("format version 4, expected 1, 2 or 3"));
+        let mut huge = npy_v(2, "{}");
+        huge[8..12].copy_from_slice(&u32::MAX.to_le_bytes());
+        assert!(err(&huge).contains("expected at most"));
+        let full = npy_v(
+            1,
+            "{'descr': '<f8', 'fortran_order': False, 'shape': (4,), }",
+        );
+        assert!(err(&full[..30]).contains("cut short: the file is truncated"));
+        let m = err(&npy_v(
+            1,
+            "{'descr': '<c16', 'fortran_order': False, 'shape': (4,), }",
+        ));
+        assert!(
+            m.contains("element type `<c16`, expected a real number type"),
+            "{m}"
+        );
+        let m = err(&npy_v(
+            1,
+            "{'descr': [('a', '<f8'), ('b', '<i4')], 'fortran_order': False, 'shape': (4,), }",
+        ));
+        assert!(m.contains("not a simple type"), "{m}");
+        let m = err(&npy_v(1, "{'descr': '<f8', 'shape': (4,), }"));
+        assert!(m.contains("fortran_order"), "{m}");
+        let m = err(&npy_v(
+            1,
+            "{'descr': '<f8', 'fortran_order': False, 'shape': 7, }",
+        ));
+        assert!(m.contains("damaged header"), "{m}");
+    }
 }
