@@ -299,7 +299,7 @@ pub fn open_npz(path: &Path, opts: &OpenOptions) -> Result<impl SampleSource + u
             continue;
         };
         if let Some(v) = &opts.variables
-            && !v.iter().any(|x| *x == var)
+            && !v.contains(&var)
         {
             continue;
         }
@@ -405,7 +405,7 @@ mod tests {
         v.extend([version, 0]);
         let mut text = dict.to_string();
         let pre = if version == 1 { 10 } else { 12 };
-        while (pre + text.len() + 1) % 64 != 0 {
+        while !(pre + text.len() + 1).is_multiple_of(64) {
             text.push(' ');
         }
         text.push('\n');
