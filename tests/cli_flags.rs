@@ -201,6 +201,23 @@ fn json_to_stdout_or_file_and_global_flags_anywhere() {
     ] {
         ok(args);
     }
+    // `--json` takes an optional value, so a recording named after it is
+    // refused, not overwritten
+    let log = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/sample_logs/paper_case1_loose.mcap"
+    );
+    let victim = tmp("victim.mcap");
+    std::fs::copy(log, &victim).unwrap();
+    let before = std::fs::read(&victim).unwrap();
+    let o = bin(&["analyze", "--json", victim.to_str().unwrap(), log]);
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("exists and is not JSON"), "{e}");
+    assert_eq!(std::fs::read(&victim).unwrap(), before);
+    // `info --json FILE` reads FILE (its --json is a switch)
+    let v = json(&["info", "--json", log]);
+    assert!(v["waveforms"].as_array().is_some_and(|w| !w.is_empty()));
     let o = bin(&["modes", "--quiet", "--verbose"]);
     assert!(
         !o.status.success(),

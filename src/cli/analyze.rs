@@ -175,8 +175,7 @@ pub fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         print!("{}", report.render_summary());
     }
     if let Some(p) = &args.json {
-        std::fs::write(p, serde_json::to_string_pretty(&report)?)
-            .map_err(|e| format!("{}: cannot write: {e}", p.display()))?;
+        super::common::write_json_file(p, &serde_json::to_string_pretty(&report)?)?;
     }
     let written: Vec<String> = [&args.html, &args.json, &args.foxglove_log]
         .into_iter()

@@ -107,9 +107,28 @@ pub fn emit_json(out: &Path, text: &str) -> Result<(), String> {
         println!("{text}");
         Ok(())
     } else {
-        std::fs::write(out, format!("{text}\n"))
-            .map_err(|e| format!("{}: cannot write: {e}", out.display()))
+        write_json_file(out, &format!("{text}\n"))
     }
+}
+
+/// Writes JSON `text` to `out`, refusing to replace a file that is not
+/// JSON: `--json` takes an optional value, so `analyze --json run.mcap
+/// other.mcap` would otherwise write over the recording `run.mcap`.
+pub fn write_json_file(out: &Path, text: &str) -> Result<(), String> {
+    if let Ok(mut f) = std::fs::File::open(out) {
+        use std::io::Read;
+        let mut head = [0u8; 64];
+        let n = f.read(&mut head).unwrap_or(0);
+        let first = head[..n].iter().find(|b| !b.is_ascii_whitespace());
+        if n > 0 && !matches!(first, Some(b'{') | Some(b'[')) {
+            return Err(format!(
+                "--json {}: the file exists and is not JSON (a recording?); refusing to \
+                 overwrite it (give --json a new file name, or `-` for stdout)",
+                out.display()
+            ));
+        }
+    }
+    std::fs::write(out, text).map_err(|e| format!("{}: cannot write: {e}", out.display()))
 }
 
 /// Whether `--json OUT` means stdout.

@@ -134,7 +134,7 @@ pub fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     }
     print!("{}", cmp.render_text());
     if let Some(p) = &args.json {
-        std::fs::write(p, json).map_err(|e| format!("{}: cannot write: {e}", p.display()))?;
+        super::common::write_json_file(p, &json)?;
     }
     Ok(())
 }

@@ -8,9 +8,10 @@ use std::path::PathBuf;
 pub struct Args {
     /// The MCAP log.
     file: PathBuf,
-    /// JSON instead of text, to stdout or to the file OUT.
-    #[arg(long, value_name = "OUT", num_args = 0..=1, default_missing_value = "-")]
-    json: Option<PathBuf>,
+    /// JSON instead of text, on stdout (a switch here, unlike the `--json
+    /// [OUT]` of the other commands: `info --json FILE` reads FILE).
+    #[arg(long)]
+    json: bool,
 }
 
 /// Runs `info`. Returns whether warnings were raised (exit status 2).
@@ -19,7 +20,7 @@ pub fn run(args: Args) -> Result<bool, Box<dyn std::error::Error>> {
     for w in &rec.warnings {
         eprintln!("warning: {}: {w}", args.file.display());
     }
-    if let Some(json_out) = &args.json {
+    if args.json {
         let out = serde_json::json!({
             "file": args.file.display().to_string(),
             "bytes": rec.bytes,
@@ -31,7 +32,7 @@ pub fn run(args: Args) -> Result<bool, Box<dyn std::error::Error>> {
             "metadata": rec.metadata.iter().map(|(k, v)| (k.clone(), v.keys().cloned().collect::<Vec<_>>())).collect::<std::collections::BTreeMap<_, _>>(),
             "attachments": rec.attachments.iter().map(|(n, m, d)| serde_json::json!({"name": n, "media_type": m, "bytes": d.len()})).collect::<Vec<_>>(),
         });
-        super::common::emit_json(json_out, &serde_json::to_string_pretty(&out)?)?;
+        println!("{}", serde_json::to_string_pretty(&out)?);
         return Ok(!rec.warnings.is_empty());
     }
     print_text(&rec, &args);
