@@ -55,6 +55,13 @@ impl Report {
                 "  {:<30} {:<6} {}{sev}, confidence {:.2}",
                 f.location, f.shaft, f.fault, f.confidence
             );
+            // Not assessed: why, not the figures of a rule that did not run.
+            if let (Some(n), "not_assessed") = (&f.note, f.fault.as_str()) {
+                for line in wrap(n, 92) {
+                    let _ = writeln!(s, "      {line}");
+                }
+                continue;
+            }
             let figs = deciding(f);
             if !figs.is_empty() {
                 let _ = writeln!(s, "      {}", figs.join("; "));
@@ -148,6 +155,26 @@ fn short(sig: &str) -> &str {
     &sig[..cut]
 }
 
+/// `text` in lines of at most `width` characters, broken at spaces (a
+/// longer word stands alone).
+fn wrap(text: &str, width: usize) -> Vec<String> {
+    let mut lines = Vec::new();
+    let mut line = String::new();
+    for word in text.split_whitespace() {
+        if !line.is_empty() && line.chars().count() + 1 + word.chars().count() > width {
+            lines.push(std::mem::take(&mut line));
+        }
+        if !line.is_empty() {
+            line.push(' ');
+        }
+        line.push_str(word);
+    }
+    if !line.is_empty() {
+        lines.push(line);
+    }
+    lines
+}
+
 /// Integers as integers, else three significant digits.
 fn num(x: f64) -> String {
     if (x == x.trunc() && x.abs() < 1e6) || x.abs() >= 100.0 {
@@ -232,6 +259,17 @@ mod tests {
             deciding(&normal),
             ["families passed 4 >= 0.150", "failed heavy 0.010 < 0.150"]
         );
+    }
+
+    #[test]
+    fn notes_wrap_at_spaces() {
+        let w = wrap("aa bb cc dd", 5);
+        assert_eq!(w, ["aa bb", "cc dd"]);
+        assert_eq!(
+            wrap("averyveryverylongword x", 5),
+            ["averyveryverylongword", "x"]
+        );
+        assert!(wrap("", 5).is_empty());
     }
 
     #[test]
