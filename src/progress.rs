@@ -145,11 +145,7 @@ impl Meter {
 
     fn update_bar_of(&self, b: &ProgressBar) {
         b.set_position(self.done);
-        b.set_message(self.message());
-    }
-
-    fn message(&self) -> String {
-        self.note.clone()
+        b.set_message(self.note.clone());
     }
 
     fn line(&mut self) {
@@ -184,7 +180,7 @@ impl Meter {
             Unit::Steps => eprintln!(
                 "progress: {} {} ({pct:.0}%), {} elapsed, ETA {eta}",
                 self.label,
-                self.message(),
+                self.note,
                 fmt_secs(el)
             ),
         }
@@ -221,6 +217,9 @@ impl RunMeter {
 
     /// `done` of the run's steps; `run_in` while in the run-in.
     pub fn update(&mut self, done: u64, run_in: bool) {
+        if self.meter.mode == ProgressMode::Off {
+            return; // no message to format (dataset workers, library use)
+        }
         let msg = if run_in {
             format!(
                 "run-in {:.2} s of {:.2} s",
