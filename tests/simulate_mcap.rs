@@ -337,3 +337,68 @@ fn simd_and_baseline_kernels_give_identical_files() {
     assert!(o.status.success());
     assert_eq!(std::fs::read(a).unwrap(), std::fs::read(b).unwrap());
 }
+
+/// The acquisition and the recording on a thread of their own (the
+/// default on 2 or more cores) write the same bytes as on the solver's
+/// thread (`--threads 1`), for both methods, with the Foxglove topics and
+/// the truth; a write failure midway is reported the same way by both.
+#[test]
+fn recording_thread_writes_the_same_bytes() {
+    let dir = tmpdir("relay");
+    let run = write_run(&dir, 0.3, "");
+    for method in ["modal", "newmark"] {
+        let (a, b) = (
+            dir.join(format!("{method}_relay.mcap")),
+            dir.join(format!("{method}_one.mcap")),
+        );
+        simulate(
+            &run,
+            &a,
+            &["--method", method, "--foxglove", "--threads", "2"],
+        );
+        simulate(
+            &run,
+            &b,
+            &["--method", method, "--foxglove", "--threads", "1"],
+        );
+        let (a, b) = (std::fs::read(a).unwrap(), std::fs::read(b).unwrap());
+        assert!(a.len() > 100_000, "{method}: {} bytes", a.len());
+        assert!(a == b, "{method}: the recording thread changed the file");
+    }
+    // a file size limit (RLIMIT_FSIZE, SIGXFSZ ignored: writes past it
+    // fail with EFBIG) midway through the run: the write fails on the
+    // recording thread, which stops the solver; both ways report it, keep
+    // the same bytes and leave a file that reads back up to the cut
+    let run = write_run(&dir, 4.0, "");
+    let mut files = Vec::new();
+    for threads in ["2", "1"] {
+        let out = dir.join(format!("cut{threads}.mcap"));
+        let o = Command::new("sh")
+            .arg("-c")
+            .arg(format!(
+                "trap '' XFSZ; ulimit -f 3000; exec \"$0\" -q simulate --threads {threads} --config \"$1\" --out \"$2\""
+            ))
+            .arg(env!("CARGO_BIN_EXE_rotordaq"))
+            .arg(&run)
+            .arg(&out)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "threads {threads}: {err}");
+        assert!(
+            err.contains("cut") && err.contains("os error 27") && err.contains("was kept"),
+            "threads {threads}: {err}"
+        );
+        assert!(!err.contains("panicked"), "threads {threads}: {err}");
+        let rec = Recording::open(&out).unwrap();
+        assert!(!rec.warnings.is_empty(), "a cut file reads as unfinished");
+        let w = rec.waveforms.iter().find(|w| w.name == "prox13x").unwrap();
+        assert!(
+            w.duration() > 0.2,
+            "threads {threads}: {} s kept",
+            w.duration()
+        );
+        files.push(std::fs::read(&out).unwrap());
+    }
+    assert!(files[0] == files[1], "the cut files differ");
+}

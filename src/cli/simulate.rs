@@ -65,6 +65,11 @@ pub struct Args {
     /// Same as `--progress-every 1` (kept for scripts).
     #[arg(long, hide = true)]
     progress: bool,
+    /// Threads (0: every core): with 2 or more, the acquisition and the
+    /// recording run on a thread of their own beside the solver. The file
+    /// is the same for any number.
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
 }
 
 impl Args {
@@ -321,6 +326,10 @@ fn run_mcap(loaded: &LoadedRun, args: &Args, progress: ProgressMode) -> CliResul
         truth: !args.no_truth,
         foxglove: args.foxglove,
         progress,
+        record_thread: match args.threads {
+            0 => PipelineOptions::default().record_thread,
+            n => n > 1,
+        },
         ..PipelineOptions::default()
     };
     let model = Model::build(&loaded.rig, loaded.run.fault.as_ref())?;

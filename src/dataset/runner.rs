@@ -421,7 +421,11 @@ fn execute(
         Ok(l) => l,
         Err(e) => return fail(row, FAILURE_MODEL, e),
     };
-    let opts = PipelineOptions::default();
+    // one thread per run: the workers already take every core
+    let opts = PipelineOptions {
+        record_thread: false,
+        ..PipelineOptions::default()
+    };
     let res = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         simulate_to_mcap(&loaded, &tmp, &opts)
     }));

@@ -194,6 +194,55 @@ mod simd {
         s
     }
 
+    /// `R` `re_dot`s of the rows `(ar[r], ai[r])` with one `(br, bi)`, each
+    /// row with its own accumulators as in `re_dot` (the rows' chains run
+    /// side by side instead of one after the other).
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn re_dots<const R: usize>(
+        ar: [&[f64]; R],
+        ai: [&[f64]; R],
+        br: &[f64],
+        bi: &[f64],
+    ) -> [f64; R] {
+        let n = br.len();
+        assert!(bi.len() >= n);
+        for r in 0..R {
+            assert!(ar[r].len() >= n && ai[r].len() >= n);
+        }
+        let z = _mm256_setzero_pd();
+        let mut acc = [[z, z]; R];
+        let chunks = n / 8;
+        for c in 0..chunks {
+            let k = 8 * c;
+            // SAFETY: k + 8 <= n <= every length (asserted above).
+            unsafe {
+                let c0 = _mm256_loadu_pd(br.as_ptr().add(k));
+                let d0 = _mm256_loadu_pd(bi.as_ptr().add(k));
+                let c1 = _mm256_loadu_pd(br.as_ptr().add(k + 4));
+                let d1 = _mm256_loadu_pd(bi.as_ptr().add(k + 4));
+                for r in 0..R {
+                    let (pa, pb) = (ar[r].as_ptr().add(k), ai[r].as_ptr().add(k));
+                    let t0 = _mm256_mul_pd(_mm256_loadu_pd(pa), c0);
+                    let u0 = _mm256_mul_pd(_mm256_loadu_pd(pb), d0);
+                    acc[r][0] = _mm256_add_pd(acc[r][0], _mm256_sub_pd(t0, u0));
+                    let t1 = _mm256_mul_pd(_mm256_loadu_pd(pa.add(4)), c1);
+                    let u1 = _mm256_mul_pd(_mm256_loadu_pd(pb.add(4)), d1);
+                    acc[r][1] = _mm256_add_pd(acc[r][1], _mm256_sub_pd(t1, u1));
+                }
+            }
+        }
+        let mut out = [0.0; R];
+        for r in 0..R {
+            // SAFETY: AVX2 is enabled in this function.
+            let mut s = unsafe { reduce(acc[r][0], acc[r][1]) };
+            for k in 8 * chunks..n {
+                s += ar[r][k] * br[k] - ai[r][k] * bi[k];
+            }
+            out[r] = s;
+        }
+        out
+    }
+
     #[target_feature(enable = "avx2")]
     pub unsafe fn real_dot(a: &[f64], x: &[f64]) -> f64 {
         let n = a.len();
@@ -308,6 +357,17 @@ pub(crate) fn re_dot(ar: &[f64], ai: &[f64], br: &[f64], bi: &[f64]) -> f64 {
         return unsafe { simd::re_dot(ar, ai, br, bi) };
     }
     re_dot_impl(ar, ai, br, bi)
+}
+
+/// [`re_dot`] of `R` rows with one `(br, bi)`: the same bits, row by row.
+#[inline]
+fn re_dots<const R: usize>(ar: [&[f64]; R], ai: [&[f64]; R], br: &[f64], bi: &[f64]) -> [f64; R] {
+    #[cfg(target_arch = "x86_64")]
+    if crate::linalg::avx2() {
+        // SAFETY: AVX2 is present (checked at run time).
+        return unsafe { simd::re_dots(ar, ai, br, bi) };
+    }
+    std::array::from_fn(|r| re_dot_impl(&ar[r][..br.len()], ai[r], br, bi))
 }
 
 /// `sum_j a_j x_j`.
@@ -615,6 +675,86 @@ impl ModalBasis {
         let j = self.n + d;
         let r = j * self.m..(j + 1) * self.m;
         self.particular_acc(d, ph) + re_dot(&self.v_re[r.clone()], &self.v_im[r], lc.0, lc.1)
+    }
+
+    /// `out[d] = p(d) + Re(V[off + d, :] . c)` for each DOF `d` of `dofs`
+    /// (`off` 0: displacements, `n`: velocities), four rows at a time:
+    /// the values of [`Self::displacement`], [`Self::velocity`] and
+    /// [`Self::acceleration`], bit for bit.
+    fn expand_rows(
+        &self,
+        dofs: &[usize],
+        off: usize,
+        c: (&[f64], &[f64]),
+        p: impl Fn(usize) -> f64,
+        out: &mut [f64],
+    ) {
+        let m = self.m;
+        let (vr, vi) = (&self.v_re, &self.v_im);
+        let row = |d: usize| (off + d) * m..(off + d + 1) * m;
+        // the last quad repeats its last row where `dofs` runs out: four
+        // independent chains cost about what one does
+        for q in dofs.chunks(4) {
+            let pick = |i: usize| q[i.min(q.len() - 1)];
+            let s = re_dots(
+                [0, 1, 2, 3].map(|i| &vr[row(pick(i))]),
+                [0, 1, 2, 3].map(|i| &vi[row(pick(i))]),
+                c.0,
+                c.1,
+            );
+            for (&d, x) in q.iter().zip(s) {
+                out[d] = p(d) + x;
+            }
+        }
+    }
+
+    /// Displacements of `dofs` into `u`.
+    fn displacements(&self, dofs: &[usize], c: (&[f64], &[f64]), ph: &[(f64, f64)], u: &mut [f64]) {
+        self.expand_rows(dofs, 0, c, |d| self.particular(d, ph), u);
+    }
+
+    /// Velocities of `dofs` into `v`.
+    fn velocities(&self, dofs: &[usize], c: (&[f64], &[f64]), ph: &[(f64, f64)], v: &mut [f64]) {
+        let n = self.n;
+        self.expand_rows(dofs, n, c, |d| self.particular(n + d, ph), v);
+    }
+
+    /// Accelerations of `dofs` into `a`, with `lc = lambda c`.
+    fn accelerations(
+        &self,
+        dofs: &[usize],
+        lc: (&[f64], &[f64]),
+        ph: &[(f64, f64)],
+        a: &mut [f64],
+    ) {
+        self.expand_rows(dofs, self.n, lc, |d| self.particular_acc(d, ph), a);
+    }
+
+    /// [`Self::lift`] of every edge into `out`, two edges at a time.
+    fn lifts_into(&self, c: (&[f64], &[f64]), ph: &[(f64, f64)], out: &mut [f64]) {
+        let base = |e: usize| {
+            let mut d = self.lift_static[e];
+            for (&(hr, hi), &(cs, sn)) in self.lift_harm[e].iter().zip(ph) {
+                d += hr * cs - hi * sn;
+            }
+            d
+        };
+        let ne = out.len();
+        let mut e = 0;
+        while e + 2 <= ne {
+            let s = re_dots(
+                [&self.lift_re[e][..], &self.lift_re[e + 1][..]],
+                [&self.lift_im[e][..], &self.lift_im[e + 1][..]],
+                c.0,
+                c.1,
+            );
+            out[e] = base(e) + s[0];
+            out[e + 1] = base(e + 1) + s[1];
+            e += 2;
+        }
+        if e < ne {
+            out[e] = self.lift(e, c, ph);
+        }
     }
 
     /// `c += W[:, n + d] dv`: a jump `dv` of the velocity of DOF `d`.
@@ -1048,15 +1188,9 @@ impl super::Integrator<'_> {
         let lc = (&mr.l_re[..m], &mr.l_im[..m]);
         match (&mr.watch, all) {
             (Some(w), false) => {
-                for &d in &w.u {
-                    self.u[d] = b.displacement(d, c, &mr.ph.v);
-                }
-                for &d in &w.v {
-                    self.v[d] = b.velocity(d, c, &mr.ph.v);
-                }
-                for &d in &w.a {
-                    self.a[d] = b.acceleration(d, lc, &mr.ph.v);
-                }
+                b.displacements(&w.u, c, &mr.ph.v, &mut self.u);
+                b.velocities(&w.v, c, &mr.ph.v, &mut self.v);
+                b.accelerations(&w.a, lc, &mr.ph.v, &mut self.a);
             }
             _ => {
                 for d in 0..self.model.ndof {
@@ -1124,9 +1258,7 @@ impl super::Integrator<'_> {
         let b = self.basis();
         let m = b.m;
         mr.ph.at(&self.speeds, self.t);
-        for e in 0..self.model.edges.len() {
-            mr.start_lift[e] = b.lift(e, (&mr.c_re[..m], &mr.c_im[..m]), &mr.ph.v);
-        }
+        b.lifts_into((&mr.c_re[..m], &mr.c_im[..m]), &mr.ph.v, &mut mr.start_lift);
         mr.start_ok = true;
         mr.rates_ok = false;
     }
@@ -1332,9 +1464,9 @@ impl super::Integrator<'_> {
         let b = self.basis();
         let m = b.m;
         mr.ph.at(&self.speeds, t1);
+        b.lifts_into((&mr.t_re[..m], &mr.t_im[..m]), &mr.ph.v, &mut mr.lifts);
         for (e, edge) in self.model.edges.iter().enumerate() {
-            let d = b.lift(e, (&mr.t_re[..m], &mr.t_im[..m]), &mr.ph.v);
-            mr.lifts[e] = d;
+            let d = mr.lifts[e];
             let (lo, hi) = edge.law.bounds(self.states[self.cur].regimes[e]);
             if d - hi > EVENT_TOL {
                 out.push((e, true));
@@ -1472,10 +1604,8 @@ impl super::Integrator<'_> {
             let m = b.m;
             mr.ph.at(&self.speeds, self.t);
             let c = (&mr.c_re[..m], &mr.c_im[..m]);
-            for &d in &mr.pedestal_dofs {
-                self.u[d] = b.displacement(d, c, &mr.ph.v);
-                self.v[d] = b.velocity(d, c, &mr.ph.v);
-            }
+            b.displacements(&mr.pedestal_dofs, c, &mr.ph.v, &mut self.u);
+            b.velocities(&mr.pedestal_dofs, c, &mr.ph.v, &mut self.v);
         }
         let before: Vec<f64> = mr.pedestal_dofs.iter().map(|&d| self.v[d]).collect();
         let old = self.cur;
@@ -1597,9 +1727,7 @@ impl super::Integrator<'_> {
             let b = self.basis();
             let m = b.m;
             mr.ph.at(&self.speeds, self.t);
-            for e in 0..self.model.edges.len() {
-                mr.lifts[e] = b.lift(e, (&mr.c_re[..m], &mr.c_im[..m]), &mr.ph.v);
-            }
+            b.lifts_into((&mr.c_re[..m], &mr.c_im[..m]), &mr.ph.v, &mut mr.lifts);
         }
         let mut finite = true;
         for (e, &d) in mr.lifts.iter().enumerate() {

@@ -12,13 +12,16 @@ use crate::record::{
 };
 use crate::solver::transient::{RunError, RunObserver, RunSummary, run_model};
 use crate::solver::{Integrator, SpeedProfile, Watch};
+use relay::{Relay, StateView};
 use std::collections::BTreeMap;
 use std::path::Path;
+
+mod relay;
 
 /// Impact events on `/truth/impacts`.
 pub const TRUTH_IMPACTS: JsonSchema = JsonSchema {
     name: "rotordaq.TruthImpacts",
-    json: include_str!("../schemas/truth_impacts.json"),
+    json: include_str!("../../schemas/truth_impacts.json"),
 };
 
 /// Errors of [`simulate_to_mcap`].
@@ -78,6 +81,11 @@ pub struct PipelineOptions {
     /// [`PREVIEW_DECIMATION`] as one JSON number per message, for plotters
     /// such as Foxglove's Plot panel (default false).
     pub foxglove: bool,
+    /// Acquire and record on a second thread while the solver steps
+    /// (default: when the machine has more than one core). The file is
+    /// the same either way; dataset workers, already one per core, keep
+    /// it off.
+    pub record_thread: bool,
 }
 
 /// Decimation of the `/preview` topics: 1280 S/s from 10.24 kS/s, flat to
@@ -92,6 +100,7 @@ impl Default for PipelineOptions {
             recorder: RecorderOptions::new(),
             progress: crate::progress::ProgressMode::Off,
             foxglove: false,
+            record_thread: std::thread::available_parallelism().is_ok_and(|n| n.get() > 1),
         }
     }
 }
@@ -150,12 +159,13 @@ impl Recording<'_> {
 
     /// One `/log` message per edge with impacts since the last call (level
     /// WARNING: a loose pedestal), at `t`.
-    fn log_impacts(&mut self, t: f64, it: &Integrator) -> Result<(), String> {
+    fn log_impacts(&mut self, t: f64, it: &impl StateView) -> Result<(), String> {
         let Some(done) = self.log_impacts else {
             return Ok(());
         };
-        let new = &it.impacts[done.min(it.impacts.len())..];
-        self.log_impacts = Some(it.impacts.len());
+        let impacts = it.impacts();
+        let new = &impacts[done.min(impacts.len())..];
+        self.log_impacts = Some(impacts.len());
         let mut per_edge: BTreeMap<usize, (usize, f64, f64)> = BTreeMap::new();
         let t_from = (t - 1.0).max(0.0);
         for ev in new.iter().filter(|e| e.t >= 0.0) {
@@ -210,14 +220,15 @@ impl Recording<'_> {
 
     /// The decimator's input: x, y of every truth node, then Zx, Zy, theta
     /// of every pedestal.
-    fn truth_state(&self, it: &Integrator, out: &mut Vec<f64>) {
+    fn truth_state(&self, it: &impl StateView, out: &mut Vec<f64>) {
         out.clear();
+        let u = it.u();
         for &(_, d) in &self.nodes {
-            out.extend([it.u[d], it.u[d + 1]]);
+            out.extend([u[d], u[d + 1]]);
         }
         for p in &self.model.pedestals {
             let d = p.geometry.dof;
-            out.extend(&it.u[d..d + 3]);
+            out.extend(&u[d..d + 3]);
         }
     }
 
@@ -292,7 +303,7 @@ impl Recording<'_> {
     }
 
     /// `/truth/contacts` (exact samples) and the impacts since the last call.
-    fn write_contacts(&mut self, t: f64, it: &Integrator) -> Result<(), String> {
+    fn write_contacts(&mut self, t: f64, it: &impl StateView) -> Result<(), String> {
         let r = |e: RecordError| e.to_string();
         let lifts = it.lifts();
         for (p, ped) in self.model.pedestals.iter().enumerate() {
@@ -335,8 +346,9 @@ impl Recording<'_> {
                 )
                 .map_err(r)?;
         }
-        while self.impacts_done < it.impacts.len() {
-            let ev = &it.impacts[self.impacts_done];
+        let impacts = it.impacts();
+        while self.impacts_done < impacts.len() {
+            let ev = &impacts[self.impacts_done];
             self.impacts_done += 1;
             if ev.t < 0.0 {
                 continue;
@@ -366,6 +378,28 @@ impl RunObserver for Recording<'_> {
         self.progress.update(done, run_in);
     }
     fn dofs(&self) -> Option<Watch> {
+        Some(self.watch())
+    }
+    fn run_in_from(&self, n: u64) -> Option<u64> {
+        let acq = self.acquire.then(|| self.acq.run_in_from(n)).flatten();
+        let truth = (self.truth && self.decimator.delay > 0)
+            .then(|| n.saturating_sub(self.decimator.delay).max(1));
+        match (acq, truth) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        }
+    }
+    fn run_in_step(&mut self, k: u64, n: u64, it: &Integrator) -> Result<(), String> {
+        self.run_in_state(k, n, it)
+    }
+    fn step(&mut self, t: f64, it: &Integrator) -> Result<(), String> {
+        self.state(t, it)
+    }
+}
+
+impl Recording<'_> {
+    /// The DOFs the acquisition and the truth read.
+    fn watch(&self) -> Watch {
         let mut w = if self.acquire {
             self.acq.state_dofs()
         } else {
@@ -380,20 +414,13 @@ impl RunObserver for Recording<'_> {
                 w.u.extend(g..g + 3);
             }
         }
-        Some(w)
+        w
     }
-    fn run_in_from(&self, n: u64) -> Option<u64> {
-        let acq = self.acquire.then(|| self.acq.run_in_from(n)).flatten();
-        let truth = (self.truth && self.decimator.delay > 0)
-            .then(|| n.saturating_sub(self.decimator.delay).max(1));
-        match (acq, truth) {
-            (Some(a), Some(b)) => Some(a.min(b)),
-            (a, b) => a.or(b),
-        }
-    }
-    fn run_in_step(&mut self, k: u64, n: u64, it: &Integrator) -> Result<(), String> {
+
+    /// [`RunObserver::run_in_step`] from any view of the state.
+    fn run_in_state(&mut self, k: u64, n: u64, it: &impl StateView) -> Result<(), String> {
         if self.acquire {
-            self.acq.push_run_in(k, n, &it.u, &it.v, &it.a);
+            self.acq.push_run_in(k, n, it.u(), it.v(), it.a());
         }
         if self.truth && k + self.decimator.delay >= n {
             let mut x = std::mem::take(&mut self.scratch);
@@ -405,9 +432,11 @@ impl RunObserver for Recording<'_> {
         }
         Ok(())
     }
-    fn step(&mut self, t: f64, it: &Integrator) -> Result<(), String> {
+
+    /// [`RunObserver::step`] from any view of the state.
+    fn state(&mut self, t: f64, it: &impl StateView) -> Result<(), String> {
         if self.acquire {
-            self.acq.push(t, &it.u, &it.v, &it.a);
+            self.acq.push(t, it.u(), it.v(), it.a());
         }
         if self.truth {
             let mut x = std::mem::take(&mut self.scratch);
@@ -862,7 +891,23 @@ pub fn simulate_to_mcap(
         obs.log(0.0, LogLevel::Info, msg)
             .map_err(|e| PipelineError::Run(RunError::Output(e)))?;
     }
-    let result = run_model(loaded, &model, &mut obs);
+    let (result, mut obs) = if opts.record_thread {
+        let (result, back) = std::thread::scope(|scope| {
+            let mut relay = Relay::start(scope, obs, &model);
+            let result = run_model(loaded, &model, &mut relay);
+            (result, relay.finish())
+        });
+        let (obs, recorded) = back.map_err(|e| PipelineError::Run(RunError::Output(e)))?;
+        // an error of the recording's last batch
+        let result = match (result, recorded) {
+            (Ok(_), Err(e)) => Err(RunError::Output(e)),
+            (r, _) => r,
+        };
+        (result, obs)
+    } else {
+        let result = run_model(loaded, &model, &mut obs);
+        (result, obs)
+    };
     let truth_tail = if obs.truth && result.is_ok() {
         obs.finish_truth()
     } else {

@@ -1,0 +1,367 @@
+//! The recording on a thread of its own: the solver thread copies, at every
+//! step, the few state values the acquisition and the truth read (the
+//! watched DOFs, the edges' regimes, the impact count) into batches, and a
+//! second thread replays them through the same [`Recording`] code. The
+//! file is bit-identical to the one the solver thread writes by itself:
+//! the same computations run in the same order, only elsewhere.
+
+use super::Recording;
+use crate::model::{Model, Regime};
+use crate::solver::transient::RunObserver;
+use crate::solver::{ImpactEvent, Integrator, Watch};
+use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
+
+/// What [`Recording`] reads of a run's state.
+pub(super) trait StateView {
+    /// Displacements (the watched DOFs are current).
+    fn u(&self) -> &[f64];
+    /// Velocities (the watched DOFs are current).
+    fn v(&self) -> &[f64];
+    /// Accelerations (the watched DOFs are current).
+    fn a(&self) -> &[f64];
+    /// Contact regime of each edge.
+    fn regimes(&self) -> &[Regime];
+    /// Every impact so far.
+    fn impacts(&self) -> &[ImpactEvent];
+    /// Lift of each edge, m.
+    fn lifts(&self) -> Vec<f64>;
+}
+
+impl StateView for Integrator<'_> {
+    fn u(&self) -> &[f64] {
+        &self.u
+    }
+    fn v(&self) -> &[f64] {
+        &self.v
+    }
+    fn a(&self) -> &[f64] {
+        &self.a
+    }
+    fn regimes(&self) -> &[Regime] {
+        Integrator::regimes(self)
+    }
+    fn impacts(&self) -> &[ImpactEvent] {
+        &self.impacts
+    }
+    fn lifts(&self) -> Vec<f64> {
+        Integrator::lifts(self)
+    }
+}
+
+/// Steps per batch sent to the recording thread.
+const BATCH_STEPS: usize = 1024;
+/// Batches in flight (bounds the memory and how far the solver runs ahead).
+const BATCHES_IN_FLIGHT: usize = 4;
+
+/// Which observer call a copied step replays.
+#[derive(Clone, Copy)]
+enum Call {
+    /// `run_in_step(k, n)`.
+    RunIn(u64, u64),
+    /// `step(t)`.
+    Step(f64),
+}
+
+/// Copied steps.
+#[derive(Default)]
+struct Batch {
+    calls: Vec<Call>,
+    /// Per step: the watched `u`, then `v`, then `a` values.
+    values: Vec<f64>,
+    /// Per step: every edge's regime.
+    regimes: Vec<Regime>,
+    /// Per step: the number of impacts so far.
+    impacts_len: Vec<usize>,
+    /// The impacts these steps added.
+    impacts: Vec<ImpactEvent>,
+    /// Every DOF of the first step (an observer's first state has them all).
+    full: Option<[Vec<f64>; 3]>,
+}
+
+impl Batch {
+    fn clear(&mut self) {
+        self.calls.clear();
+        self.values.clear();
+        self.regimes.clear();
+        self.impacts_len.clear();
+        self.impacts.clear();
+        self.full = None;
+    }
+}
+
+enum Msg<'a> {
+    Start(Box<Recording<'a>>),
+    Steps(Batch),
+}
+
+/// The state as the recording thread rebuilds it.
+struct Replay<'a> {
+    model: &'a Model,
+    u: Vec<f64>,
+    v: Vec<f64>,
+    a: Vec<f64>,
+    regimes: Vec<Regime>,
+    impacts: Vec<ImpactEvent>,
+}
+
+impl StateView for Replay<'_> {
+    fn u(&self) -> &[f64] {
+        &self.u
+    }
+    fn v(&self) -> &[f64] {
+        &self.v
+    }
+    fn a(&self) -> &[f64] {
+        &self.a
+    }
+    fn regimes(&self) -> &[Regime] {
+        &self.regimes
+    }
+    fn impacts(&self) -> &[ImpactEvent] {
+        &self.impacts
+    }
+    fn lifts(&self) -> Vec<f64> {
+        self.model.edge_lifts(&self.u)
+    }
+}
+
+/// The watched DOFs of a recording, with the displacements the edge lifts
+/// read (`StateView::lifts` of the replay computes them).
+fn copied_dofs(rec: &Recording, model: &Model) -> Watch {
+    let mut w = rec.watch();
+    for e in &model.edges {
+        w.u.extend(e.lift.iter().map(|&(j, _)| j));
+    }
+    for d in [&mut w.u, &mut w.v, &mut w.a] {
+        d.sort_unstable();
+        d.dedup();
+        d.retain(|&j| j < model.ndof);
+    }
+    w
+}
+
+/// The recording thread: replays every batch; on an error it stops
+/// reading (the solver thread then stops too) and keeps the message.
+fn replay<'a>(
+    model: &'a Model,
+    rx: Receiver<Msg<'a>>,
+    back: SyncSender<Batch>,
+) -> Option<(Box<Recording<'a>>, Result<(), String>)> {
+    let Ok(Msg::Start(mut rec)) = rx.recv() else {
+        return None;
+    };
+    let w = copied_dofs(&rec, model);
+    let n = model.ndof;
+    let mut s = Replay {
+        model,
+        u: vec![0.0; n],
+        v: vec![0.0; n],
+        a: vec![0.0; n],
+        regimes: Vec::new(),
+        impacts: Vec::new(),
+    };
+    let ne = model.edges.len();
+    let width = w.u.len() + w.v.len() + w.a.len();
+    for msg in rx {
+        let Msg::Steps(b) = msg else { continue };
+        if let Some([u, v, a]) = &b.full {
+            s.u.copy_from_slice(u);
+            s.v.copy_from_slice(v);
+            s.a.copy_from_slice(a);
+        }
+        let mut added = b.impacts.iter();
+        for (i, call) in b.calls.iter().enumerate() {
+            let mut x = b.values[i * width..(i + 1) * width].iter();
+            for (dofs, out) in [(&w.u, &mut s.u), (&w.v, &mut s.v), (&w.a, &mut s.a)] {
+                for (&d, &val) in dofs.iter().zip(&mut x) {
+                    out[d] = val;
+                }
+            }
+            s.regimes.clear();
+            s.regimes
+                .extend_from_slice(&b.regimes[i * ne..(i + 1) * ne]);
+            while s.impacts.len() < b.impacts_len[i] {
+                match added.next() {
+                    Some(ev) => s.impacts.push(*ev),
+                    None => break,
+                }
+            }
+            let r = match *call {
+                Call::RunIn(k, nn) => rec.run_in_state(k, nn, &s),
+                Call::Step(t) => rec.state(t, &s),
+            };
+            if r.is_err() {
+                return Some((rec, r));
+            }
+        }
+        // the solver thread may have stopped: then the batch is dropped
+        let _ = back.try_send(b);
+    }
+    Some((rec, Ok(())))
+}
+
+/// A [`RunObserver`] that hands the recording to a second thread.
+pub(super) struct Relay<'s, 'a> {
+    /// The recording until the first step, then on the other thread.
+    rec: Option<Box<Recording<'a>>>,
+    progress: crate::progress::RunMeter,
+    dofs: Watch,
+    tx: Option<SyncSender<Msg<'a>>>,
+    back: Receiver<Batch>,
+    batch: Batch,
+    impacts_sent: usize,
+    thread: Option<std::thread::ScopedJoinHandle<'s, Option<ReplayEnd<'a>>>>,
+    /// The recording thread's own result, once joined.
+    ended: Option<ReplayEnd<'a>>,
+    /// Why the recording thread ended without giving the recording back.
+    lost: Option<String>,
+}
+
+type ReplayEnd<'a> = (Box<Recording<'a>>, Result<(), String>);
+
+impl<'s, 'a: 's> Relay<'s, 'a> {
+    /// Starts the recording thread in `scope`.
+    pub(super) fn start(
+        scope: &'s std::thread::Scope<'s, '_>,
+        mut rec: Recording<'a>,
+        model: &'a Model,
+    ) -> Self {
+        let off = crate::progress::RunMeter::new(crate::progress::ProgressMode::Off, 0.0, 0.0, 1.0);
+        let progress = std::mem::replace(&mut rec.progress, off);
+        let dofs = copied_dofs(&rec, model);
+        let (tx, rx) = sync_channel(BATCHES_IN_FLIGHT);
+        let (back_tx, back) = sync_channel(BATCHES_IN_FLIGHT + 1);
+        let thread = std::thread::Builder::new()
+            .name("rotordaq-record".into())
+            .spawn_scoped(scope, move || replay(model, rx, back_tx));
+        let (rec, tx, thread) = match thread {
+            Ok(h) => (Some(Box::new(rec)), Some(tx), Some(h)),
+            // no thread to be had: record on this one (see `finish`)
+            Err(_) => (Some(Box::new(rec)), None, None),
+        };
+        Self {
+            rec,
+            progress,
+            dofs,
+            tx,
+            back,
+            batch: Batch::default(),
+            impacts_sent: 0,
+            thread,
+            ended: None,
+            lost: None,
+        }
+    }
+
+    /// Copies one step; sends the batch when full.
+    fn copy(&mut self, call: Call, it: &Integrator) -> Result<(), String> {
+        if self.tx.is_none() {
+            // recording on this thread (no second one)
+            let rec = self.rec.as_mut().expect("kept without a thread");
+            return match call {
+                Call::RunIn(k, n) => rec.run_in_state(k, n, it),
+                Call::Step(t) => rec.state(t, it),
+            };
+        }
+        if let Some(rec) = self.rec.take() {
+            self.batch.full = Some([it.u.clone(), it.v.clone(), it.a.clone()]);
+            self.send(Msg::Start(rec))?;
+        }
+        let b = &mut self.batch;
+        b.calls.push(call);
+        b.values.extend(self.dofs.u.iter().map(|&d| it.u[d]));
+        b.values.extend(self.dofs.v.iter().map(|&d| it.v[d]));
+        b.values.extend(self.dofs.a.iter().map(|&d| it.a[d]));
+        b.regimes.extend_from_slice(it.regimes());
+        b.impacts_len.push(it.impacts.len());
+        if it.impacts.len() > self.impacts_sent {
+            b.impacts
+                .extend_from_slice(&it.impacts[self.impacts_sent..]);
+            self.impacts_sent = it.impacts.len();
+        }
+        if b.calls.len() >= BATCH_STEPS {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    fn flush(&mut self) -> Result<(), String> {
+        if self.batch.calls.is_empty() && self.batch.full.is_none() {
+            return Ok(());
+        }
+        let mut next = self.back.try_recv().unwrap_or_default();
+        next.clear();
+        let full = std::mem::replace(&mut self.batch, next);
+        self.send(Msg::Steps(full))
+    }
+
+    fn send(&mut self, msg: Msg<'a>) -> Result<(), String> {
+        let sent = self.tx.as_ref().map(|tx| tx.send(msg).is_ok());
+        if sent == Some(false) {
+            // the recording thread stopped on an error: report it
+            self.join();
+            return Err(match (&self.ended, &self.lost) {
+                (Some((_, Err(e))), _) | (_, Some(e)) => e.clone(),
+                _ => "the recording thread stopped".into(),
+            });
+        }
+        Ok(())
+    }
+
+    fn join(&mut self) {
+        self.tx = None;
+        if let Some(h) = self.thread.take() {
+            match h.join() {
+                Ok(end) => self.ended = end,
+                Err(p) => {
+                    self.lost = Some(format!(
+                        "the recording thread failed: {}",
+                        crate::panic_text(p.as_ref())
+                    ))
+                }
+            }
+        }
+    }
+
+    /// Waits for the recording thread; gives the recording back with the
+    /// first error it met (the run's output is then incomplete).
+    pub(super) fn finish(mut self) -> Result<(Recording<'a>, Result<(), String>), String> {
+        let sent = self.flush();
+        self.join();
+        if let Some(rec) = self.rec.take() {
+            // never started (no step), or no thread
+            let mut rec = *rec;
+            rec.progress = self.progress;
+            return Ok((rec, sent));
+        }
+        match self.ended.take() {
+            Some((rec, r)) => {
+                let mut rec = *rec;
+                rec.progress = self.progress;
+                Ok((rec, r.and(sent)))
+            }
+            None => Err(self
+                .lost
+                .take()
+                .unwrap_or_else(|| "the recording thread stopped".into())),
+        }
+    }
+}
+
+impl<'s, 'a: 's> RunObserver for Relay<'s, 'a> {
+    fn progress(&mut self, done: u64, _total: u64, run_in: bool) {
+        self.progress.update(done, run_in);
+    }
+    fn dofs(&self) -> Option<Watch> {
+        Some(self.dofs.clone())
+    }
+    fn run_in_from(&self, n: u64) -> Option<u64> {
+        self.rec.as_ref().and_then(|r| r.run_in_from(n))
+    }
+    fn run_in_step(&mut self, k: u64, n: u64, it: &Integrator) -> Result<(), String> {
+        self.copy(Call::RunIn(k, n), it)
+    }
+    fn step(&mut self, t: f64, it: &Integrator) -> Result<(), String> {
+        self.copy(Call::Step(t), it)
+    }
+}
