@@ -48,6 +48,16 @@ fn thread_cpu() -> f64 {
     tv(u.ru_utime) + tv(u.ru_stime)
 }
 
+/// CPU time (user + system) of the whole process, s (a recorded run's
+/// recording thread included).
+fn process_cpu() -> f64 {
+    // SAFETY: getrusage fills the struct we pass; nothing else is touched.
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) };
+    let tv = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    tv(u.ru_utime) + tv(u.ru_stime)
+}
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
@@ -92,8 +102,16 @@ fn bench(name: &str, method: Method, runs: usize, out: &mut Vec<Measured>) -> f6
 }
 
 /// The same run acquired (7 channels: 4 proximity probes, a pedestal
-/// accelerometer, 2 keyphasors) and recorded to MCAP with ground truth.
-fn bench_recorded(name: &str, method: Method, runs: usize, out: &mut Vec<Measured>) -> f64 {
+/// accelerometer, 2 keyphasors) and recorded to MCAP with ground truth, the
+/// recording on the solver's thread or on one of its own (`threaded`, the
+/// default of `rotordaq simulate` on 2 or more cores); CPU of the process.
+fn bench_recorded(
+    name: &str,
+    method: Method,
+    threaded: bool,
+    runs: usize,
+    out: &mut Vec<Measured>,
+) -> f64 {
     let mut loaded = LoadedRun::embedded(name).expect("embedded config");
     loaded.run.solver.method = method;
     let path = std::env::temp_dir().join(format!("rotordaq-bench-{}.mcap", std::process::id()));
@@ -102,20 +120,24 @@ fn bench_recorded(name: &str, method: Method, runs: usize, out: &mut Vec<Measure
     let mut bytes = 0;
     let mut steps = 0;
     for _ in 0..runs {
-        let (t, c) = (Instant::now(), thread_cpu());
-        let s =
-            simulate_to_mcap(&loaded, &path, &PipelineOptions::default()).expect("recorded run");
+        let opts = PipelineOptions {
+            record_thread: threaded,
+            ..PipelineOptions::default()
+        };
+        let (t, c) = (Instant::now(), process_cpu());
+        let s = simulate_to_mcap(&loaded, &path, &opts).expect("recorded run");
         walls.push(t.elapsed().as_secs_f64());
-        cpus.push(thread_cpu() - c);
+        cpus.push(process_cpu() - c);
         bytes = s.record.bytes;
         steps = s.run.steps;
     }
     let _ = std::fs::remove_file(&path);
     let m = median(walls.clone());
     let cpu = median(cpus);
-    let label = format!("{name} {method:?} recorded");
+    let threads = if threaded { "2 threads" } else { "1 thread" };
+    let label = format!("{name} {method:?} recorded, {threads}");
     println!(
-        "{:<34} recorded to MCAP ({:.1} MB): median {m:.3} s wall, {cpu:.3} s CPU, runs {:?}",
+        "{:<34} recorded to MCAP ({:.1} MB), {threads}: median {m:.3} s wall, {cpu:.3} s CPU, runs {:?}",
         format!("{name} {method:?}"),
         bytes as f64 / 1e6,
         walls.iter().map(|w| format!("{w:.3}")).collect::<Vec<_>>()
@@ -282,7 +304,9 @@ fn main() {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(3);
-    println!("paper case 1, 10 s output + 1 s run-in, dt 1e-5 s, one core");
+    println!(
+        "paper case 1, 10 s output + 1 s run-in, dt 1e-5 s, one core (the recorded runs: 1 and 2 threads)"
+    );
     // ROTORDAQ_BENCH_METHOD=newmark|modal runs one method only
     let only = std::env::var("ROTORDAQ_BENCH_METHOD").ok();
     let mut proto = Prototype::new();
@@ -303,11 +327,15 @@ fn main() {
             "{method:?}: loose / normal wall-time ratio: {:.2}",
             loose / normal
         );
-        let recorded = bench_recorded("paper_case1_loose.toml", method, runs, &mut measured);
-        println!(
-            "{method:?}: recorded / simulation-only wall-time ratio (loose): {:.3}",
-            recorded / loose
-        );
+        for threaded in [false, true] {
+            let name = "paper_case1_loose.toml";
+            let recorded = bench_recorded(name, method, threaded, runs, &mut measured);
+            println!(
+                "{method:?}: recorded ({}) / simulation-only wall-time ratio (loose): {:.3}",
+                if threaded { "2 threads" } else { "1 thread" },
+                recorded / loose
+            );
+        }
         if let Some(p) = proto.as_mut() {
             p.run();
         }
