@@ -61,25 +61,9 @@ pub fn apply_speeds(
     loaded: &mut LoadedRun,
     speeds: &[String],
 ) -> Result<(), Box<dyn std::error::Error>> {
-    for text in speeds {
-        for s in rotordaq::report::parse_speed_list(text, true)? {
-            let name = s.shaft.as_str();
-            if !loaded.rig.shafts.iter().any(|sh| sh.name == name) {
-                let names: Vec<_> = loaded.rig.shafts.iter().map(|s| s.name.as_str()).collect();
-                return Err(format!(
-                    "--speed `{text}`: no shaft `{name}` (shafts: {})",
-                    names.join(", ")
-                )
-                .into());
-            }
-            loaded.run.speeds.insert(name.to_string(), s.rpm);
-            loaded.mark_override(&format!("speeds.{name}"), "--speed");
-        }
-    }
-    if !speeds.is_empty() {
-        loaded.revalidate()?;
-    }
-    Ok(())
+    loaded
+        .apply_speed_overrides(speeds, "--speed")
+        .map_err(|e| e as Box<dyn std::error::Error>)
 }
 
 /// Refuses outputs that are the same file as an input or as each other

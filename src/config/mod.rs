@@ -217,6 +217,36 @@ impl LoadedRun {
             .push((key.to_string(), flag.to_string()));
     }
 
+    /// Applies shaft-speed overrides, each `SHAFT=SPEED[,SHAFT=SPEED...]`
+    /// (`rpm`, the default, or `hz`; the `--speed` syntax of every
+    /// command), then re-validates. `flag` names where they came from in
+    /// errors (`--speed`, or `speeds=` of the Python `simulate`).
+    pub fn apply_speed_overrides(
+        &mut self,
+        texts: &[String],
+        flag: &str,
+    ) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+        for text in texts {
+            for s in crate::report::parse_speed_list(text, true)? {
+                let name = s.shaft.as_str();
+                if !self.rig.shafts.iter().any(|sh| sh.name == name) {
+                    let names: Vec<_> = self.rig.shafts.iter().map(|s| s.name.as_str()).collect();
+                    return Err(format!(
+                        "{flag} `{text}`: no shaft `{name}` (shafts: {})",
+                        names.join(", ")
+                    )
+                    .into());
+                }
+                self.run.speeds.insert(name.to_string(), s.rpm);
+                self.mark_override(&format!("speeds.{name}"), flag);
+            }
+        }
+        if !texts.is_empty() {
+            self.revalidate()?;
+        }
+        Ok(())
+    }
+
     /// Re-validates after programmatic changes (CLI overrides, sweeps).
     pub fn revalidate(&self) -> Result<(), ConfigError> {
         validate::rig(&self.rig, &self.rig_source)?;

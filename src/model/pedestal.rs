@@ -79,6 +79,23 @@ pub enum Regime {
 }
 
 impl Regime {
+    /// Every regime, in code order.
+    pub const ALL: [Regime; 3] = [Regime::Contact, Regime::Lifted, Regime::Capped];
+
+    /// The name written in `/truth/contacts` (`contact`, `lifted`, `capped`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Regime::Contact => "contact",
+            Regime::Lifted => "lifted",
+            Regime::Capped => "capped",
+        }
+    }
+
+    /// The regime of a `/truth/contacts` name.
+    pub fn from_name(name: &str) -> Option<Regime> {
+        Self::ALL.into_iter().find(|r| r.name() == name)
+    }
+
     /// Short code for CSV output: 0 contact, 1 lifted, 2 capped.
     pub fn code(self) -> u8 {
         match self {
@@ -406,5 +423,16 @@ mod tests {
         let v0 = 0.02 + 0.1 * 0.1;
         assert!(((o.zy_dot + 0.1 * o.theta_dot) + 0.5 * v0).abs() < 1e-15);
         assert!(o.impulses[0] > 0.0);
+    }
+
+    #[test]
+    fn regime_names_are_the_serde_names_and_round_trip() {
+        for r in Regime::ALL {
+            let json = serde_json::to_string(&r).unwrap();
+            assert_eq!(json, format!("\"{}\"", r.name()));
+            assert_eq!(Regime::from_name(r.name()), Some(r));
+            assert_eq!(Regime::ALL[r.code() as usize], r);
+        }
+        assert_eq!(Regime::from_name("Contact"), None);
     }
 }
