@@ -37,6 +37,10 @@ const ENTRIES: &[(&str, Make)] = &[
         generate::<crate::summary::DatasetJson>,
     ),
     (
+        "dataset.baseline.schema.json",
+        generate::<crate::dataset::baseline::BaselineJson>,
+    ),
+    (
         "demo.summary.schema.json",
         generate::<crate::summary::DemoJson>,
     ),

@@ -59,6 +59,35 @@ enum Sub {
     /// Join shard directories: checks that every run of the sweep is there
     /// exactly once, verifies checksums, writes one manifest.
     Merge(MergeArgs),
+    /// How hard the dataset is: the best single-feature threshold and a
+    /// logistic regression, fitted on train, scored on validation and test,
+    /// with the confusion matrix and the class balance per split.
+    Baseline(BaselineArgs),
+}
+
+/// Arguments of `dataset baseline`.
+#[derive(clap::Args)]
+pub struct BaselineArgs {
+    /// Dataset directory (made with --features).
+    dir: PathBuf,
+    /// Label column to predict (e.g. `configured_state`).
+    #[arg(long, default_value = "label")]
+    label: String,
+    /// Only these feature columns (comma-separated; default: every numeric
+    /// column but ids, splits, labels and the analyzer's verdicts).
+    #[arg(long, value_delimiter = ',')]
+    features: Vec<String>,
+    /// Only rows of these classes (comma-separated), e.g.
+    /// `loose_active,normal`.
+    #[arg(long, value_delimiter = ',')]
+    classes: Vec<String>,
+    /// Single-feature rules listed in the text output.
+    #[arg(long, default_value_t = 5)]
+    top: usize,
+    /// Also write the result as JSON (schemas/dataset.baseline.schema.json)
+    /// to OUT (`-` or no value: stdout, which then carries the JSON only).
+    #[arg(long, value_name = "OUT", num_args = 0..=1, default_missing_value = "-")]
+    json: Option<PathBuf>,
 }
 
 /// Arguments of `dataset merge`.
@@ -74,6 +103,24 @@ pub struct MergeArgs {
 
 /// Runs `dataset`.
 pub fn run(args: Args) -> CliResult {
+    if let Some(Sub::Baseline(b)) = args.command {
+        use rotordaq::dataset::baseline;
+        let t = baseline::read_table(&b.dir)?;
+        let opts = baseline::Options {
+            label: b.label,
+            features: b.features,
+            classes: b.classes,
+        };
+        let r = baseline::baseline(&t, &opts)?;
+        if let Some(j) = &b.json {
+            super::common::emit_json(j, &serde_json::to_string_pretty(&r)?)?;
+            if super::common::json_to_stdout(j) {
+                return Ok(());
+            }
+        }
+        print!("{}", baseline::render(&r, b.top));
+        return Ok(());
+    }
     if let Some(Sub::Merge(m)) = args.command {
         let s = merge(&m.dirs, &m.out)?;
         println!(

@@ -70,6 +70,7 @@ pub const EMBEDDED: &[Embedded] = &[
     embed!("reference_rig.toml", Rig),
     embed!("reference_rig_sfd.toml", Rig),
     embed!("sweeps/reference_200.toml", Sweep),
+    embed!("sweeps/benchmark_nuisance.toml", Sweep),
     Embedded {
         name: "diagnosis.toml",
         kind: Kind::Diagnosis,

@@ -6,6 +6,7 @@
 //! after an interruption, and split deterministically into shards for
 //! clusters (`docs/datasets.md`).
 
+pub mod baseline;
 pub mod card;
 pub mod features;
 pub mod hash;
