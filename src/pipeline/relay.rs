@@ -128,16 +128,7 @@ impl StateView for Replay<'_> {
 /// The watched DOFs of a recording, with the displacements the edge lifts
 /// read (`StateView::lifts` of the replay computes them).
 fn copied_dofs(rec: &Recording, model: &Model) -> Watch {
-    let mut w = rec.watch();
-    for e in &model.edges {
-        w.u.extend(e.lift.iter().map(|&(j, _)| j));
-    }
-    for d in [&mut w.u, &mut w.v, &mut w.a] {
-        d.sort_unstable();
-        d.dedup();
-        d.retain(|&j| j < model.ndof);
-    }
-    w
+    rec.watch().with_edge_lifts(model)
 }
 
 /// The recording thread: replays every batch; on an error it stops

@@ -866,6 +866,22 @@ pub struct Watch {
     pub a: Vec<usize>,
 }
 
+impl Watch {
+    /// These DOFs and the displacements the edge lifts of `model` read,
+    /// each list sorted, without repeats or DOFs beyond the model's.
+    pub fn with_edge_lifts(mut self, model: &Model) -> Self {
+        for e in &model.edges {
+            self.u.extend(e.lift.iter().map(|&(j, _)| j));
+        }
+        for d in [&mut self.u, &mut self.v, &mut self.a] {
+            d.sort_unstable();
+            d.dedup();
+            d.retain(|&j| j < model.ndof);
+        }
+        self
+    }
+}
+
 /// Change of basis between two contact states at an event (the state `z`
 /// is continuous; its particular part changes).
 struct Transfer {
@@ -1130,17 +1146,7 @@ impl super::Integrator<'_> {
     pub fn watch(&mut self, dofs: Option<Watch>) {
         let model = self.model;
         if let Some(mr) = self.modal.as_mut() {
-            mr.watch = dofs.map(|mut w| {
-                for e in &model.edges {
-                    w.u.extend(e.lift.iter().map(|&(j, _)| j));
-                }
-                for d in [&mut w.u, &mut w.v, &mut w.a] {
-                    d.sort_unstable();
-                    d.dedup();
-                    d.retain(|&j| j < model.ndof);
-                }
-                w
-            });
+            mr.watch = dofs.map(|w| w.with_edge_lifts(model));
         }
     }
 
