@@ -248,6 +248,31 @@ fn reference_200_sweep_is_labelled_and_scored() {
         assert!(card.contains(&line), "card lacks `{line}`:\n{card}");
     }
     assert!(card.contains(&format!("rotordaq {}", env!("CARGO_PKG_VERSION"))));
+    // The files the card's "Files" section names at the top of DIR exist
+    // (this dataset was made with --features, not --windows: the card
+    // marks the files each flag adds), and it points to the baseline
+    // command.
+    let files = card
+        .split("## Files")
+        .nth(1)
+        .unwrap()
+        .split("\n## ")
+        .next()
+        .unwrap();
+    for item in files.lines().filter(|l| l.starts_with("- ")) {
+        let written = !item.contains("(with `--windows`)");
+        for name in item.split('`').skip(1).step_by(2) {
+            if name.contains('/') || name.starts_with("--") {
+                continue;
+            }
+            assert_eq!(
+                out.join(name).exists(),
+                written,
+                "card names `{name}`: {item}"
+            );
+        }
+    }
+    assert!(card.contains("rotordaq dataset baseline DIR"), "{card}");
     assert_eq!(
         std::fs::read_to_string(out.join("sweep.toml")).unwrap(),
         std::fs::read_to_string(repo().join("configs/sweeps/reference_200.toml")).unwrap()

@@ -265,6 +265,12 @@ def _names(channels: Optional[Iterable[str]]) -> List[str]:
     return list(channels)
 
 
+def _threads(threads: int) -> int:
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 0:
+        raise ConfigError(f"threads={threads!r}: expected a whole number >= 0 (0: every core)")
+    return threads
+
+
 def _opt_path(p: Optional[PathLike]) -> Optional[str]:
     return None if p is None else os.fspath(p)
 
@@ -297,6 +303,7 @@ def simulate(
     truth_interval: Optional[float] = None,
     channels: Optional[Iterable[str]] = None,
     out: Optional[PathLike] = None,
+    threads: int = 0,
 ) -> Log:
     """Simulates a run and returns its recording (:class:`Log`).
 
@@ -310,7 +317,10 @@ def simulate(
     ``speeds`` (``{"inner": 4200, "outer": "90hz"}``, rpm by default).
     ``truth=False`` leaves the ground truth out; ``truth_interval`` sets its
     sample interval (s). ``channels`` reads only those. ``out`` also keeps the
-    MCAP there (else a temporary file is used and removed).
+    MCAP there (else a temporary file is used and removed). ``threads``, as
+    ``--threads``: 0 (every core) runs the acquisition and the recording on
+    a thread of their own beside the solver, 1 keeps one thread; the data
+    are the same for any number.
 
     The arrays equal, bit for bit, what ``rotordaq simulate`` records for the
     same config and seed; :attr:`Log.summary` is its ``--json`` summary.
@@ -331,6 +341,7 @@ def simulate(
         truth_interval=None if truth_interval is None else float(truth_interval),
         out=_opt_path(out),
         channels=_names(channels),
+        threads=_threads(threads),
     )
     return _log(d)
 
@@ -401,7 +412,7 @@ def analyze(
         speeds=_speeds(speeds, "speeds"),
         config=_opt_path(config),
         baseline=_opt_path(baseline),
-        threads=int(threads),
+        threads=_threads(threads),
         slow_roll=slow_roll,
         format=format,
         map=_opt_path(map),

@@ -702,7 +702,7 @@ fn parse_method(s: &str) -> Res<Method> {
 /// back; returns the log dict with `summary` (the `rotordaq simulate
 /// --json` summary, JSON text) and `config` (the run config's path).
 #[pyfunction]
-#[pyo3(signature = (kind, value, duration=None, run_in=None, dt=None, seed=None, method=None, speeds=Vec::new(), truth=true, truth_interval=None, out=None, channels=Vec::new()))]
+#[pyo3(signature = (kind, value, duration=None, run_in=None, dt=None, seed=None, method=None, speeds=Vec::new(), truth=true, truth_interval=None, out=None, channels=Vec::new(), threads=0))]
 #[allow(clippy::too_many_arguments)]
 fn simulate<'py>(
     py: Python<'py>,
@@ -718,6 +718,7 @@ fn simulate<'py>(
     truth_interval: Option<f64>,
     out: Option<PathBuf>,
     channels: Vec<String>,
+    threads: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
     let (log, summary, config) = detached(py, move || {
         let mut loaded = load_config(&kind, &value)?;
@@ -758,6 +759,11 @@ fn simulate<'py>(
         let opts = PipelineOptions {
             truth,
             truth_interval,
+            // as `simulate --threads`: 0 every core, 1 one thread
+            record_thread: match threads {
+                0 => PipelineOptions::default().record_thread,
+                n => n > 1,
+            },
             ..PipelineOptions::default()
         };
         let tmp;

@@ -83,6 +83,10 @@ def test_simulate_equals_the_cli_recording_bit_for_bit(loose_cli, tmp_path):
     kept = tmp_path / "kept.mcap"
     rotordaq.simulate("paper_case1_loose.toml", duration=0.3, seed=7, out=kept)
     assert kept.read_bytes() == loose_cli.read_bytes()
+    # one thread (`--threads 1`) writes the same bytes as the recording thread
+    one = tmp_path / "one.mcap"
+    rotordaq.simulate("paper_case1_loose.toml", duration=0.3, seed=7, out=one, threads=1)
+    assert one.read_bytes() == loose_cli.read_bytes()
 
 
 def test_sample_counts_are_duration_times_rate():
@@ -221,6 +225,17 @@ def test_errors_name_the_file_and_are_builtin_classes(tmp_path):
         rotordaq.read(REPO / "sample_logs/paper_case1_normal.mcap", channels=["nope"])
     with pytest.raises(rotordaq.NotFoundError, match="nosweep.toml"):
         rotordaq.dataset(tmp_path / "nosweep.toml", tmp_path / "out")
+    with pytest.raises(rotordaq.ConfigError, match="threads=-1"):
+        rotordaq.simulate(threads=-1)
+    # a sweep kept where the dataset writes its card is refused, untouched
+    ds = tmp_path / "ds"
+    ds.mkdir()
+    inside = ds / "README.md"
+    text = f'[sweep]\nbase = "{REPO / "configs/paper_case1_normal.toml"}"\nsamples = 1\n'
+    inside.write_text(text)
+    with pytest.raises(rotordaq.Error, match="README.md.*refusing to overwrite"):
+        rotordaq.dataset(inside, ds)
+    assert inside.read_text() == text and sorted(p.name for p in ds.iterdir()) == ["README.md"]
 
 
 def test_gil_is_released_while_simulating():

@@ -5,7 +5,7 @@ use super::common::CliResult;
 use rotordaq::config::Kind;
 use rotordaq::dataset::{DatasetOptions, Shard, Sweep, merge, run_sweep};
 use rotordaq::progress::{ProgressMode, fmt_secs};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// Arguments of `dataset`.
 #[derive(clap::Args)]
@@ -173,7 +173,6 @@ pub fn run(args: Args) -> CliResult {
     let Some(out) = args.out else {
         return Err("usage: rotordaq dataset SWEEP.toml -o DIR".into());
     };
-    refuse_inputs_in_output(&sweep, &sweep_path, &out)?;
     if !(args.progress_every >= 0.0 && args.progress_every.is_finite()) {
         return Err(format!(
             "--progress-every {}: expected seconds >= 0 (0: no progress lines)",
@@ -242,50 +241,6 @@ pub fn run(args: Args) -> CliResult {
     if let Some(c) = &s.confusion {
         println!("  analyzer (pedestal_looseness found) against labels:");
         print!("{}", c.render());
-    }
-    Ok(())
-}
-
-/// Refuses a sweep (or its base configs) that is one of the files the
-/// dataset writes in `out` (the directory itself, its manifests, plan,
-/// lock, or a file in `runs/` or `features/`).
-fn refuse_inputs_in_output(sweep: &Sweep, sweep_path: &Path, out: &Path) -> Result<(), String> {
-    use rotordaq::fsutil::same_file;
-    let inputs = [
-        ("the sweep file", sweep_path),
-        ("the base run config", sweep.base.run_source.path.as_path()),
-        ("the base rig config", sweep.base.rig_source.path.as_path()),
-    ];
-    let written: Vec<PathBuf> = std::iter::once(out.to_path_buf())
-        .chain(
-            [
-                "sweep.json",
-                "manifest.jsonl",
-                "manifest.csv",
-                "features.csv",
-                ".lock",
-                "runs",
-                "features",
-            ]
-            .iter()
-            .map(|n| out.join(n)),
-        )
-        .collect();
-    for (what, p) in inputs {
-        let parent = p.parent().filter(|d| !d.as_os_str().is_empty());
-        let clash = written.iter().find(|w| {
-            same_file(p, w)
-                || (parent.is_some_and(|d| same_file(d, w))
-                    && (w.ends_with("runs") || w.ends_with("features")))
-        });
-        if let Some(w) = clash {
-            return Err(format!(
-                "-o {}: {what} {} is a file the dataset writes ({}); refusing to overwrite it (nothing written)",
-                out.display(),
-                p.display(),
-                w.display()
-            ));
-        }
     }
     Ok(())
 }

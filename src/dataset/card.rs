@@ -295,13 +295,28 @@ pub fn render(
     let _ = writeln!(w, "\n## Files\n");
     let _ = writeln!(
         w,
-        "- `manifest.csv`, `manifest.jsonl`: one row per run (id, split, label, ground truth, \
-         parameters, file, sha256, seed, the rotordaq that made it); columns in rotordaq's \
-         `docs/datasets.md`.\n\
+        "- `manifest.parquet` (and `manifest.csv`, `manifest.jsonl`): one row per run (id, split, \
+         label, ground truth, parameters, file, sha256, seed, the rotordaq that made it); columns \
+         and units in rotordaq's `docs/datasets.md` and in the Parquet schema's metadata.\n\
          - `runs/ID.mcap`: the recording (every DAQ channel, keyphasors, ground truth, the exact \
          run and rig TOML as attachments); any MCAP reader decodes it.\n\
-         - `features.csv`, `features/ID.json` (with `--features`): the analyzer's features.\n\
+         - `features.parquet`, `features.csv`, `features/ID.json` (with `--features`): the \
+         analyzer's features, one row per run.\n\
+         - `windows/ID.npy`, `windows/ID.json`, `windows.parquet` (with `--windows`): fixed-length \
+         waveform windows per channel and each window's ground-truth labels.\n\
          - `sweep.json`: the plan (every run id), `sweep.toml` and `config/`: what it was made from.\n"
+    );
+    let _ = writeln!(w, "## First steps\n");
+    let _ = writeln!(
+        w,
+        "- Load the table: `pandas.read_parquet(\"features.parquet\")` (or `manifest.parquet` for \
+         the labels and parameters alone); train on `split == \"train\"`, report on \
+         `split == \"test\"`.\n\
+         - Baselines to beat: `rotordaq dataset baseline DIR` prints, on the test split, the best \
+         single-feature threshold and a logistic regression's accuracy with its confusion matrix \
+         (`--json` for the figures).\n\
+         - Raw signals: `rotordaq.load_windows(DIR, run_id)` in Python (`pip install ./python` \
+         from the rotordaq repository), or any MCAP reader on `runs/ID.mcap`.\n"
     );
     let _ = writeln!(w, "## Reproducing\n");
     let _ = writeln!(

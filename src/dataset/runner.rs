@@ -544,6 +544,60 @@ fn keep_freed_memory() {
     }
 }
 
+/// Files (and directories) of a dataset directory `dir` that a run of the
+/// sweep writes or replaces; an input among them would be overwritten.
+const WRITTEN: [&str; 15] = [
+    "sweep.json",
+    "sweep.toml",
+    "manifest.jsonl",
+    "manifest.csv",
+    "manifest.parquet",
+    "features.csv",
+    "features.parquet",
+    "windows.parquet",
+    "README.md",
+    ".lock",
+    "runs",
+    "features",
+    "windows",
+    "config",
+    "",
+];
+
+/// Refuses a sweep whose file or base configs are files the dataset writes
+/// in `dir`: the directory itself, its plan, manifests, tables, card,
+/// lock, copied configs, or a file in `runs/`, `features/`, `windows/` or
+/// `config/`. Nothing is written then. (Embedded configs have no file.)
+pub fn refuse_inputs_in_output(sweep: &Sweep, dir: &Path) -> Result<(), String> {
+    use crate::fsutil::same_file;
+    let inputs = [
+        ("the sweep file", sweep.file.as_path()),
+        ("the base run config", sweep.base.run_source.path.as_path()),
+        ("the base rig config", sweep.base.rig_source.path.as_path()),
+    ];
+    let written: Vec<PathBuf> = WRITTEN.iter().map(|n| dir.join(n)).collect();
+    let is_dir = |w: &Path| {
+        ["runs", "features", "windows", "config"]
+            .iter()
+            .any(|d| w.ends_with(d))
+    };
+    for (what, p) in inputs {
+        let parent = p.parent().filter(|d| !d.as_os_str().is_empty());
+        let clash = written
+            .iter()
+            .find(|w| same_file(p, w) || (is_dir(w) && parent.is_some_and(|d| same_file(d, w))));
+        if let Some(w) = clash {
+            return Err(format!(
+                "{}: {what} {} is a file the dataset writes ({}); refusing to overwrite it (nothing written)",
+                dir.display(),
+                p.display(),
+                w.display()
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Runs (this shard of) a sweep into `dir`, resuming what is there.
 ///
 /// Every run is planned and validated before the first starts. Runs whose
@@ -558,6 +612,7 @@ pub fn run_sweep(
     opts: &DatasetOptions,
 ) -> Result<DatasetSummary, String> {
     let t0 = Instant::now();
+    refuse_inputs_in_output(sweep, dir)?;
     keep_freed_memory();
     let plan = sweep.plan().map_err(|e| e.to_string())?;
     let mine: Vec<&PlannedRun> = plan
