@@ -6,8 +6,17 @@
 
 /// The checkout's commit (`git rev-parse HEAD`, 12 digits) as
 /// `ROTORDAQ_GIT_COMMIT`, `unknown` outside a git checkout; rebuilt when
-/// HEAD or a branch moves.
+/// HEAD or a branch moves. A build without the checkout (a container's
+/// build context, a source tarball) can give it in the environment
+/// variable of that name.
 fn git_commit() {
+    println!("cargo:rerun-if-env-changed=ROTORDAQ_GIT_COMMIT");
+    if let Ok(c) = std::env::var("ROTORDAQ_GIT_COMMIT")
+        && !c.trim().is_empty()
+    {
+        println!("cargo:rustc-env=ROTORDAQ_GIT_COMMIT={}", c.trim());
+        return;
+    }
     let git = |args: &[&str]| {
         std::process::Command::new("git")
             .args(args)

@@ -2,7 +2,11 @@
 # Job of deploy/kubernetes/indexed-job.yaml (docs/datasets.md). Build from
 # the repository root:
 #
-#   docker build -f deploy/kubernetes/Dockerfile -t REGISTRY/rotordaq:0.1.0 .
+#   docker build -f deploy/kubernetes/Dockerfile -t REGISTRY/rotordaq:0.1.0 \
+#     --build-arg ROTORDAQ_GIT_COMMIT=$(git rev-parse --short=12 HEAD) .
+#
+# (the build context has no .git: the commit, which `rotordaq --version`,
+# every MCAP's metadata and the dataset card report, comes in this way).
 #
 # Build stage: the toolchain the repository is tested with (edition 2024
 # needs 1.85 or later), on the same Debian release as the runtime so the
@@ -22,6 +26,8 @@ COPY assets ./assets
 COPY benches ./benches
 # Without the debug info Cargo.toml keeps for profiling (a smaller image).
 ENV CARGO_PROFILE_RELEASE_DEBUG=0 CARGO_PROFILE_RELEASE_STRIP=true
+ARG ROTORDAQ_GIT_COMMIT=unknown
+ENV ROTORDAQ_GIT_COMMIT=$ROTORDAQ_GIT_COMMIT
 RUN cargo build --release --locked --bin rotordaq
 
 FROM debian:bookworm-slim
