@@ -138,12 +138,27 @@ fn main() {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR"));
     let file = dir.join("analyze_stream.mcap");
     let t = Instant::now();
-    let bytes = generate(&file, seconds);
+    // The log is deterministic: one written for the same duration (its
+    // stamp file says which) is reused; ROTORDAQ_BENCH_REGENERATE=1 writes
+    // it again.
+    let stamp = dir.join("analyze_stream.seconds");
+    let cached = std::env::var_os("ROTORDAQ_BENCH_REGENERATE").is_none()
+        && std::fs::read_to_string(&stamp).ok().as_deref() == Some(&seconds.to_string())
+        && file.exists();
+    let bytes = if cached {
+        std::fs::metadata(&file).map(|m| m.len()).unwrap_or(0)
+    } else {
+        let _ = std::fs::remove_file(&stamp);
+        let b = generate(&file, seconds);
+        std::fs::write(&stamp, seconds.to_string()).expect("stamp");
+        b
+    };
     let sample_bytes = seconds * FS * CHANNELS as f64 * 2.0;
     println!(
-        "log: {seconds} s, {CHANNELS} channels at {FS} S/s, 16-bit: {:.0} MB of samples, file {:.0} MB, written in {:.1} s",
+        "log: {seconds} s, {CHANNELS} channels at {FS} S/s, 16-bit: {:.0} MB of samples, file {:.0} MB, {} in {:.1} s",
         sample_bytes / 1e6,
         bytes as f64 / 1e6,
+        if cached { "reused" } else { "written" },
         t.elapsed().as_secs_f64()
     );
     let exe = child::release_binary();

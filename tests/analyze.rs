@@ -523,3 +523,120 @@ fn analyze_prints_a_one_screen_summary_unless_verbose() {
         assert!(full.contains("subharmonic tests") && full.contains("orbit node 13"));
     }
 }
+
+/// Writes a `seconds`-long log at 25.6 kS/s: an X-Y proximity pair at
+/// node 3 (1X = 50 Hz with 2X and 3X) and a velocity channel, s16 codes
+/// with noise; `speeds_rpm` metadata when `declared`.
+fn long_log(path: &Path, seconds: f64, declared: bool) {
+    use rotordaq::record::{
+        Recorder, RecorderOptions, SampleFormat, WaveformChannel, waveform_topic,
+    };
+    let fs = 25_600.0;
+    let mut rec = Recorder::create(path, RecorderOptions::new().overall(false)).unwrap();
+    let specs = [
+        ("px", "proximity", "m", 45.0),
+        ("py", "proximity", "m", 135.0),
+        ("vel", "velocity", "m/s", 0.0),
+    ];
+    let mut ids = Vec::new();
+    let mut table = Vec::new();
+    for (name, kind, unit, angle) in specs {
+        ids.push(
+            rec.add_waveform_channel(&WaveformChannel {
+                topic: waveform_topic("dev1", name),
+                name: name.into(),
+                unit: unit.into(),
+                scale: 1e-7,
+                offset: 0.0,
+                format: SampleFormat::S16Le,
+                sample_rate: fs,
+            })
+            .unwrap(),
+        );
+        table.push(serde_json::json!({
+            "name": name, "kind": kind, "node": 3, "angle_deg": angle, "shaft": "inner",
+        }));
+    }
+    rec.add_metadata(
+        "daq",
+        [("channels".to_string(), Value::Array(table).to_string())].into(),
+    )
+    .unwrap();
+    let mut run = vec![("simulated".to_string(), "false".to_string())];
+    if declared {
+        run.push(("speeds_rpm".to_string(), r#"{"inner": 3000.0}"#.to_string()));
+    }
+    rec.add_metadata("run", run.into_iter().collect()).unwrap();
+    let total = (seconds * fs) as u64;
+    let mut state = 0x9E37_79B9_7F4A_7C15u64;
+    let mut first = 0u64;
+    let block = 2560usize;
+    let mut codes = vec![0i32; block];
+    while first < total {
+        let n = block.min((total - first) as usize);
+        for (c, &id) in ids.iter().enumerate() {
+            for (k, code) in codes[..n].iter_mut().enumerate() {
+                let w = std::f64::consts::TAU * 50.0 * (first + k as u64) as f64 / fs;
+                let ph = c as f64 * 1.3;
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                let noise = ((state >> 56) as f64 - 127.5) / 12.0;
+                *code = (400.0 * (w + ph).sin()
+                    + 90.0 * (2.0 * w).sin()
+                    + 30.0 * (3.0 * w + ph).sin()
+                    + noise)
+                    .round() as i32;
+            }
+            rec.write_block(id, first as f64 / fs, 1.0 / fs, first, &codes[..n])
+                .unwrap();
+        }
+        first += n as u64;
+    }
+    rec.finish().unwrap();
+}
+
+/// With workers the speed search starts during the streaming pass, once
+/// the heads it reads are full (2^20 samples, 41 s at 25.6 kS/s): on a log
+/// longer than that, declared speed or none, the report is byte-identical
+/// for any `--threads`, and the speed is the tone's 50 Hz.
+#[test]
+fn long_log_report_does_not_depend_on_threads() {
+    for declared in [true, false] {
+        let log = tmp(&format!("long_{declared}.mcap"));
+        long_log(&log, 44.0, declared);
+        let mut reports = Vec::new();
+        for threads in ["1", "2", "3"] {
+            let json = tmp(&format!("long_{declared}_{threads}.json"));
+            let o = bin()
+                .arg("analyze")
+                .arg(&log)
+                .args(["--threads", threads, "--json"])
+                .arg(&json)
+                .output()
+                .unwrap();
+            assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+            reports.push(std::fs::read(&json).unwrap());
+            let _ = std::fs::remove_file(&json);
+        }
+        let _ = std::fs::remove_file(&log);
+        for (k, r) in reports.iter().enumerate().skip(1) {
+            assert!(
+                *r == reports[0],
+                "declared {declared}: report {k} differs from --threads 1"
+            );
+        }
+        let v: Value = serde_json::from_slice(&reports[0]).unwrap();
+        let ch = &v["channels"][0];
+        assert_eq!(ch["time_domain_samples"], 1 << 20, "the head filled");
+        assert_eq!(ch["samples"], 44 * 25_600);
+        let want = if declared { "metadata" } else { "estimated" };
+        assert_eq!(v["speeds"]["source"], want);
+        assert!(v["speeds"]["estimate"].is_object(), "the search ran");
+        let rpm = v["speeds"]["shafts"][0]["rpm"].as_f64().unwrap();
+        assert!(
+            (rpm / 3000.0 - 1.0).abs() < 1e-3,
+            "declared {declared}: {rpm} rpm"
+        );
+    }
+}

@@ -65,7 +65,15 @@ pub fn median(mut v: Vec<f64>) -> f64 {
 
 /// `target/release/rotordaq`, or exit with a message saying to build it.
 pub fn release_binary() -> PathBuf {
-    let exe = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/release/rotordaq");
+    // CARGO_TARGET_TMPDIR is `<target dir>/tmp`: its parent is the target
+    // directory in use (CARGO_TARGET_DIR included).
+    let exe = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .parent()
+        .map_or_else(
+            || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target"),
+            PathBuf::from,
+        )
+        .join("release/rotordaq");
     if !exe.exists() {
         eprintln!(
             "{} missing: run `cargo build --release` first",

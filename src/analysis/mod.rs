@@ -70,6 +70,41 @@ pub fn par_map<T: Sync, R: Send>(
     })
 }
 
+/// [`par_map`] over owned items (each moved into `f`, e.g. a stream that
+/// `finish` consumes): in order, contiguous runs, the same for any
+/// `threads`.
+pub fn par_map_owned<T: Send, R: Send>(
+    items: Vec<T>,
+    threads: usize,
+    f: impl Fn(T) -> R + Sync,
+) -> Vec<R> {
+    let threads = threads.min(items.len());
+    if threads <= 1 {
+        return items.into_iter().map(f).collect();
+    }
+    let per = items.len().div_ceil(threads);
+    let mut runs: Vec<Vec<T>> = Vec::with_capacity(threads);
+    let mut it = items.into_iter();
+    loop {
+        let run: Vec<T> = it.by_ref().take(per).collect();
+        if run.is_empty() {
+            break;
+        }
+        runs.push(run);
+    }
+    let f = &f;
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = runs
+            .into_iter()
+            .map(|run| scope.spawn(move || run.into_iter().map(f).collect::<Vec<R>>()))
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+            .collect()
+    })
+}
+
 #[cfg(test)]
 mod par_tests {
     #[test]
@@ -84,5 +119,13 @@ mod par_tests {
             );
         }
         assert!(super::par_map(&[] as &[u64], 4, |x| *x).is_empty());
+        for threads in [0, 1, 2, 3, 8, 100] {
+            let owned: Vec<String> = items.iter().map(|x| x.to_string()).collect();
+            let got = super::par_map_owned(owned, threads, |s| {
+                s.parse::<u64>().map_or(0, |x| x * x + 1)
+            });
+            assert_eq!(got, want, "owned {threads}");
+        }
+        assert!(super::par_map_owned(Vec::<u64>::new(), 4, |x| x).is_empty());
     }
 }

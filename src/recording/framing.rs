@@ -39,15 +39,67 @@ pub(super) fn plausible_opcode(op: u8) -> bool {
 /// Where the bytes come from: an open file (read record by record) or a
 /// buffer.
 pub(super) enum Input<'a> {
-    File(std::fs::File),
+    File(FileInput),
     Bytes(&'a [u8]),
 }
 
+/// An open file with its size taken once (a pass over a log asks it per
+/// record) and a small read-ahead window: the scan's record headers, chunk
+/// headers and message indexes are tens of bytes each, a few per chunk,
+/// and one read of [`AHEAD`] bytes serves a chunk's indexes together
+/// instead of a seek and a read each.
+pub(super) struct FileInput {
+    file: std::fs::File,
+    len: Option<u64>,
+    ahead: Vec<u8>,
+    ahead_at: u64,
+}
+
+/// Reads of at most this many bytes go through the read-ahead window.
+const SMALL_READ: u64 = 1 << 10;
+/// Bytes read ahead for a small read outside the window.
+const AHEAD: u64 = 8 << 10;
+
+impl FileInput {
+    fn fill_ahead(&mut self, off: u64) -> std::io::Result<()> {
+        self.ahead.clear();
+        self.ahead_at = off;
+        self.file.seek(SeekFrom::Start(off))?;
+        (&mut self.file).take(AHEAD).read_to_end(&mut self.ahead)?;
+        Ok(())
+    }
+
+    /// The window's bytes `off..off + n`, if it holds them.
+    fn in_ahead(&self, off: u64, n: u64) -> Option<&[u8]> {
+        let s = usize::try_from(off.checked_sub(self.ahead_at)?).ok()?;
+        let e = s.checked_add(usize::try_from(n).ok()?)?;
+        self.ahead.get(s..e)
+    }
+}
+
 impl<'a> Input<'a> {
-    /// Size, bytes.
-    pub(super) fn len(&self) -> std::io::Result<u64> {
+    /// A file to read from.
+    pub(super) fn file(file: std::fs::File) -> Self {
+        Input::File(FileInput {
+            file,
+            len: None,
+            ahead: Vec::new(),
+            ahead_at: 0,
+        })
+    }
+
+    /// Size, bytes (a file's as at the first call: a file that shrinks
+    /// later gives short reads, which are errors).
+    pub(super) fn len(&mut self) -> std::io::Result<u64> {
         match self {
-            Input::File(f) => Ok(f.metadata()?.len()),
+            Input::File(f) => match f.len {
+                Some(n) => Ok(n),
+                None => {
+                    let n = f.file.metadata()?.len();
+                    f.len = Some(n);
+                    Ok(n)
+                }
+            },
             Input::Bytes(b) => Ok(b.len() as u64),
         }
     }
@@ -59,9 +111,18 @@ impl<'a> Input<'a> {
         let short = || std::io::Error::new(std::io::ErrorKind::UnexpectedEof, "file shrank");
         match self {
             Input::File(f) => {
-                f.seek(SeekFrom::Start(off))?;
+                if n <= SMALL_READ {
+                    if f.in_ahead(off, n).is_none() {
+                        f.fill_ahead(off)?;
+                    }
+                    return f
+                        .in_ahead(off, n)
+                        .map(|b| Cow::Owned(b.to_vec()))
+                        .ok_or_else(short);
+                }
+                f.file.seek(SeekFrom::Start(off))?;
                 let mut v = Vec::new();
-                f.take(n).read_to_end(&mut v)?;
+                (&mut f.file).take(n).read_to_end(&mut v)?;
                 if (v.len() as u64) < n {
                     return Err(short());
                 }
@@ -75,6 +136,46 @@ impl<'a> Input<'a> {
                     .ok_or_else(short)?;
                 b.get(s..e).map(Cow::Borrowed).ok_or_else(short)
             }
+        }
+    }
+}
+
+impl<'a> Input<'a> {
+    /// [`read_at`](Self::read_at) into `buf`, reused from call to call (a
+    /// file's chunks are read without a fresh allocation, and its page
+    /// faults, each time); a buffer's bytes are borrowed.
+    pub(super) fn read_at_reusing<'b>(
+        &mut self,
+        off: u64,
+        n: u64,
+        buf: &'b mut Vec<u8>,
+    ) -> std::io::Result<&'b [u8]>
+    where
+        'a: 'b,
+    {
+        match self {
+            Input::File(f) => {
+                f.file.seek(SeekFrom::Start(off))?;
+                buf.clear();
+                // Room for what the caller checked, up to 64 MiB (beyond,
+                // the buffer grows with the bytes actually read).
+                buf.reserve(usize::try_from(n.min(64 << 20)).unwrap_or(0));
+                (&mut f.file).take(n).read_to_end(buf)?;
+                if (buf.len() as u64) < n {
+                    return Err(std::io::Error::new(
+                        std::io::ErrorKind::UnexpectedEof,
+                        "file shrank",
+                    ));
+                }
+                Ok(buf.as_slice())
+            }
+            Input::Bytes(_) => match self.read_at(off, n)? {
+                Cow::Borrowed(b) => Ok(b),
+                Cow::Owned(v) => {
+                    *buf = v;
+                    Ok(buf.as_slice())
+                }
+            },
         }
     }
 }

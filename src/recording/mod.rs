@@ -335,7 +335,7 @@ impl Source {
     fn input(&self) -> std::io::Result<Input<'_>> {
         Ok(match self {
             Source::None => Input::Bytes(&[]),
-            Source::File(p) => Input::File(std::fs::File::open(p)?),
+            Source::File(p) => Input::file(std::fs::File::open(p)?),
             Source::Bytes(b) => Input::Bytes(b),
         })
     }
@@ -583,6 +583,16 @@ fn read_record<'a>(
     input: &mut Input<'a>,
     off: u64,
 ) -> Result<(u8, std::borrow::Cow<'a, [u8]>), String> {
+    let (op, n) = record_header(input, off)?;
+    let body = input
+        .read_at(off + framing::FRAME, n)
+        .map_err(|e| e.to_string())?;
+    Ok((op, body))
+}
+
+/// Opcode and body length of the record at `off`, the length checked
+/// against the bytes the file has.
+fn record_header(input: &mut Input<'_>, off: u64) -> Result<(u8, u64), String> {
     let len = input.len().map_err(|e| e.to_string())?;
     let left = len.saturating_sub(off);
     if left < framing::FRAME {
@@ -600,8 +610,18 @@ fn read_record<'a>(
             "the record at offset {off} claims {n} bytes, beyond the end of the file"
         ));
     }
+    Ok((op, n))
+}
+
+/// [`read_record`] with the body read into `buf` (reused across calls).
+fn read_record_reusing<'a: 'b, 'b>(
+    input: &mut Input<'a>,
+    off: u64,
+    buf: &'b mut Vec<u8>,
+) -> Result<(u8, &'b [u8]), String> {
+    let (op, n) = record_header(input, off)?;
     let body = input
-        .read_at(off + framing::FRAME, n)
+        .read_at_reusing(off + framing::FRAME, n, buf)
         .map_err(|e| e.to_string())?;
     Ok((op, body))
 }
@@ -616,7 +636,7 @@ impl Recording {
             path: path.to_path_buf(),
             source,
         })?;
-        Self::scan(path, Input::File(f), Source::File(path.to_path_buf()))
+        Self::scan(path, Input::file(f), Source::File(path.to_path_buf()))
     }
 
     /// Reads a log held in memory; `name` stands for its path in messages.
@@ -639,7 +659,7 @@ impl Recording {
         })?;
         Self::scan_with(
             path,
-            Input::File(f),
+            Input::file(f),
             Source::File(path.to_path_buf()),
             false,
         )
@@ -1629,6 +1649,8 @@ fn decode_s16(bytes: &[u8], codes: &mut [i16]) {
 #[derive(Default)]
 struct ChunkCache {
     at: Option<u64>,
+    /// The chunk record as read from the file (reused).
+    raw: Vec<u8>,
     data: Vec<u8>,
     zstd: framing::Zstd,
 }
@@ -1638,11 +1660,11 @@ struct ChunkCache {
 fn load_chunk(input: &mut Input<'_>, cache: &mut ChunkCache, chunk: u64) -> Result<(), String> {
     if cache.at != Some(chunk) {
         cache.at = None;
-        let (op, body) = read_record(input, chunk)?;
+        let (op, body) = read_record_reusing(input, chunk, &mut cache.raw)?;
         if op != framing::OP_CHUNK {
             return Err(format!("no chunk at offset {chunk} any more"));
         }
-        framing::chunk_into(&body, &mut cache.data, &mut cache.zstd)
+        framing::chunk_into(body, &mut cache.data, &mut cache.zstd)
             .map_err(|e| format!("chunk at {chunk}: {e}"))?;
         cache.at = Some(chunk);
     }

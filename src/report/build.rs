@@ -267,6 +267,11 @@ struct ChannelStream {
     welch: WelchStream,
     shape: WaveformStream,
     head: Vec<f64>,
+    /// The head reached TIME_DOMAIN_SAMPLES (it may have been sent away).
+    head_done: bool,
+    /// Where the full head goes, with the channel's index (the speed
+    /// search started during the pass; it hands the head back).
+    head_out: Option<(usize, std::sync::mpsc::Sender<(usize, Vec<f64>)>)>,
 }
 
 impl ChannelStream {
@@ -275,8 +280,19 @@ impl ChannelStream {
     /// the value histogram, and a code ring (a quarter of the bytes) for
     /// the Welch segments; values only for the head.
     fn push(&mut self, b: &Block<'_>) {
-        let k = b.len().min(TIME_DOMAIN_SAMPLES - self.head.len());
-        b.values_into(0..k, &mut self.head);
+        if !self.head_done {
+            let k = b.len().min(TIME_DOMAIN_SAMPLES - self.head.len());
+            b.values_into(0..k, &mut self.head);
+            if self.head.len() == TIME_DOMAIN_SAMPLES {
+                self.head_done = true;
+                if let Some((i, tx)) = self.head_out.take() {
+                    // A search gone (it failed) takes nothing: keep it.
+                    if let Err(back) = tx.send((i, std::mem::take(&mut self.head))) {
+                        self.head = back.0.1;
+                    }
+                }
+            }
+        }
         match b.codes {
             Some(c) => {
                 self.welch.push_codes(c, b.scale, b.offset);
@@ -291,10 +307,21 @@ impl ChannelStream {
     }
 }
 
-/// A decoded block sent to a worker of [`stream_parallel`].
-enum Owned {
-    Codes(usize, Vec<i16>, f64, f64),
-    Values(usize, Vec<f64>),
+/// Decoded blocks for one worker of [`stream_parallel`], their samples
+/// back to back (one buffer per batch, not one per block; emptied batches
+/// go back to the decoder for reuse).
+#[derive(Default)]
+struct Batch {
+    codes: Vec<i16>,
+    values: Vec<f64>,
+    /// (channel, samples, scale, offset, whether codes), in file order.
+    blocks: Vec<(usize, usize, f64, f64, bool)>,
+}
+
+impl Batch {
+    fn samples(&self) -> usize {
+        self.codes.len() + self.values.len()
+    }
 }
 
 /// Batches queued per worker (with [`BATCH_SAMPLES`], bounds the memory
@@ -319,41 +346,61 @@ fn stream_parallel(
     for (i, s) in streams.iter_mut().enumerate() {
         owned[i % threads].push(s);
     }
+    // Emptied batches, back to the decoder (at most the queued ones plus
+    // two a worker are ever made).
+    let (back_tx, back_rx) = std::sync::mpsc::channel::<Batch>();
     std::thread::scope(|scope| {
         let mut senders = Vec::with_capacity(threads);
         for mut mine in owned {
-            let (tx, rx) = std::sync::mpsc::sync_channel::<Vec<Owned>>(QUEUED_BATCHES);
+            let (tx, rx) = std::sync::mpsc::sync_channel::<Batch>(QUEUED_BATCHES);
             senders.push(tx);
+            let back = back_tx.clone();
             scope.spawn(move || {
-                for m in rx.into_iter().flatten() {
-                    match m {
-                        Owned::Codes(i, c, scale, offset) => {
-                            mine[i / threads].push(&Block::from_codes(&c, scale, offset))
-                        }
-                        Owned::Values(i, v) => mine[i / threads].push(&Block::from_values(&v)),
+                for mut batch in rx {
+                    let (mut c, mut v) = (0, 0);
+                    for &(i, n, scale, offset, codes) in &batch.blocks {
+                        let b = if codes {
+                            c += n;
+                            Block::from_codes(&batch.codes[c - n..c], scale, offset)
+                        } else {
+                            v += n;
+                            Block::from_values(&batch.values[v - n..v])
+                        };
+                        mine[i / threads].push(&b);
                     }
+                    batch.codes.clear();
+                    batch.values.clear();
+                    batch.blocks.clear();
+                    let _ = back.send(batch);
                 }
             });
         }
+        drop(back_tx);
         // Blocks go in batches of about BATCH_SAMPLES samples per worker
         // (one hand-over per batch, not per block).
-        let mut batches: Vec<(Vec<Owned>, usize)> = (0..threads).map(|_| (Vec::new(), 0)).collect();
+        let mut batches: Vec<Batch> = (0..threads).map(|_| Batch::default()).collect();
         let r = rec.stream_blocks(names, |i, b| {
             let w = i % threads;
-            let m = match b.codes {
-                Some(c) => Owned::Codes(i, c.to_vec(), b.scale, b.offset),
-                None => Owned::Values(i, b.float_values().unwrap_or_default().to_vec()),
-            };
-            batches[w].0.push(m);
-            batches[w].1 += b.len();
-            if batches[w].1 < BATCH_SAMPLES {
+            let batch = &mut batches[w];
+            match b.codes {
+                Some(c) => {
+                    batch.codes.extend_from_slice(c);
+                    batch.blocks.push((i, c.len(), b.scale, b.offset, true));
+                }
+                None => {
+                    let v = b.float_values().unwrap_or_default();
+                    batch.values.extend_from_slice(v);
+                    batch.blocks.push((i, v.len(), b.scale, b.offset, false));
+                }
+            }
+            if batch.samples() < BATCH_SAMPLES {
                 return true;
             }
-            batches[w].1 = 0;
-            senders[w].send(std::mem::take(&mut batches[w].0)).is_ok()
+            let next = back_rx.try_recv().unwrap_or_default();
+            senders[w].send(std::mem::replace(batch, next)).is_ok()
         });
-        for (w, (batch, _)) in batches.into_iter().enumerate() {
-            if !batch.is_empty() {
+        for (w, batch) in batches.into_iter().enumerate() {
+            if !batch.blocks.is_empty() {
                 let _ = senders[w].send(batch);
             }
         }
@@ -488,6 +535,8 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
             welch: welch_stream(fs, w.samples as usize, cfg)?,
             shape: WaveformStream::new(None),
             head: Vec::with_capacity((w.samples as usize).min(TIME_DOMAIN_SAMPLES)),
+            head_done: false,
+            head_out: None,
         });
     }
     let names: Vec<&str> = selected.iter().map(|(w, _)| w.name.as_str()).collect();
@@ -496,14 +545,86 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
         n => n,
     };
     let workers = threads.min(streams.len());
-    let streamed = if workers <= 1 {
-        rec.stream_blocks(&names, |i, b| {
-            streams[i].push(&b);
-            true
-        })
-    } else {
-        stream_parallel(rec, &names, &mut streams, workers)
+    // Speeds (see `super::speeds`): the harmonic-family search runs over
+    // the proximity probes when there are any, else over all channels, and
+    // reads only their heads. With workers it starts on a thread of its
+    // own once those heads are full (the first 41 s of the log), during
+    // the rest of the pass; a full head is a channel the pass keeps
+    // (>= 64 samples), so the search sees the same channels and samples as
+    // after the pass. When a head stays short the search runs after it.
+    let search_on: Vec<usize> = {
+        let prox: Vec<usize> = (0..selected.len())
+            .filter(|&i| selected[i].1.kind == "proximity")
+            .collect();
+        if prox.is_empty() {
+            (0..selected.len()).collect()
+        } else {
+            prox
+        }
     };
+    let (kp, md) = (speeds_from_keyphasors(rec), speeds_from_metadata(rec));
+    let (head_tx, head_rx) = std::sync::mpsc::channel::<(usize, Vec<f64>)>();
+    if workers > 1 {
+        for &i in &search_on {
+            streams[i].head_out = Some((i, head_tx.clone()));
+        }
+    }
+    drop(head_tx);
+    let (sel, nms, on, file_name) = (&selected, &names, &search_on, &file);
+    let (kp_early, md_early) = (kp.clone(), md.clone());
+    let early_search = move || {
+        let mut heads: Vec<(usize, Vec<f64>)> = Vec::with_capacity(on.len());
+        while heads.len() < on.len() {
+            match head_rx.recv() {
+                Ok(h) => heads.push(h),
+                // The pass ended with a head short.
+                Err(_) => return (heads, None),
+            }
+        }
+        heads.sort_by_key(|h| h.0);
+        let chans: Vec<(&[f64], f64)> = heads
+            .iter()
+            .map(|(i, h)| (h.as_slice(), sel[*i].0.sample_rate()))
+            .collect();
+        let used_names: Vec<&str> = heads.iter().map(|(i, _)| nms[*i]).collect();
+        let mut said = Vec::new();
+        let r = super::speeds::resolve(
+            file_name,
+            kp_early,
+            md_early,
+            &opts.speeds,
+            &chans,
+            &used_names,
+            sel[on[0]].1.shaft.clone().unwrap_or_else(|| "shaft".into()),
+            &mut said,
+            threads.max(1),
+        );
+        (heads, Some((r, said)))
+    };
+    let (streamed, early) = std::thread::scope(|scope| {
+        let early = (workers > 1).then(|| scope.spawn(early_search));
+        let streamed = if workers <= 1 {
+            rec.stream_blocks(&names, |i, b| {
+                streams[i].push(&b);
+                true
+            })
+        } else {
+            stream_parallel(rec, &names, &mut streams, workers)
+        };
+        // No more heads: a search still waiting gives up.
+        for s in streams.iter_mut() {
+            s.head_out = None;
+        }
+        let early = early.map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)));
+        (streamed, early)
+    });
+    let mut early_resolved = None;
+    if let Some((heads, r)) = early {
+        for (i, h) in heads {
+            streams[i].head = h;
+        }
+        early_resolved = r;
+    }
     if let Err(e) = streamed {
         // A chunk indexed from the summary without being checked is
         // damaged: read the log again chunk by chunk, which skips it with
@@ -529,33 +650,39 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
         return Err(format!("{file}: no waveform samples could be decoded"));
     }
 
-    // Speeds (see `super::speeds`): the harmonic-family search runs over
-    // the proximity probes when there are any, else over all channels.
-    let prox: Vec<_> = loaded
-        .iter()
-        .filter(|(_, m, _)| m.kind == "proximity")
-        .collect();
-    let used: Vec<_> = if prox.is_empty() {
-        loaded.iter().collect()
-    } else {
-        prox
+    let resolved = match early_resolved {
+        Some((r, said)) => {
+            warnings.extend(said);
+            r?
+        }
+        None => {
+            let prox: Vec<_> = loaded
+                .iter()
+                .filter(|(_, m, _)| m.kind == "proximity")
+                .collect();
+            let used: Vec<_> = if prox.is_empty() {
+                loaded.iter().collect()
+            } else {
+                prox
+            };
+            let chans: Vec<(&[f64], f64)> = used
+                .iter()
+                .map(|(w, _, s)| (s.head.as_slice(), w.sample_rate()))
+                .collect();
+            let used_names: Vec<&str> = used.iter().map(|(w, _, _)| w.name.as_str()).collect();
+            super::speeds::resolve(
+                &file,
+                kp,
+                md,
+                &opts.speeds,
+                &chans,
+                &used_names,
+                used[0].1.shaft.clone().unwrap_or_else(|| "shaft".into()),
+                &mut warnings,
+                threads.max(1),
+            )?
+        }
     };
-    let chans: Vec<(&[f64], f64)> = used
-        .iter()
-        .map(|(w, _, s)| (s.head.as_slice(), w.sample_rate()))
-        .collect();
-    let used_names: Vec<&str> = used.iter().map(|(w, _, _)| w.name.as_str()).collect();
-    let resolved = super::speeds::resolve(
-        &file,
-        speeds_from_keyphasors(rec),
-        speeds_from_metadata(rec),
-        &opts.speeds,
-        &chans,
-        &used_names,
-        used[0].1.shaft.clone().unwrap_or_else(|| "shaft".into()),
-        &mut warnings,
-        threads.max(1),
-    )?;
     let mut speeds = resolved.speeds;
     if !speeds.values().any(|v| v.is_finite() && *v > 0.0) {
         return Err(format!("{file}: no usable shaft speed"));
@@ -580,9 +707,13 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
     let x1 = shafts[0].hz;
     let x2 = shafts.get(1).map(|s| s.hz);
 
-    // Per channel.
-    let mut analysed = Vec::new();
-    for (info, meta, stream) in loaded {
+    // Per channel (independent: in parallel, in channel order).
+    let per_channel = |(info, meta, stream): (
+        crate::recording::WaveformInfo,
+        ChannelMeta,
+        ChannelStream,
+    )|
+     -> Result<Analysed, String> {
         let fs = info.sample_rate();
         let total = stream.welch.samples();
         let segs = stream.welch.segments();
@@ -717,13 +848,16 @@ pub fn analyze(rec: &Recording, opts: &AnalyzeOptions) -> Result<Report, String>
             },
             spectrum_data: Some(spec),
         };
-        analysed.push(Analysed {
+        Ok(Analysed {
             report,
             meta,
             values: head,
             fs,
-        });
-    }
+        })
+    };
+    let mut analysed = crate::analysis::par_map_owned(loaded, threads.max(1), per_channel)
+        .into_iter()
+        .collect::<Result<Vec<Analysed>, String>>()?;
 
     // Orbits: proximity pairs at the same node with distinct angles.
     let mut orbits = Vec::new();
