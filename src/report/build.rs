@@ -271,8 +271,11 @@ struct ChannelStream {
     head_done: bool,
     /// Where the full head goes, with the channel's index (the speed
     /// search started during the pass; it hands the head back).
-    head_out: Option<(usize, std::sync::mpsc::Sender<(usize, Vec<f64>)>)>,
+    head_out: Option<(usize, HeadSender)>,
 }
+
+/// Hands a full head (channel index, samples) to the speed search.
+type HeadSender = std::sync::mpsc::Sender<(usize, Vec<f64>)>;
 
 impl ChannelStream {
     /// Takes one block: the time-domain head, the Welch segments and the
