@@ -67,6 +67,31 @@ pub struct SimulateSummary {
     pub record: Option<RecordFigures>,
     /// Clipped samples per analog channel (only channels that clipped).
     pub clipped: BTreeMap<String, u64>,
+    /// What the rotor-stator rub did in the output (absent without `[rub]`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rub: Option<RubSummary>,
+}
+
+/// The ground truth of a run's rotor-stator rub, over the output.
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
+pub struct RubSummary {
+    /// Entries into contact (r > c).
+    pub contacts: u64,
+    /// Fraction of the solver steps that started in contact.
+    pub contact_fraction: f64,
+    /// Largest penetration r - c, m (negative: never touched, the closest
+    /// approach was that far inside the clearance).
+    pub max_penetration_m: f64,
+}
+
+impl From<&crate::solver::RubTruth> for RubSummary {
+    fn from(t: &crate::solver::RubTruth) -> Self {
+        RubSummary {
+            contacts: t.contacts,
+            contact_fraction: t.contact_fraction(),
+            max_penetration_m: t.max_penetration,
+        }
+    }
 }
 
 /// One pedestal edge of a run.
@@ -149,6 +174,7 @@ impl SimulateSummary {
             clipped: pipeline
                 .map(|p| p.clipped.iter().filter(|c| c.1 > 0).cloned().collect())
                 .unwrap_or_default(),
+            rub: run.rub.as_ref().map(RubSummary::from),
         }
     }
 }

@@ -291,3 +291,105 @@ fn command_reports_and_refuses_bad_input() {
         &["features.csv", "the test split has no rows"],
     );
 }
+
+/// A small version of the shipped `benchmark_nuisance` sweep (3 runs per
+/// grid point, 0.05 s run-in + 0.1 s output): every run is Newmark, the
+/// parameters of a fault a run does not have are not drawn, the labels
+/// follow the ground truth (`rub` only where the rotor touched, `loose_*`
+/// only for a loosened pedestal), and the baseline runs on the result. The
+/// benchmark's figures themselves need the full sweep (docs/datasets.md,
+/// "Benchmark", for the commands).
+#[test]
+fn benchmark_sweep_labels_follow_the_truth() {
+    use rotordaq::config::Method;
+    use rotordaq::dataset::{DatasetOptions, Sweep, run_sweep};
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/sweeps/benchmark_nuisance.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let small = text
+        .replace("samples = 75 ", "samples = 3 ")
+        .replace(
+            "\"run.solver.duration\" = 0.4",
+            "\"run.solver.duration\" = 0.1",
+        )
+        .replace(
+            "\"run.solver.run_in\" = 0.2",
+            "\"run.solver.run_in\" = 0.05",
+        );
+    assert_ne!(small, text);
+    let sweep = Sweep::from_text(&path, &small).unwrap();
+    let plan = sweep.plan().unwrap();
+    assert_eq!(plan.len(), 12);
+    let rub_axes = [
+        "rub_clearance_m",
+        "rub_contact_stiffness",
+        "rub_friction",
+        "rub_offset_x_m",
+        "rub_offset_y_m",
+    ];
+    for p in &plan {
+        let l = sweep.load_run(p).unwrap();
+        assert_eq!(l.run.method(), Method::Newmark);
+        let rub_on = l.run.active_rub().is_some();
+        assert_eq!(p.configured.rub.is_empty(), !rub_on);
+        for a in rub_axes {
+            assert_eq!(p.inactive.iter().any(|n| n == a), !rub_on, "{a}");
+        }
+        let loose = p.configured.state == "loose";
+        assert_eq!(p.inactive.iter().any(|n| n == "gap_m"), !loose);
+    }
+    let d = tmpdir("bench-small");
+    let opts = DatasetOptions {
+        jobs: 2,
+        features: true,
+        ..DatasetOptions::default()
+    };
+    run_sweep(&sweep, &d, &opts).unwrap();
+    let (rows, bad) = rotordaq::dataset::manifest::read_jsonl(&d.join("manifest.jsonl")).unwrap();
+    assert_eq!((rows.len(), bad), (12, 0));
+    for r in &rows {
+        if r.status != "ok" {
+            // heavy rub with friction: dry whip, which the rig's damping
+            // does not hold (docs/datasets.md, "Benchmark")
+            assert!(
+                !r.rub.is_empty() && r.error.contains("diverged"),
+                "{}",
+                r.error
+            );
+            continue;
+        }
+        let ped = match (r.configured_state.as_str(), r.lifted_off.unwrap()) {
+            ("loose", true) => "loose_active",
+            ("loose", false) => "loose_inactive",
+            (_, false) => "normal",
+            (_, true) => "normal_lifting",
+        };
+        let want = match (r.rub.is_empty(), r.rub_contacts) {
+            (true, None) => ped.to_string(),
+            (false, Some(c)) => {
+                let part = if c > 0 { "rub" } else { "rub_inactive" };
+                if ped == "normal" {
+                    part.to_string()
+                } else {
+                    format!("{ped}+{part}")
+                }
+            }
+            other => panic!("rub configured vs truth: {other:?}"),
+        };
+        assert_eq!(r.label, want);
+        if let (Some(c), Some(f), Some(p)) = (
+            r.rub_contacts,
+            r.rub_contact_fraction,
+            r.rub_max_penetration_m,
+        ) {
+            assert_eq!(c > 0, p > 0.0, "{c} contacts, penetration {p:e}");
+            assert_eq!(c > 0, f > 0.0);
+        }
+        for a in rub_axes {
+            assert_eq!(r.params[a].is_null(), r.rub.is_empty(), "{a}");
+        }
+    }
+    let t = read_table(&d).unwrap();
+    let b = baseline::baseline(&t, &Options::default()).unwrap();
+    assert!(b.classes.len() >= 2, "{:?}", b.classes);
+    let _ = std::fs::remove_dir_all(&d);
+}

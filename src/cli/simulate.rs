@@ -249,10 +249,12 @@ fn print_header(loaded: &LoadedRun, model: &Model) {
                 _ => format!("Newmark (gamma {}, beta {})", s.gamma, s.beta),
             };
             if s.method == Method::Auto {
-                let why = if loaded.run.speed_ramps.is_empty() {
-                    "constant speeds"
-                } else {
+                let why = if !loaded.run.speed_ramps.is_empty() {
                     "speed ramps"
+                } else if loaded.run.active_rub().is_some() {
+                    "a rub"
+                } else {
+                    "constant speeds"
                 };
                 format!("{how} (solver.method = \"auto\": {why})")
             } else {
@@ -284,6 +286,14 @@ fn print_summary(model: &Model, summary: &RunSummary) {
             p.name,
             summary.max_lift[e],
             if summary.lifted_off[e] { "yes" } else { "no" }
+        );
+    }
+    if let Some(r) = &summary.rub {
+        println!(
+            "  rub           {} contacts, {:.4} of the time in contact, max penetration {:.3e} m",
+            r.contacts,
+            r.contact_fraction(),
+            r.max_penetration
         );
     }
 }

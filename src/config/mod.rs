@@ -16,7 +16,7 @@ pub use embedded::{EMBEDDED, Embedded, Kind, Resolved, resolve};
 pub use error::ConfigError;
 pub use rig::*;
 pub use run::*;
-pub use validate::{BearingTarget, parse_target};
+pub use validate::{BearingTarget, RUB_OMEGA_DT_MAX, parse_target, rub_disk};
 
 use std::path::{Path, PathBuf};
 

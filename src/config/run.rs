@@ -21,6 +21,9 @@ pub struct RunConfig {
     /// Pedestal fault state.
     #[serde(default)]
     pub fault: Option<FaultConfig>,
+    /// Optional rotor-stator rub of one disk against a casing ring.
+    #[serde(default)]
+    pub rub: Option<RubConfig>,
     /// Time integration.
     #[serde(default)]
     pub solver: SolverConfig,
@@ -58,10 +61,74 @@ impl RunConfig {
     }
 
     /// The integration method that runs (`solver.method` with `auto`
-    /// resolved: modal without speed ramps, Newmark with them).
+    /// resolved: modal without speed ramps and without a rub, Newmark
+    /// otherwise; the rub force depends on the state, which the modal
+    /// method's closed form cannot follow).
     pub fn method(&self) -> Method {
-        self.solver.method.resolve(self.speed_ramps.is_empty())
+        self.solver
+            .method
+            .resolve(self.speed_ramps.is_empty() && self.active_rub().is_none())
     }
+
+    /// The rub section when present and `enabled`.
+    pub fn active_rub(&self) -> Option<&RubConfig> {
+        self.rub.as_ref().filter(|r| r.enabled)
+    }
+}
+
+/// A rotor-stator rub (`[rub]`): one disk can touch a stationary casing
+/// ring; penalty normal force plus Coulomb friction (docs/model.md,
+/// "Rotor-stator rub").
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RubConfig {
+    /// Whether the rub acts (default true; false is the same as no
+    /// section, so that a sweep can switch it).
+    #[serde(default = "default_true")]
+    pub enabled: bool,
+    /// The rubbing disk: a disk name of the rig, or `"node:N"`.
+    pub disk: String,
+    /// Radial clearance c between the disk and the ring, m (default 1e-4).
+    #[serde(default = "default_rub_clearance")]
+    pub clearance: f64,
+    /// Contact (penalty) stiffness k_r, N/m (default 1e7).
+    #[serde(default = "default_rub_stiffness")]
+    pub contact_stiffness: f64,
+    /// Coulomb friction coefficient mu (default 0.2).
+    #[serde(default = "default_rub_friction")]
+    pub friction: f64,
+    /// Horizontal offset of the ring centre from the bearing line, m
+    /// (default 0).
+    #[serde(default)]
+    pub offset_x: f64,
+    /// Vertical offset of the ring centre from the bearing line, m
+    /// (default 0; negative: the casing sits low, toward the sagging rotor).
+    #[serde(default)]
+    pub offset_y: f64,
+    /// Disk radius at the contact, m, for the surface speed Omega R
+    /// (default 0.1).
+    #[serde(default = "default_rub_radius")]
+    pub radius: f64,
+}
+
+fn default_true() -> bool {
+    true
+}
+
+fn default_rub_clearance() -> f64 {
+    1e-4
+}
+
+fn default_rub_stiffness() -> f64 {
+    1e7
+}
+
+fn default_rub_friction() -> f64 {
+    0.2
+}
+
+fn default_rub_radius() -> f64 {
+    0.1
 }
 
 /// A linear change of one shaft's speed between two times.

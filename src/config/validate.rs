@@ -402,6 +402,76 @@ pub(super) fn rig(rig: &RigConfig, src: &Source) -> R {
     Ok(())
 }
 
+/// Largest `omega_rub dt` accepted, with `omega_rub = sqrt(k_r / m_disk)`:
+/// the rub force is explicit (lagged by one step, see
+/// `solver::rub`), stable for `omega_rub dt < 2` and accurate to a few
+/// per cent of the contact frequency below this.
+pub const RUB_OMEGA_DT_MAX: f64 = 0.2;
+
+/// The disk a `[rub]` section names (a disk name or `node:N`): its index
+/// in `rig.disks`.
+pub fn rub_disk(rig: &RigConfig, disk: &str) -> Option<usize> {
+    if let Some(n) = disk.strip_prefix("node:") {
+        let id: u32 = n.trim().parse().ok()?;
+        return rig.disks.iter().position(|d| d.node == id);
+    }
+    rig.disks.iter().position(|d| d.name == disk)
+}
+
+fn rub(src: &Source, rig: &RigConfig, r: &super::RubConfig, dt: f64) -> R {
+    let Some(d) = rub_disk(rig, &r.disk) else {
+        let names: Vec<String> = rig
+            .disks
+            .iter()
+            .map(|d| format!("`{}` (node:{})", d.name, d.node))
+            .collect();
+        return Err(src.invalid(
+            "rub.disk",
+            format!(
+                "a disk of the rig, by name or as \"node:N\" of a node carrying one ({}), found `{}`",
+                names.join(", "),
+                r.disk
+            ),
+        ));
+    };
+    non_negative(src, "rub.clearance", r.clearance, "radial clearance (m)")?;
+    positive(
+        src,
+        "rub.contact_stiffness",
+        r.contact_stiffness,
+        "contact stiffness (N/m)",
+    )?;
+    if !(r.friction.is_finite() && (0.0..=1.0).contains(&r.friction)) {
+        return Err(src.invalid(
+            "rub.friction",
+            format!(
+                "a Coulomb friction coefficient in [0, 1], found {}",
+                r.friction
+            ),
+        ));
+    }
+    for (k, v) in [("rub.offset_x", r.offset_x), ("rub.offset_y", r.offset_y)] {
+        if !v.is_finite() {
+            return Err(src.invalid(k, format!("a finite offset (m), found {v}")));
+        }
+    }
+    positive(src, "rub.radius", r.radius, "disk radius (m)")?;
+    let m = rig.disks[d].mass;
+    let wdt = (r.contact_stiffness / m).sqrt() * dt;
+    if r.enabled && wdt > RUB_OMEGA_DT_MAX {
+        return Err(src.invalid(
+            "rub.contact_stiffness",
+            format!(
+                "sqrt(k_r / m_disk) dt <= {RUB_OMEGA_DT_MAX} (the rub force is explicit, lagged by one step), found sqrt({:e} / {m}) x {:e} = {wdt:.3}; lower the stiffness below {:.3e} N/m or solver.dt",
+                r.contact_stiffness,
+                dt,
+                m * (RUB_OMEGA_DT_MAX / dt).powi(2)
+            ),
+        ));
+    }
+    Ok(())
+}
+
 fn restitution(src: &Source, key: &str, e: f64) -> R {
     if (0.0..=1.0).contains(&e) {
         Ok(())
@@ -511,6 +581,15 @@ pub(super) fn run(run: &RunConfig, rig: &RigConfig, src: &Source) -> R {
                 run.speed_ramps.len()
             ),
         ));
+    }
+    if let Some(r) = &run.rub {
+        rub(src, rig, r, s.dt)?;
+        if r.enabled && s.method == super::Method::Modal {
+            return Err(src.invalid(
+                "solver.method",
+                "\"newmark\" or \"auto\" when the run has a rub (the modal method's closed form cannot take the state-dependent rub force; `auto` runs Newmark)",
+            ));
+        }
     }
     if s.dt > 2e-5 && !rig.pedestals.is_empty() {
         return Err(src.invalid("solver.dt", format!("a time step of at most 2e-5 s: the seated pedestal's contact modes lie at 10 to 26 kHz and a longer step turns lift-off into numerical chatter, found {}", s.dt)));

@@ -228,7 +228,10 @@ pub fn render(
          `lifted_off`, `impacts` and `max_lift_m` give the ground truth behind it. `impacts` \
          counts impacts with rebound after the run-in; arrivals that seat without rebound are \
          not counted there, but every event is in the MCAP's `/truth/impacts` (an arrival with \
-         `restitution` 0).\n",
+         `restitution` 0). A run with a rotor-stator rub (`rub` names its disk) is `rub` when \
+         the rotor touched the casing after the run-in and `rub_inactive` when it never did; \
+         with a pedestal label other than `normal` the rub's part is appended (`loose_active+rub`). \
+         `rub_contacts`, `rub_contact_fraction` and `rub_max_penetration_m` give its ground truth.\n",
         info.labels
     );
 

@@ -26,7 +26,8 @@ pub struct Row {
     /// `train`, `validation` or `test`.
     pub split: String,
     /// Derived label (`loose_active`, `loose_inactive`, `normal`,
-    /// `normal_lifting`; empty when failed).
+    /// `normal_lifting`, and with a rub `rub`, `rub_inactive` or the
+    /// pedestal's label with `+rub` / `+rub_inactive`; empty when failed).
     pub label: String,
     /// Configured pedestal state, `loose` or `normal`.
     pub configured_state: String,
@@ -41,6 +42,21 @@ pub struct Row {
     /// Largest lift of the pedestal's edges after the run-in, m (negative:
     /// pressed into the foundation throughout).
     pub max_lift_m: Option<f64>,
+    /// The configured rub's disk (empty without a rub; absent in manifests
+    /// written before it).
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub rub: String,
+    /// Entries of the rotor into rub contact after the run-in (None
+    /// without a rub).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rub_contacts: Option<u64>,
+    /// Fraction of the output time in rub contact.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rub_contact_fraction: Option<f64>,
+    /// Largest rub penetration r - c after the run-in, m (negative: never
+    /// touched).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rub_max_penetration_m: Option<f64>,
     /// Axis values by axis name.
     pub params: serde_json::Map<String, serde_json::Value>,
     /// The MCAP, relative to the dataset directory (empty when failed).
@@ -211,6 +227,10 @@ pub const CSV_HEAD: &[&str] = &[
     "lifted_off",
     "impacts",
     "max_lift_m",
+    "rub",
+    "rub_contacts",
+    "rub_contact_fraction",
+    "rub_max_penetration_m",
 ];
 
 /// CSV columns after the parameters.
@@ -248,6 +268,10 @@ pub fn to_csv(rows: &[Row], axes: &[String]) -> String {
             opt(r.lifted_off.map(|b| b.to_string())),
             opt(r.impacts.map(|b| b.to_string())),
             opt(r.max_lift_m.map(csv_f64)),
+            r.rub.clone(),
+            opt(r.rub_contacts.map(|b| b.to_string())),
+            opt(r.rub_contact_fraction.map(csv_f64)),
+            opt(r.rub_max_penetration_m.map(csv_f64)),
         ];
         for a in axes {
             cells.push(json_cell(r.params.get(a)));
@@ -313,6 +337,26 @@ pub fn to_columns(rows: &[Row], axes: &[String]) -> Vec<super::table::Column> {
             "max_lift_m",
             "m",
             Values::F64(rows.iter().map(|r| r.max_lift_m).collect()),
+        ),
+        col("rub", "", s(|r| &r.rub)),
+        col(
+            "rub_contacts",
+            "",
+            Values::I64(
+                rows.iter()
+                    .map(|r| r.rub_contacts.and_then(|x| i64::try_from(x).ok()))
+                    .collect(),
+            ),
+        ),
+        col(
+            "rub_contact_fraction",
+            "",
+            Values::F64(rows.iter().map(|r| r.rub_contact_fraction).collect()),
+        ),
+        col(
+            "rub_max_penetration_m",
+            "m",
+            Values::F64(rows.iter().map(|r| r.rub_max_penetration_m).collect()),
         ),
     ];
     for a in axes {

@@ -264,6 +264,10 @@ fn base_row(sweep: &Sweep, p: &PlannedRun) -> Row {
         lifted_off: None,
         impacts: None,
         max_lift_m: None,
+        rub: p.configured.rub.clone(),
+        rub_contacts: None,
+        rub_contact_fraction: None,
+        rub_max_penetration_m: None,
         params,
         path: String::new(),
         sha256: String::new(),
@@ -371,6 +375,9 @@ impl Pending {
                 lifted_off: None,
                 impacts: None,
                 max_lift_m: None,
+                rub_contacts: None,
+                rub_contact_fraction: None,
+                rub_max_penetration_m: None,
                 path: String::new(),
                 sha256: String::new(),
                 bytes: 0,
@@ -469,11 +476,17 @@ fn execute(
         .map(|&e| s.run.max_lift[e])
         .fold(f64::NEG_INFINITY, f64::max);
     let impacts = s.run.impacts_in_output;
+    let rub = s.run.rub.as_ref();
     row.status = "ok".into();
-    row.label = sweep
-        .labels
-        .label(p.configured.state == "loose", lifted, impacts)
-        .into();
+    row.label = sweep.labels.label_with_rub(
+        p.configured.state == "loose",
+        lifted,
+        impacts,
+        rub.map(|t| t.contacts),
+    );
+    row.rub_contacts = rub.map(|t| t.contacts);
+    row.rub_contact_fraction = rub.map(|t| t.contact_fraction());
+    row.rub_max_penetration_m = rub.map(|t| t.max_penetration);
     row.lifted_off = Some(lifted);
     row.impacts = Some(impacts);
     row.max_lift_m = max_lift.is_finite().then_some(max_lift);

@@ -235,6 +235,29 @@ impl LabelRule {
             (false, true) => "normal_lifting",
         }
     }
+
+    /// [`LabelRule::label`] with the rub's truth: `rub_contacts` is `None`
+    /// without a rub (the pedestal's label alone). With one, a run whose
+    /// pedestal label is `normal` is `rub` when the rotor touched the
+    /// casing after the run-in and `rub_inactive` when it never did (the
+    /// rig moved exactly as without a rub); any other pedestal label gets
+    /// `+rub` or `+rub_inactive` appended.
+    pub fn label_with_rub(
+        &self,
+        loose: bool,
+        lifted_off: bool,
+        impacts: u64,
+        rub_contacts: Option<u64>,
+    ) -> String {
+        let ped = self.label(loose, lifted_off, impacts);
+        match (ped, rub_contacts) {
+            (p, None) => p.to_string(),
+            ("normal", Some(c)) if c > 0 => "rub".into(),
+            ("normal", Some(_)) => "rub_inactive".into(),
+            (p, Some(c)) if c > 0 => format!("{p}+rub"),
+            (p, Some(_)) => format!("{p}+rub_inactive"),
+        }
+    }
 }
 
 /// The configured fault of a run.
@@ -246,27 +269,34 @@ pub struct Configured {
     pub side: String,
     /// The fault's pedestal, or empty when the run has no `[fault]`.
     pub pedestal: String,
+    /// The rubbing disk, or empty when the run has no (enabled) `[rub]`.
+    pub rub: String,
 }
 
 impl Configured {
     fn of(run: &RunConfig) -> Self {
-        match &run.fault {
+        let rub = run.active_rub().map(|r| r.disk.clone()).unwrap_or_default();
+        let c = match &run.fault {
             Some(f) if f.state == PedestalState::Loose => Self {
                 state: "loose",
                 side: format!("{:?}", f.loose_side),
                 pedestal: f.pedestal.clone(),
+                rub: String::new(),
             },
             Some(f) => Self {
                 state: "normal",
                 side: String::new(),
                 pedestal: f.pedestal.clone(),
+                rub: String::new(),
             },
             None => Self {
                 state: "normal",
                 side: String::new(),
                 pedestal: String::new(),
+                rub: String::new(),
             },
-        }
+        };
+        Self { rub, ..c }
     }
 }
 
@@ -870,12 +900,19 @@ impl Sweep {
             .and_then(|f| f.get("state"))
             .and_then(|s| s.as_str())
             == Some("loose");
+        // `[rub]` keys but `enabled` act only when the rub is enabled (a
+        // present section without `enabled` is enabled)
+        let rub_on = run_tree
+            .get("rub")
+            .is_some_and(|r| r.get("enabled").and_then(|e| e.as_bool()).unwrap_or(true));
+        let rub_only = |k: &str| k.starts_with("rub.") && k != "rub.enabled";
         let acts = |a: &Axis| {
-            loose
-                || !a
-                    .keys
-                    .iter()
-                    .all(|p| p.root == Root::Run && LOOSE_ONLY.contains(&p.config_key().as_str()))
+            let keys = || a.keys.iter().filter(|p| p.root == Root::Run);
+            let all_run = a.keys.iter().all(|p| p.root == Root::Run);
+            let loose_only =
+                all_run && keys().all(|p| LOOSE_ONLY.contains(&p.config_key().as_str()));
+            let rub_side = all_run && keys().all(|p| rub_only(&p.config_key()));
+            (!loose_only || loose) && (!rub_side || rub_on)
         };
         let inactive: Vec<String> = self
             .axes

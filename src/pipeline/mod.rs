@@ -946,6 +946,19 @@ pub fn simulate_to_mcap(
     }
     acq_meta.insert("completed".into(), result.is_ok().to_string());
     let meta = obs.rec.add_metadata("acquisition", acq_meta);
+    // the rub's ground truth over the output (`docs/recording.md`), only
+    // for a run with a rub
+    let meta = match &result {
+        Ok(RunSummary { rub: Some(t), .. }) => meta.and_then(|_| {
+            let mut m = BTreeMap::new();
+            m.insert("contacts".into(), t.contacts.to_string());
+            m.insert("contact_fraction".into(), t.contact_fraction().to_string());
+            m.insert("max_penetration_m".into(), t.max_penetration.to_string());
+            m.insert("steps".into(), t.steps.to_string());
+            obs.rec.add_metadata("truth_rub", m)
+        }),
+        _ => meta,
+    };
     let record = match obs.rec.finish() {
         Ok(r) => r,
         // After a failed write the writer only says that a write failed

@@ -5,12 +5,14 @@ mod exact;
 pub mod excitation;
 pub mod modal;
 pub mod newmark;
+pub mod rub;
 pub mod statics;
 pub mod transient;
 
 pub use exact::Watch;
 pub use excitation::SpeedProfile;
 pub use newmark::{ImpactEvent, ImpactKind, Integrator, NewmarkParams, Stats};
+pub use rub::{Rub, RubTruth};
 pub use statics::{Equilibrium, harmonic_response, static_equilibrium, unbalance_response};
 
 /// An error of a solver.

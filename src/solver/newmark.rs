@@ -168,6 +168,9 @@ pub struct Integrator<'a> {
     pub lifted_off: Vec<bool>,
     /// State of the modal method (None for Newmark).
     pub(super) modal: Option<super::exact::ModalRun>,
+    /// Rotor-stator rub, when configured (Newmark only; its force is held
+    /// over each step, see [`super::rub`]).
+    pub rub: Option<super::rub::Rub>,
 }
 
 fn band(a: &Dense, b: usize) -> BandMatrix {
@@ -221,6 +224,7 @@ impl<'a> Integrator<'a> {
             max_lift: vec![f64::NEG_INFINITY; ne],
             lifted_off: vec![false; ne],
             modal: None,
+            rub: None,
         };
         it.cur = it.state_index(&regimes);
         it.update_acceleration();
@@ -229,6 +233,31 @@ impl<'a> Integrator<'a> {
             it.start_modal()?;
         }
         Ok(it)
+    }
+
+    /// Adds a rotor-stator rub (Newmark only: the modal method's closed form
+    /// cannot take its state-dependent force) and applies its force at the
+    /// current state.
+    pub fn set_rub(&mut self, rub: super::rub::Rub) -> Result<(), SolverError> {
+        if self.modal.is_some() {
+            return Err(SolverError::Unsupported(
+                "a rotor-stator rub needs solver.method = \"newmark\" (the modal method cannot take a state-dependent force)".into(),
+            ));
+        }
+        self.rub = Some(rub);
+        self.update_rub();
+        Ok(())
+    }
+
+    /// The rub force from the state now, held until the next step; the
+    /// accelerations follow a change of it.
+    fn update_rub(&mut self) {
+        if let Some(rub) = &mut self.rub {
+            let omega = self.speeds.shafts[rub.shaft].at(self.t).0;
+            if rub.update(&self.u, &self.v, omega) {
+                self.update_acceleration();
+            }
+        }
     }
 
     /// Current regime of each edge.
@@ -273,6 +302,9 @@ impl<'a> Integrator<'a> {
             *f = g + c;
         }
         add_unbalance(self.model, &self.speeds, t, &mut self.f);
+        if let Some(rub) = &self.rub {
+            rub.add_force(&mut self.f);
+        }
     }
 
     /// `a = M^-1 (f - C v - K u)` in the current state.
@@ -693,6 +725,7 @@ impl<'a> Integrator<'a> {
         if !self.speeds.is_constant() {
             self.update_speeds();
         }
+        self.update_rub();
         let t_end = self.t0 + (self.stats.steps + 1) as f64 * self.p.dt;
         let q = self.quantum();
         let tiny = super::time_floor(self.p.dt, t_end);

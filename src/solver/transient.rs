@@ -83,6 +83,8 @@ pub struct RunSummary {
     pub lifted_off: Vec<bool>,
     /// Impacts after the run-in.
     pub impacts_in_output: u64,
+    /// What the rotor-stator rub did after the run-in (`None`: no rub).
+    pub rub: Option<super::RubTruth>,
 }
 
 /// Receives a run's state. Times count from the start of output (t = 0
@@ -191,6 +193,10 @@ pub fn run_model(
     let out_steps = (s.duration / s.dt).round() as u64;
     let stride = ((loaded.run.output.interval / s.dt).round() as u64).max(1);
     let mut it = Integrator::new(model, speeds, params, t0, u, v, regimes)?;
+    if let Some(rc) = loaded.run.active_rub() {
+        let rub = super::Rub::new(model, &loaded.rig, rc).map_err(RunError::Output)?;
+        it.set_rub(rub)?;
+    }
     it.watch(obs.dofs());
     let steps_observed = obs.observes_steps();
     let start = Instant::now();
@@ -214,6 +220,9 @@ pub fn run_model(
     let impacts_before = it.stats.impacts;
     it.max_lift.iter_mut().for_each(|m| *m = f64::NEG_INFINITY);
     it.lifted_off.iter_mut().for_each(|l| *l = false);
+    if let Some(r) = &mut it.rub {
+        r.reset_truth();
+    }
     it.t = 0.0;
     if run_in_from.is_some_and(|f| f < run_in_steps) {
         it.expand();
@@ -246,6 +255,7 @@ pub fn run_model(
         max_lift: it.max_lift.clone(),
         lifted_off: it.lifted_off.clone(),
         impacts_in_output: it.stats.impacts - impacts_before,
+        rub: it.rub.as_ref().map(|r| r.truth),
     })
 }
 
