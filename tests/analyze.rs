@@ -433,24 +433,34 @@ fn baseline_without_shared_channels_is_an_error() {
     );
 }
 
+/// `analyze LOG --threads N --json` for each N: the JSON reports' bytes
+/// (temporary files named after `tag`, removed).
+fn reports_by_threads(log: &Path, tag: &str, threads: &[&str]) -> Vec<Vec<u8>> {
+    threads
+        .iter()
+        .map(|n| {
+            let json = tmp(&format!("{tag}_{n}.json"));
+            let o = bin()
+                .arg("analyze")
+                .arg(log)
+                .args(["--threads", n, "--json"])
+                .arg(&json)
+                .output()
+                .unwrap();
+            assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+            let r = std::fs::read(&json).unwrap();
+            let _ = std::fs::remove_file(&json);
+            r
+        })
+        .collect()
+}
+
 /// `--threads` splits the streaming pass among workers; every channel gets
 /// its blocks in the same order, so the report is byte-identical.
 #[test]
 fn report_does_not_depend_on_threads() {
     let log = sample("paper_case1_loose.mcap");
-    let mut reports = Vec::new();
-    for threads in ["1", "2", "3", "0"] {
-        let json = tmp(&format!("threads_{threads}.json"));
-        let o = bin()
-            .arg("analyze")
-            .arg(&log)
-            .args(["--threads", threads, "--json"])
-            .arg(&json)
-            .output()
-            .unwrap();
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        reports.push(std::fs::read(&json).unwrap());
-    }
+    let reports = reports_by_threads(&log, "threads", &["1", "2", "3", "0"]);
     assert!(reports[0].len() > 1000);
     for (k, r) in reports.iter().enumerate().skip(1) {
         assert!(*r == reports[0], "report {k} differs from --threads 1");
@@ -605,20 +615,7 @@ fn long_log_report_does_not_depend_on_threads() {
     for declared in [true, false] {
         let log = tmp(&format!("long_{declared}.mcap"));
         long_log(&log, 44.0, declared);
-        let mut reports = Vec::new();
-        for threads in ["1", "2", "3"] {
-            let json = tmp(&format!("long_{declared}_{threads}.json"));
-            let o = bin()
-                .arg("analyze")
-                .arg(&log)
-                .args(["--threads", threads, "--json"])
-                .arg(&json)
-                .output()
-                .unwrap();
-            assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-            reports.push(std::fs::read(&json).unwrap());
-            let _ = std::fs::remove_file(&json);
-        }
+        let reports = reports_by_threads(&log, &format!("long_{declared}"), &["1", "2", "3"]);
         let _ = std::fs::remove_file(&log);
         for (k, r) in reports.iter().enumerate().skip(1) {
             assert!(

@@ -48,6 +48,14 @@ pub struct RubTruth {
 }
 
 impl RubTruth {
+    /// Nothing counted yet (the maximum penetration below any value).
+    pub fn empty() -> Self {
+        RubTruth {
+            max_penetration: f64::NEG_INFINITY,
+            ..RubTruth::default()
+        }
+    }
+
     /// Fraction of the time in contact (0 without steps).
     pub fn contact_fraction(&self) -> f64 {
         if self.steps == 0 {
@@ -106,10 +114,7 @@ impl Rub {
             offset: (cfg.offset_x, cfg.offset_y),
             radius: cfg.radius,
             force: [0.0; 2],
-            truth: RubTruth {
-                max_penetration: f64::NEG_INFINITY,
-                ..RubTruth::default()
-            },
+            truth: RubTruth::empty(),
             in_contact: false,
         })
     }
@@ -173,9 +178,6 @@ impl Rub {
     /// as an episode of the new count.
     pub fn reset_truth(&mut self) {
         self.in_contact = false;
-        self.truth = RubTruth {
-            max_penetration: f64::NEG_INFINITY,
-            ..RubTruth::default()
-        };
+        self.truth = RubTruth::empty();
     }
 }
