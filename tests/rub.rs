@@ -24,6 +24,9 @@ fn rub(clearance: f64, friction: f64) -> RubConfig {
         offset_x: 0.0,
         offset_y: 0.0,
         radius: 0.1,
+        casing_mass: 0.0,
+        casing_stiffness: 0.0,
+        casing_damping: 0.0,
     }
 }
 
@@ -96,13 +99,16 @@ fn a_rub_that_never_touches_changes_no_recorded_sample() {
     let _ = std::fs::remove_file(p1);
 }
 
-/// Runs `l` on its model and returns the summary and the disk's final
-/// (x, y).
-fn run_final(l: &LoadedRun) -> (RunSummary, (f64, f64)) {
-    struct Last(usize, (f64, f64));
+/// Runs `l` on its model and returns the summary, the disk's final
+/// (x, y) and the casing ring's final displacement (zero when rigid).
+fn run_final(l: &LoadedRun) -> (RunSummary, (f64, f64), [f64; 2]) {
+    struct Last(usize, (f64, f64), [f64; 2]);
     impl RunObserver for Last {
         fn sample(&mut self, _t: f64, it: &Integrator) -> Result<(), String> {
             self.1 = (it.u[self.0], it.u[self.0 + 1]);
+            if let Some(c) = it.rub.as_ref().and_then(|r| r.casing.as_ref()) {
+                self.2 = c.x;
+            }
             Ok(())
         }
         fn observes_steps(&self) -> bool {
@@ -110,16 +116,18 @@ fn run_final(l: &LoadedRun) -> (RunSummary, (f64, f64)) {
         }
     }
     let model = Model::build(&l.rig, l.run.fault.as_ref()).unwrap();
-    let mut obs = Last(disk_dof(l, &model), (0.0, 0.0));
+    let mut obs = Last(disk_dof(l, &model), (0.0, 0.0), [0.0; 2]);
     let s = run_model(l, &model, &mut obs).unwrap();
-    (s, obs.1)
+    (s, obs.1, obs.2)
 }
 
-#[test]
-fn static_penetration_matches_the_force_balance() {
-    // At rest (0 rpm: no unbalance force, no spin), a ring offset upward
-    // by less than the disk's sag, so gravity presses the disk onto its
-    // lower side; no friction (at rest the sliding direction is undefined).
+/// At rest (0 rpm: no unbalance force, no spin), a ring offset upward by
+/// less than the disk's sag, so that gravity presses the disk onto its
+/// lower side, no friction (at rest the sliding direction is undefined),
+/// on a casing of support stiffness `ks` (0: rigid): the penetration and
+/// the casing's deflection against the force balance of the springs in
+/// series (the disk node on the shaft, the contact, the casing support).
+fn static_rub_balance(ks: f64) {
     let mut l = case(0.4);
     for w in l.run.speeds.values_mut() {
         *w = 0.0;
@@ -149,23 +157,46 @@ fn static_penetration_matches_the_force_balance() {
     let c = 20e-6;
     let free = 30e-6; // penetration without the ring's stiffness
     let oy = y0 + c + free;
+    let ms = 5.0;
     l.run.rub = Some(RubConfig {
         offset_y: oy,
         contact_stiffness: kr,
+        casing_mass: ms,
+        casing_stiffness: ks,
+        // critically damped casing, so that it settles too
+        casing_damping: 2.0 * (ks * ms).sqrt(),
         ..rub(c, 0.0)
     });
     l.revalidate().unwrap();
-    // series springs: the disk node on the shaft (1 / a) and the ring (k_r)
-    let want = free / (1.0 + a * kr);
-    let (s, (x, y)) = run_final(&l);
-    let got = (x * x + (y - oy).powi(2)).sqrt() - c;
+    let ring = if ks > 0.0 { kr / ks } else { 0.0 };
+    let want = free / (1.0 + a * kr + ring);
+    let (s, (x, y), xs) = run_final(&l);
+    // the penetration is measured from the ring where it has moved to
+    let got = ((x - xs[0]).powi(2) + (y - oy - xs[1]).powi(2)).sqrt() - c;
     let r = s.rub.unwrap();
     assert!(r.contact_fraction() > 0.9, "{r:?}");
     assert!(
         (got - want).abs() < 0.01 * want,
-        "penetration {got:e} m, force balance {want:e} m (a k_r = {:.3})",
+        "penetration {got:e} m, force balance {want:e} m (a k_r = {:.3}, k_r / k_s = {ring})",
         a * kr
     );
+    // the ring is pushed down by the contact force k_r * penetration
+    let want_xs = if ks > 0.0 { -kr * want / ks } else { 0.0 };
+    assert!(
+        (xs[1] - want_xs).abs() <= 0.01 * want_xs.abs() && xs[0].abs() < 1e-3 * want,
+        "casing deflection {xs:?}, force balance {want_xs:e} m"
+    );
+}
+
+#[test]
+fn static_penetration_matches_the_force_balance() {
+    static_rub_balance(0.0);
+}
+
+#[test]
+fn a_compliant_casing_shares_the_static_deflection() {
+    // k_s = k_r: the casing takes as much deflection as the contact
+    static_rub_balance(1e7);
 }
 
 #[test]
@@ -256,12 +287,18 @@ fn friction_on_the_contact_opposes_forward_whirl() {
 
 /// (contact fraction, max penetration) of a rubbing run at step `dt`.
 fn truth_at(dt: f64) -> (f64, f64) {
+    truth_of(dt, rub(4e-4, 0.2))
+}
+
+/// (contact fraction, max penetration) of a 0.1 s run at step `dt` with
+/// the rub `cfg`.
+fn truth_of(dt: f64, cfg: RubConfig) -> (f64, f64) {
     let mut l = case(0.1);
     l.run.solver.dt = dt;
     l.run.output.interval = 1e-4;
     // a ring on the bearing line, the rotor sagging 0.11 mm below it and
     // whirling at 0.27 to 0.30 mm: partial rub on the lower side
-    l.run.rub = Some(rub(4e-4, 0.2));
+    l.run.rub = Some(cfg);
     l.revalidate().unwrap();
     let (_, s, _) = run_trace(&l).unwrap();
     let t = s.rub.unwrap();
@@ -281,6 +318,66 @@ fn contact_truth_converges_with_the_time_step() {
         (p1 - p2).abs() < 0.02 * p2,
         "max penetration {p1:e} vs {p2:e}"
     );
+}
+
+#[test]
+fn a_stiff_casing_acts_as_the_rigid_ring() {
+    // a 5 kg ring on a support 1e4 times stiffer than the contact moves by
+    // 1e-4 of the penetration: the partial rub's truth as on a fixed ring
+    let (f0, p0) = truth_at(1e-5);
+    let (f1, p1) = truth_of(
+        1e-5,
+        RubConfig {
+            casing_mass: 5.0,
+            casing_stiffness: 1e11,
+            casing_damping: 1e3,
+            ..rub(4e-4, 0.2)
+        },
+    );
+    eprintln!("rigid: fraction {f0}, max penetration {p0:e}; stiff casing: {f1}, {p1:e}");
+    assert!((f1 - f0).abs() < 0.02 * f0, "contact fraction {f1} vs {f0}");
+    assert!(
+        (p1 - p0).abs() < 0.02 * p0,
+        "max penetration {p1:e} vs {p0:e}"
+    );
+}
+
+#[test]
+fn a_damped_casing_holds_the_backward_whirl_a_rigid_ring_lets_grow() {
+    // Paper case 1 normal, the LP turbine over a ring 0.1 mm low with 0.25
+    // mm clearance, mu 0.1: on a rigid ring the friction's backward drive
+    // beats the rig's damping (first backward mode zeta 0.0014) and the
+    // whirl grows until the run diverges (at t = 0.63 s, measured); on a
+    // 5 kg casing ring, 1e7 N/m and 5000 N s/m support (226 Hz, zeta 0.35)
+    // the ring's damping dissipates the whirl: a lasting full annular rub.
+    let run = |casing: bool| {
+        let mut l = case(1.0);
+        l.run.solver.run_in = 0.2;
+        let mut cfg = RubConfig {
+            offset_y: -1e-4,
+            ..rub(2.5e-4, 0.1)
+        };
+        if casing {
+            cfg.casing_mass = 5.0;
+            cfg.casing_stiffness = 1e7;
+            cfg.casing_damping = 5e3;
+        }
+        l.run.rub = Some(cfg);
+        l.revalidate().unwrap();
+        run_trace(&l).map(|(_, s, _)| s.rub.unwrap())
+    };
+    let rigid = run(false);
+    assert!(
+        rigid
+            .as_ref()
+            .is_err_and(|e| e.to_string().contains("diverged")),
+        "rigid ring: {rigid:?}"
+    );
+    let held = run(true).unwrap();
+    eprintln!("damped casing: {held:?}");
+    assert!(held.contact_fraction() > 0.5, "{held:?}");
+    // bounded well inside the clearance's scale
+    assert!(held.max_penetration < 2e-3, "{held:?}");
 }
 
 fn error_of(f: impl FnOnce(&mut LoadedRun)) -> String {
@@ -328,6 +425,36 @@ fn bad_rub_configs_name_their_key() {
         e.contains("rub.contact_stiffness") && e.contains("0.2"),
         "{e}"
     );
+    // a moving casing needs a mass, one heavy enough for the lagged force
+    let e = error_of(|l| {
+        l.run.rub = Some(RubConfig {
+            casing_stiffness: 1e7,
+            ..rub(1e-5, 0.2)
+        })
+    });
+    assert!(
+        e.contains("rub.casing_mass") && e.contains("positive"),
+        "{e}"
+    );
+    // 1e7 N/m at 1e-5 s: omega dt = 0.2 at 0.025 kg
+    let e = error_of(|l| {
+        l.run.rub = Some(RubConfig {
+            casing_mass: 0.01,
+            casing_stiffness: 1e7,
+            ..rub(1e-5, 0.2)
+        })
+    });
+    assert!(
+        e.contains("rub.casing_mass") && e.contains("2.500e-2"),
+        "{e}"
+    );
+    let e = error_of(|l| {
+        l.run.rub = Some(RubConfig {
+            casing_damping: -1.0,
+            ..rub(1e-5, 0.2)
+        })
+    });
+    assert!(e.contains("rub.casing_damping"), "{e}");
     // a disk by node, `auto` resolving to Newmark
     let mut l = case(0.1);
     l.run.solver.method = Method::Auto;

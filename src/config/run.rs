@@ -109,6 +109,24 @@ pub struct RubConfig {
     /// (default 0.1).
     #[serde(default = "default_rub_radius")]
     pub radius: f64,
+    /// Casing (stator) mass at the ring, kg: with `casing_stiffness` the
+    /// ring moves as a 2-DOF body on its support (default 0: rigid ring).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub casing_mass: f64,
+    /// Support stiffness of the casing ring, N/m, each direction (default
+    /// 0: the ring is rigid and fixed; then the casing keys do nothing).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub casing_stiffness: f64,
+    /// Support damping of the casing ring, N s/m, each direction (default
+    /// 0).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub casing_damping: f64,
+}
+
+/// Whether a default-zero key is at its default (left out of the recorded
+/// config, so that configs without it keep their bytes and run ids).
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 fn default_true() -> bool {

@@ -469,6 +469,44 @@ fn rub(src: &Source, rig: &RigConfig, r: &super::RubConfig, dt: f64) -> R {
             ),
         ));
     }
+    non_negative(src, "rub.casing_mass", r.casing_mass, "casing mass (kg)")?;
+    non_negative(
+        src,
+        "rub.casing_stiffness",
+        r.casing_stiffness,
+        "casing support stiffness (N/m)",
+    )?;
+    non_negative(
+        src,
+        "rub.casing_damping",
+        r.casing_damping,
+        "casing support damping (N s/m)",
+    )?;
+    if r.casing_stiffness > 0.0 {
+        if r.casing_mass <= 0.0 {
+            return Err(src.invalid(
+                "rub.casing_mass",
+                format!(
+                    "a positive casing mass (kg) with rub.casing_stiffness = {:e} (a moving ring needs its mass), found {}",
+                    r.casing_stiffness, r.casing_mass
+                ),
+            ));
+        }
+        // the contact stiffness acts, lagged, on the casing's mass too
+        let wdt = (r.contact_stiffness / r.casing_mass).sqrt() * dt;
+        if r.enabled && wdt > RUB_OMEGA_DT_MAX {
+            return Err(src.invalid(
+                "rub.casing_mass",
+                format!(
+                    "sqrt(k_r / m_casing) dt <= {RUB_OMEGA_DT_MAX} (the rub force is explicit, lagged by one step), found sqrt({:e} / {}) x {:e} = {wdt:.3}; raise the casing mass above {:.3e} kg or lower rub.contact_stiffness",
+                    r.contact_stiffness,
+                    r.casing_mass,
+                    dt,
+                    r.contact_stiffness * (dt / RUB_OMEGA_DT_MAX).powi(2)
+                ),
+            ));
+        }
+    }
     Ok(())
 }
 

@@ -254,7 +254,7 @@ impl<'a> Integrator<'a> {
     fn update_rub(&mut self) {
         if let Some(rub) = &mut self.rub {
             let omega = self.speeds.shafts[rub.shaft].at(self.t).0;
-            if rub.update(&self.u, &self.v, omega) {
+            if rub.update(self.t, &self.u, &self.v, omega) {
                 self.update_acceleration();
             }
         }
