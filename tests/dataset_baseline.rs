@@ -102,6 +102,61 @@ fn stumps_match_the_hand_computed_thresholds() {
 }
 
 #[test]
+fn two_thresholds_separate_three_ordered_classes_that_one_cannot() {
+    // `sep` orders a < b < c (train a: 1 2, b: 4 5, c: 7 8); `mixed`
+    // interleaves them (a: 1 4, b: 2 5, c: 3 6)
+    let rows = [
+        ("train", "a", 1.0, 1.0),
+        ("train", "a", 2.0, 4.0),
+        ("train", "b", 4.0, 2.0),
+        ("train", "b", 5.0, 5.0),
+        ("train", "c", 7.0, 3.0),
+        ("train", "c", 8.0, 6.0),
+        ("validation", "b", 4.5, 1.5),
+        ("test", "a", 0.0, 9.0),
+        ("test", "b", 4.5, 9.0),
+        ("test", "c", 9.0, 9.0),
+    ];
+    let d = csv_dataset("intervals", &rows);
+    let r = baseline::baseline(&read_table(&d).unwrap(), &Options::default()).unwrap();
+    let iv = &r.two_thresholds[0];
+    assert_eq!(iv.feature, "sep");
+    // midway between 2 and 4, and between 5 and 7
+    assert_eq!((iv.low, iv.high), (3.0, 6.0));
+    assert_eq!(iv.classes, ["a", "b", "c"]);
+    assert_eq!(iv.train_accuracy, 1.0);
+    assert_eq!(iv.validation_accuracy, Some(1.0));
+    assert_eq!(iv.test_accuracy, 1.0);
+    // one threshold names two of the three classes: 4 of 6 on train
+    let st = r
+        .single_feature
+        .iter()
+        .find(|s| s.feature == "sep")
+        .unwrap();
+    assert_eq!(st.train_accuracy, 4.0 / 6.0);
+    // `mixed`, sorted 1a 2b 3c 4a 5b 6c, rows right of each pair of cuts
+    // (each segment's majority, ties to the first class): 4 for the cuts
+    // after rows 1|2, 1|5 and 4|5 ([1a] [2b] [3c 4a 5b 6c]: 1 + 1 + 2 with
+    // c the majority of 3c 4a 5b 6c), 3 for every other pair; the first
+    // best is the lowest pair, 1.5 and 2.5
+    let mx = r
+        .two_thresholds
+        .iter()
+        .find(|s| s.feature == "mixed")
+        .unwrap();
+    assert_eq!((mx.low, mx.high), (1.5, 2.5));
+    assert_eq!(mx.classes, ["a", "b", "c"]);
+    assert_eq!(mx.train_accuracy, 4.0 / 6.0);
+    // the text report lists the rule
+    let text = baseline::render(&r, 5);
+    assert!(
+        text.contains("two thresholds")
+            && text.contains("a if <= 3.0000e0, b if <= 6.0000e0, else c"),
+        "{text}"
+    );
+}
+
+#[test]
 fn parquet_and_csv_tables_give_the_same_result() {
     let d = csv_dataset("parquet", &ROWS);
     let from_csv = baseline::baseline(&read_table(&d).unwrap(), &Options::default()).unwrap();

@@ -181,6 +181,29 @@ pub struct Stump {
     pub test_accuracy: f64,
 }
 
+/// Two thresholds on one feature (an interval rule, a depth-2 tree on one
+/// feature): `x <= low` (and a missing value) gives `classes[0]`, `low < x
+/// <= high` gives `classes[1]`, `x > high` gives `classes[2]`. With three
+/// classes it is what "one feature separates the classes" means, which a
+/// single threshold cannot show.
+#[derive(Clone, Debug, PartialEq, Serialize, schemars::JsonSchema)]
+pub struct Interval {
+    /// Feature column.
+    pub feature: String,
+    /// Lower threshold (midpoint between two train values).
+    pub low: f64,
+    /// Upper threshold (midpoint between two train values).
+    pub high: f64,
+    /// Class predicted at or below `low`, between, and above `high`.
+    pub classes: Vec<String>,
+    /// Accuracy on the train split.
+    pub train_accuracy: f64,
+    /// Accuracy on the validation split (null when it is empty).
+    pub validation_accuracy: Option<f64>,
+    /// Accuracy on the test split.
+    pub test_accuracy: f64,
+}
+
 /// Scores of a classifier on one split.
 #[derive(Clone, Debug, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct Scores {
@@ -225,6 +248,9 @@ pub struct BaselineJson {
     /// One stump per feature, best test accuracy first (ties: train
     /// accuracy, then name).
     pub single_feature: Vec<Stump>,
+    /// One interval rule (two thresholds) per feature, best test accuracy
+    /// first (ties as for `single_feature`).
+    pub two_thresholds: Vec<Interval>,
     /// The logistic regression on the validation split (null when empty).
     pub logistic_validation: Option<Scores>,
     /// The logistic regression on the test split.
@@ -390,6 +416,77 @@ pub fn fit_stump(x: &[f64], y: &[usize], k: usize) -> Option<(f64, usize, usize,
     best
 }
 
+/// The interval rule on values `x` (NaN: below every threshold) with
+/// classes `y` that classifies the most rows: (low, high, the classes of
+/// the three segments, rows right). The thresholds are midpoints between
+/// consecutive distinct values, each segment takes its majority class
+/// (ties: the class first in sorted order), ties between rules go to the
+/// lowest `low`, then the lowest `high`. Exhaustive over every pair of
+/// cuts. None when `x` has fewer than three distinct values.
+pub fn fit_interval(x: &[f64], y: &[usize], k: usize) -> Option<(f64, f64, [usize; 3], usize)> {
+    let n = x.len();
+    let mut idx: Vec<usize> = (0..n).collect();
+    idx.sort_by(|&a, &b| key(x[a]).total_cmp(&key(x[b])));
+    // prefix[w]: rows per class among the w lowest values
+    let mut prefix = vec![vec![0usize; k]; n + 1];
+    for (w, &i) in idx.iter().enumerate() {
+        let (head, tail) = prefix.split_at_mut(w + 1);
+        tail[0].copy_from_slice(&head[w]);
+        tail[0][y[i]] += 1;
+    }
+    // cut positions w (between sorted rows w - 1 and w) and thresholds
+    let cuts: Vec<(usize, f64)> = (1..n)
+        .filter_map(|w| {
+            let (lo, hi) = (key(x[idx[w - 1]]), key(x[idx[w]]));
+            (lo != hi).then(|| {
+                let thr = if lo == f64::NEG_INFINITY {
+                    f64::NEG_INFINITY
+                } else {
+                    lo + (hi - lo) / 2.0
+                };
+                (w, thr)
+            })
+        })
+        .collect();
+    let seg = |a: usize, b: usize| -> (usize, usize) {
+        let counts: Vec<usize> = (0..k).map(|c| prefix[b][c] - prefix[a][c]).collect();
+        let m = argmax(&counts);
+        (m, counts[m])
+    };
+    let mut best: Option<(f64, f64, [usize; 3], usize)> = None;
+    for (i, &(w1, t1)) in cuts.iter().enumerate() {
+        let (c0, r0) = seg(0, w1);
+        for &(w2, t2) in &cuts[i + 1..] {
+            let (c1, r1) = seg(w1, w2);
+            let (c2, r2) = seg(w2, n);
+            let right = r0 + r1 + r2;
+            if best.is_none_or(|b| right > b.3) {
+                best = Some((t1, t2, [c0, c1, c2], right));
+            }
+        }
+    }
+    best
+}
+
+fn interval_accuracy(x: &[f64], y: &[usize], low: f64, high: f64, c: [usize; 3]) -> f64 {
+    let right = x
+        .iter()
+        .zip(y)
+        .filter(|(v, t)| {
+            let v = key(**v);
+            let p = if v <= low {
+                c[0]
+            } else if v <= high {
+                c[1]
+            } else {
+                c[2]
+            };
+            p == **t
+        })
+        .count();
+    right as f64 / y.len() as f64
+}
+
 fn stump_accuracy(x: &[f64], y: &[usize], thr: f64, below: usize, above: usize) -> f64 {
     let right = x
         .iter()
@@ -552,6 +649,28 @@ pub fn baseline(t: &Table, o: &Options) -> Result<BaselineJson, String> {
             .then(b.train_accuracy.total_cmp(&a.train_accuracy))
             .then(a.feature.cmp(&b.feature))
     });
+    let mut intervals = Vec::new();
+    for (j, name) in d.features.iter().enumerate() {
+        let Some((low, high, c, right)) = fit_interval(&column(xt, j), yt, k) else {
+            continue;
+        };
+        intervals.push(Interval {
+            feature: name.clone(),
+            low,
+            high,
+            classes: c.iter().map(|&i| d.classes[i].clone()).collect(),
+            train_accuracy: right as f64 / yt.len() as f64,
+            validation_accuracy: (!yv.is_empty())
+                .then(|| interval_accuracy(&column(xv, j), yv, low, high, c)),
+            test_accuracy: interval_accuracy(&column(xs, j), ys, low, high, c),
+        });
+    }
+    intervals.sort_by(|a, b| {
+        b.test_accuracy
+            .total_cmp(&a.test_accuracy)
+            .then(b.train_accuracy.total_cmp(&a.train_accuracy))
+            .then(a.feature.cmp(&b.feature))
+    });
     let lr = Logistic::fit(xt, yt).map_err(|e| format!("{}: {e}", t.path.display()))?;
     let test = scores(ys, &lr.predict(xs)?, k);
     let val = (!yv.is_empty())
@@ -587,6 +706,7 @@ pub fn baseline(t: &Table, o: &Options) -> Result<BaselineJson, String> {
         balance,
         features: d.features,
         single_feature: stumps,
+        two_thresholds: intervals,
         logistic_validation: val,
         logistic_test: test,
     })
@@ -641,6 +761,26 @@ pub fn render(b: &BaselineJson, top: usize) -> String {
             st.above,
             st.threshold,
             st.below
+        );
+    }
+    let _ = writeln!(
+        s,
+        "best single feature with two thresholds (learned on train), by test accuracy:"
+    );
+    for iv in b.two_thresholds.iter().take(top.min(3)) {
+        let c = |i: usize| iv.classes.get(i).map_or("-", String::as_str);
+        let _ = writeln!(
+            s,
+            "  {:<40} {:>6.3} {:>6} {:>6.3}  {} if <= {:.4e}, {} if <= {:.4e}, else {}",
+            iv.feature,
+            iv.train_accuracy,
+            f3(iv.validation_accuracy),
+            iv.test_accuracy,
+            c(0),
+            iv.low,
+            c(1),
+            iv.high,
+            c(2)
         );
     }
     let lt = &b.logistic_test;
