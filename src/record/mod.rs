@@ -21,8 +21,10 @@
 //! (no wall clock, fixed zstd level, single-threaded compression).
 //! See `docs/recording.md`.
 
+mod json;
 mod proto;
 
+pub use json::{JsonText, quoted};
 pub use proto::{WAVEFORM_DESCRIPTOR_SET, WAVEFORM_PROTO, WAVEFORM_SCHEMA_NAME, WaveformBlock};
 
 use std::borrow::Cow;
@@ -243,6 +245,11 @@ pub struct WaveformChannel {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct ChannelId(usize);
 
+/// Handle of a registered JSON topic of one [`Recorder`]
+/// ([`Recorder::json_topic`]): writes through it skip the lookup by name.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct JsonTopicId(usize);
+
 /// What [`Recorder::finish`] wrote.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RecordSummary {
@@ -285,7 +292,9 @@ pub struct Recorder {
     writer: Option<mcap::Writer<BufWriter<File>>>,
     waveform_schema: Option<u16>,
     waveforms: Vec<Waveform>,
-    json_topics: BTreeMap<String, JsonTopic>,
+    /// Every topic name (waveform ones reserved too) -> its entry in `topics`.
+    json_topics: BTreeMap<String, usize>,
+    topics: Vec<JsonTopic>,
     last_flush: Option<f64>,
     flushed_until: Option<f64>,
     flushes: u64,
@@ -341,6 +350,7 @@ impl Recorder {
             waveform_schema: None,
             waveforms: Vec::new(),
             json_topics: BTreeMap::new(),
+            topics: Vec::new(),
             last_flush: None,
             flushed_until: None,
             flushes: 0,
@@ -479,14 +489,12 @@ impl Recorder {
             .add_channel(schema, &ch.topic, "protobuf", &metadata);
         let mcap_id = self.check(r)?;
         // Reserve the topic name against JSON use.
-        self.json_topics.insert(
-            ch.topic.clone(),
-            JsonTopic {
-                mcap_id,
-                sequence: 0,
-                schema_name: WAVEFORM_SCHEMA_NAME.into(),
-            },
-        );
+        self.json_topics.insert(ch.topic.clone(), self.topics.len());
+        self.topics.push(JsonTopic {
+            mcap_id,
+            sequence: 0,
+            schema_name: WAVEFORM_SCHEMA_NAME.into(),
+        });
         self.waveforms.push(Waveform {
             mcap_id,
             sequence: 0,
@@ -671,6 +679,38 @@ impl Recorder {
         self.write_raw(topic, schema_name, schema_json, t, json)
     }
 
+    /// The handle of JSON topic `topic` if it is registered (by
+    /// [`add_json_channel`](Self::add_json_channel) or a first write) with
+    /// schema `schema_name`, for [`write_json_with`](Self::write_json_with).
+    pub fn json_topic(&self, topic: &str, schema_name: &str) -> Option<JsonTopicId> {
+        let &i = self.json_topics.get(topic)?;
+        (self.topics[i].schema_name == schema_name).then_some(JsonTopicId(i))
+    }
+
+    /// Like [`write_json`](Self::write_json) on a registered topic, the
+    /// document written by `json` straight into the recorder's buffer (with
+    /// [`JsonText`]: the bytes `serde_json` would give, not checked) with
+    /// no allocation per message.
+    pub fn write_json_with(
+        &mut self,
+        topic: JsonTopicId,
+        t: f64,
+        json: impl FnOnce(&mut JsonText),
+    ) -> Result<(), RecordError> {
+        if topic.0 >= self.topics.len() {
+            return Err(self.invalid(format!("unknown JSON topic {}", topic.0)));
+        }
+        self.maybe_flush(t)?;
+        let mut data = std::mem::take(&mut self.buf);
+        data.clear();
+        json(&mut JsonText(&mut data));
+        let written = self
+            .time_ns(t)
+            .and_then(|log_time| self.write_known(topic.0, log_time, &data));
+        self.buf = data;
+        written
+    }
+
     /// A keyphasor event on `/daq/keyphasor/<shaft>` ([`KEYPHASOR`]).
     pub fn write_keyphasor(
         &mut self,
@@ -773,20 +813,27 @@ impl Recorder {
         data: &[u8],
     ) -> Result<(), RecordError> {
         let log_time = self.time_ns(t)?;
-        if !self.json_topics.contains_key(topic) {
-            self.register_json(topic, schema_name, schema_json, &BTreeMap::new())?;
-        }
-        let path = &self.path;
-        let entry = self.json_topics.get_mut(topic).expect("registered above");
+        let i = match self.json_topics.get(topic) {
+            Some(&i) => i,
+            None => {
+                self.register_json(topic, schema_name, schema_json, &BTreeMap::new())?;
+                self.topics.len() - 1
+            }
+        };
+        let entry = &self.topics[i];
         if entry.schema_name != schema_name {
-            return Err(RecordError::Invalid {
-                path: path.clone(),
-                message: format!(
-                    "{topic} has schema {}, not {schema_name}",
-                    entry.schema_name
-                ),
-            });
+            return Err(self.invalid(format!(
+                "{topic} has schema {}, not {schema_name}",
+                entry.schema_name
+            )));
         }
+        self.write_known(i, log_time, data)
+    }
+
+    /// Writes `data` on JSON topic entry `i` at `log_time`.
+    fn write_known(&mut self, i: usize, log_time: u64, data: &[u8]) -> Result<(), RecordError> {
+        let path = &self.path;
+        let entry = &mut self.topics[i];
         let header = mcap::records::MessageHeader {
             channel_id: entry.mcap_id,
             sequence: entry.sequence,
@@ -823,14 +870,12 @@ impl Recorder {
         let schema = self.check(r)?;
         let r = self.writer()?.add_channel(schema, topic, "json", metadata);
         let mcap_id = self.check(r)?;
-        self.json_topics.insert(
-            topic.to_owned(),
-            JsonTopic {
-                mcap_id,
-                sequence: 0,
-                schema_name: schema_name.to_owned(),
-            },
-        );
+        self.json_topics.insert(topic.to_owned(), self.topics.len());
+        self.topics.push(JsonTopic {
+            mcap_id,
+            sequence: 0,
+            schema_name: schema_name.to_owned(),
+        });
         Ok(())
     }
 
