@@ -6,9 +6,9 @@ use crate::config::{LoadedRun, PedestalState};
 use crate::daq::{Acquisition, Block, DaqError, KeyphasorEvent};
 use crate::model::{Model, ModelError, Regime};
 use crate::record::{
-    ChannelId, JsonSchema, LogLevel, PREVIEW, RecordError, RecordSummary, Recorder,
-    RecorderOptions, SampleFormat, TRUTH_CONTACTS, TRUTH_NODES, TRUTH_PEDESTAL, WaveformChannel,
-    waveform_topic,
+    ChannelId, JsonSchema, JsonText, JsonTopicId, LogLevel, PREVIEW, RecordError, RecordSummary,
+    Recorder, RecorderOptions, SampleFormat, TRUTH_CONTACTS, TRUTH_NODES, TRUTH_PEDESTAL,
+    WaveformChannel, quoted, waveform_topic,
 };
 use crate::solver::transient::{RunError, RunObserver, RunSummary, run_model};
 use crate::solver::{Integrator, SpeedProfile, Watch};
@@ -111,7 +111,8 @@ struct Recording<'a> {
     ids: Vec<ChannelId>,
     nodes: Vec<(u32, usize)>,
     model: &'a Model,
-    truth_stride: u64,
+    /// Every `truth_stride` steps: a `/truth/contacts` sample.
+    contacts_due: Every,
     /// Anti-alias decimator of `/truth/nodes` and `/truth/pedestal`.
     decimator: Decimator,
     scratch: Vec<f64>,
@@ -120,6 +121,10 @@ struct Recording<'a> {
     dt: f64,
     steps: u64,
     impacts_done: usize,
+    /// The truth topics and their fixed text (`None` without the truth).
+    truth_json: Option<TruthJson>,
+    /// Reused text of a `/truth/impacts` message.
+    json_scratch: Vec<u8>,
     /// Per channel: its preview topic and decimator (empty: no preview).
     previews: Vec<(String, Decimator)>,
     /// `/log` (foxglove.Log): impact events summarised so far (None: no
@@ -129,7 +134,8 @@ struct Recording<'a> {
     truth: bool,
     acquire: bool,
     progress: crate::progress::RunMeter,
-    steps_per_second: u64,
+    /// Every second of steps: the `/log` of the impacts.
+    log_due: Every,
 }
 
 impl Recording<'_> {
@@ -235,68 +241,18 @@ impl Recording<'_> {
     /// `/truth/nodes` and `/truth/pedestal` at time `t` from the decimated
     /// state `x` (layout of [`Recording::truth_state`]).
     fn write_truth_sample(&mut self, t: f64, x: &[f64]) -> Result<(), String> {
-        // (fields in alphabetical order: the bytes of a `serde_json::Value`
-        // map, as the schema's examples and earlier files have them)
-        #[derive(serde::Serialize)]
-        struct Node {
-            node: u32,
-            x: f64,
-            y: f64,
-        }
-        #[derive(serde::Serialize)]
-        struct Nodes {
-            nodes: Vec<Node>,
-            time: f64,
-        }
-        let nodes = Nodes {
-            nodes: self
-                .nodes
-                .iter()
-                .enumerate()
-                .map(|(k, &(id, _))| Node {
-                    node: id,
-                    x: x[2 * k],
-                    y: x[2 * k + 1],
-                })
-                .collect(),
-            time: t,
-        };
         let r = |e: RecordError| e.to_string();
+        let Some(tj) = &self.truth_json else {
+            return Ok(());
+        };
         self.rec
-            .write_json(
-                "/truth/nodes",
-                TRUTH_NODES.name,
-                TRUTH_NODES.json,
-                t,
-                &nodes,
-            )
+            .write_json_with(tj.nodes, t, |j| nodes_json(j, &tj.node_heads, x, t))
             .map_err(r)?;
         let base = 2 * self.nodes.len();
-        for (p, ped) in self.model.pedestals.iter().enumerate() {
+        for (p, name) in tj.pedestal_names.iter().enumerate() {
             let q = &x[base + 3 * p..base + 3 * p + 3];
-            #[derive(serde::Serialize)]
-            struct Pedestal<'a> {
-                pedestal: &'a str,
-                theta: f64,
-                time: f64,
-                zx: f64,
-                zy: f64,
-            }
-            let v = Pedestal {
-                pedestal: &ped.name,
-                theta: q[2],
-                time: t,
-                zx: q[0],
-                zy: q[1],
-            };
             self.rec
-                .write_json(
-                    "/truth/pedestal",
-                    TRUTH_PEDESTAL.name,
-                    TRUTH_PEDESTAL.json,
-                    t,
-                    &v,
-                )
+                .write_json_with(tj.pedestal, t, |j| pedestal_json(j, name, q, t))
                 .map_err(r)?;
         }
         Ok(())
@@ -305,45 +261,16 @@ impl Recording<'_> {
     /// `/truth/contacts` (exact samples) and the impacts since the last call.
     fn write_contacts(&mut self, t: f64, it: &impl StateView) -> Result<(), String> {
         let r = |e: RecordError| e.to_string();
+        let Some(tj) = &self.truth_json else {
+            return Ok(());
+        };
         let lifts = it.lifts();
-        for (p, ped) in self.model.pedestals.iter().enumerate() {
-            #[derive(serde::Serialize)]
-            struct Edge {
-                /// serialized as "A" / "B"
-                edge: crate::config::Side,
-                lift: f64,
-                regime: Regime,
-            }
-            #[derive(serde::Serialize)]
-            struct Contacts<'a> {
-                edges: Vec<Edge>,
-                pedestal: &'a str,
-                time: f64,
-            }
-            let v = Contacts {
-                edges: self
-                    .model
-                    .edges
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, e)| e.pedestal == p)
-                    .map(|(k, e)| Edge {
-                        edge: e.side,
-                        lift: lifts[k],
-                        regime: it.regimes()[k],
-                    })
-                    .collect(),
-                pedestal: &ped.name,
-                time: t,
-            };
+        let regimes = it.regimes();
+        for (edges, name) in tj.edges.iter().zip(&tj.pedestal_names) {
             self.rec
-                .write_json(
-                    "/truth/contacts",
-                    TRUTH_CONTACTS.name,
-                    TRUTH_CONTACTS.json,
-                    t,
-                    &v,
-                )
+                .write_json_with(tj.contacts, t, |j| {
+                    contacts_json(j, edges, &lifts, regimes, name, t)
+                })
                 .map_err(r)?;
         }
         let impacts = it.impacts();
@@ -354,23 +281,173 @@ impl Recording<'_> {
                 continue;
             }
             let e = &self.model.edges[ev.edge];
-            let v = serde_json::json!({
-                "time": ev.t, "pedestal": self.model.pedestals[e.pedestal].name, "edge": format!("{:?}", e.side),
-                "kind": ev.kind, "normal_velocity_before": ev.normal_velocity.0, "normal_velocity_after": ev.normal_velocity.1,
-                "impulse": ev.impulse, "restitution": ev.restitution,
-            });
-            self.rec
-                .write_json(
-                    "/truth/impacts",
-                    TRUTH_IMPACTS.name,
-                    TRUTH_IMPACTS.json,
-                    ev.t,
-                    &v,
-                )
-                .map_err(r)?;
+            let side = &tj.sides[e.side as usize];
+            let ped = &tj.pedestal_names[e.pedestal];
+            let mut text = std::mem::take(&mut self.json_scratch);
+            text.clear();
+            impact_json(&mut JsonText(&mut text), side, ped, ev);
+            let written = self.rec.write_json_bytes(
+                "/truth/impacts",
+                TRUTH_IMPACTS.name,
+                TRUTH_IMPACTS.json,
+                ev.t,
+                &text,
+            );
+            self.json_scratch = text;
+            written.map_err(r)?;
         }
         Ok(())
     }
+}
+
+/// The per-sample truth topics and the text of their fixed members,
+/// serialized once (`/truth/nodes`, `/truth/pedestal` and `/truth/contacts`
+/// are written 1e5 times in the default run: by hand, with the bytes
+/// `serde_json` gives for the derived structs of the schemas).
+struct TruthJson {
+    nodes: JsonTopicId,
+    pedestal: JsonTopicId,
+    contacts: JsonTopicId,
+    /// Per truth node: `{"node":13,"x":`.
+    node_heads: Vec<Vec<u8>>,
+    /// Per pedestal: its name, quoted.
+    pedestal_names: Vec<Vec<u8>>,
+    /// Per pedestal: its edges, as (edge index, `{"edge":"A","lift":`).
+    edges: Vec<Vec<(usize, Vec<u8>)>>,
+    /// `"A"`, `"B"`, by [`crate::config::Side`] value.
+    sides: [Vec<u8>; 2],
+}
+
+impl TruthJson {
+    /// The pieces of `model`'s truth messages, the topics registered in
+    /// `rec` (`None` if one is not).
+    fn new(rec: &Recorder, model: &Model, nodes: &[(u32, usize)]) -> Option<Self> {
+        let side = |s: crate::config::Side| serde_json::to_vec(&s).unwrap_or_default();
+        let sides = [side(crate::config::Side::A), side(crate::config::Side::B)];
+        Some(Self {
+            nodes: rec.json_topic("/truth/nodes", TRUTH_NODES.name)?,
+            pedestal: rec.json_topic("/truth/pedestal", TRUTH_PEDESTAL.name)?,
+            contacts: rec.json_topic("/truth/contacts", TRUTH_CONTACTS.name)?,
+            node_heads: nodes
+                .iter()
+                .map(|&(id, _)| {
+                    let mut v = b"{\"node\":".to_vec();
+                    JsonText(&mut v).u64(id as u64).raw(b",\"x\":");
+                    v
+                })
+                .collect(),
+            pedestal_names: model.pedestals.iter().map(|p| quoted(&p.name)).collect(),
+            edges: (0..model.pedestals.len())
+                .map(|p| {
+                    let on_p = model.edges.iter().enumerate();
+                    on_p.filter(|(_, e)| e.pedestal == p)
+                        .map(|(k, e)| {
+                            let mut v = b"{\"edge\":".to_vec();
+                            JsonText(&mut v)
+                                .raw(&sides[e.side as usize])
+                                .raw(b",\"lift\":");
+                            (k, v)
+                        })
+                        .collect()
+                })
+                .collect(),
+            sides,
+        })
+    }
+}
+
+/// A `/truth/nodes` message: `{"nodes":[{"node":..,"x":..,"y":..},..],"time":..}`
+/// (the fields in alphabetical order, as a `serde_json::Value` map has
+/// them, like the schema's examples and earlier files).
+fn nodes_json(j: &mut JsonText, heads: &[Vec<u8>], x: &[f64], t: f64) {
+    j.raw(b"{\"nodes\":[");
+    for (k, head) in heads.iter().enumerate() {
+        if k > 0 {
+            j.raw(b",");
+        }
+        j.raw(head)
+            .f64(x[2 * k])
+            .raw(b",\"y\":")
+            .f64(x[2 * k + 1])
+            .raw(b"}");
+    }
+    j.raw(b"],\"time\":").f64(t).raw(b"}");
+}
+
+/// A `/truth/pedestal` message from the pedestal's quoted `name` and its
+/// state `q` = (Zx, Zy, theta).
+fn pedestal_json(j: &mut JsonText, name: &[u8], q: &[f64], t: f64) {
+    j.raw(b"{\"pedestal\":")
+        .raw(name)
+        .raw(b",\"theta\":")
+        .f64(q[2])
+        .raw(b",\"time\":")
+        .f64(t)
+        .raw(b",\"zx\":")
+        .f64(q[0])
+        .raw(b",\"zy\":")
+        .f64(q[1])
+        .raw(b"}");
+}
+
+/// A `/truth/contacts` message of one pedestal: its `edges` (see
+/// [`TruthJson::edges`]) with every edge's lift and regime.
+fn contacts_json(
+    j: &mut JsonText,
+    edges: &[(usize, Vec<u8>)],
+    lifts: &[f64],
+    regimes: &[Regime],
+    name: &[u8],
+    t: f64,
+) {
+    j.raw(b"{\"edges\":[");
+    for (n, (k, head)) in edges.iter().enumerate() {
+        if n > 0 {
+            j.raw(b",");
+        }
+        let regime = match regimes[*k] {
+            Regime::Contact => &b"\"contact\""[..],
+            Regime::Lifted => b"\"lifted\"",
+            Regime::Capped => b"\"capped\"",
+        };
+        j.raw(head)
+            .f64(lifts[*k])
+            .raw(b",\"regime\":")
+            .raw(regime)
+            .raw(b"}");
+    }
+    j.raw(b"],\"pedestal\":")
+        .raw(name)
+        .raw(b",\"time\":")
+        .f64(t)
+        .raw(b"}");
+}
+
+/// A `/truth/impacts` message (keys sorted, as the `serde_json::Value` map
+/// it used to be built as) from the edge's quoted `side` and the
+/// pedestal's quoted `name`.
+fn impact_json(j: &mut JsonText, side: &[u8], name: &[u8], ev: &crate::solver::ImpactEvent) {
+    let kind = match ev.kind {
+        crate::solver::ImpactKind::Foundation => &b"\"foundation\""[..],
+        crate::solver::ImpactKind::Cap => b"\"cap\"",
+    };
+    j.raw(b"{\"edge\":")
+        .raw(side)
+        .raw(b",\"impulse\":")
+        .f64(ev.impulse)
+        .raw(b",\"kind\":")
+        .raw(kind)
+        .raw(b",\"normal_velocity_after\":")
+        .f64(ev.normal_velocity.1)
+        .raw(b",\"normal_velocity_before\":")
+        .f64(ev.normal_velocity.0)
+        .raw(b",\"pedestal\":")
+        .raw(name)
+        .raw(b",\"restitution\":")
+        .f64(ev.restitution)
+        .raw(b",\"time\":")
+        .f64(ev.t)
+        .raw(b"}");
 }
 
 impl RunObserver for Recording<'_> {
@@ -435,6 +512,8 @@ impl Recording<'_> {
 
     /// [`RunObserver::step`] from any view of the state.
     fn state(&mut self, t: f64, it: &impl StateView) -> Result<(), String> {
+        // (ticks every step, the truth on or off)
+        let contacts_due = self.contacts_due.hit();
         if self.acquire {
             self.acq.push(t, it.u(), it.v(), it.a());
         }
@@ -444,12 +523,12 @@ impl Recording<'_> {
             let done = self.push_truth(&x);
             self.scratch = x;
             done?;
-            if self.steps.is_multiple_of(self.truth_stride) {
+            if contacts_due {
                 self.write_contacts(t, it)?;
             }
         }
         self.steps += 1;
-        if self.steps.is_multiple_of(self.steps_per_second) {
+        if self.log_due.hit() {
             self.log_impacts(t, it)?;
         }
         if self.steps.is_multiple_of(256) {
@@ -483,6 +562,35 @@ impl Recording<'_> {
         };
         self.decimated = y;
         written
+    }
+}
+
+/// `k % n == 0` for a count `k` that goes up by one per call, without a
+/// division per step.
+struct Every {
+    n: u64,
+    /// `k % n` of the next call.
+    phase: u64,
+}
+
+impl Every {
+    /// Counting from `k = first`.
+    fn new(n: u64, first: u64) -> Self {
+        Self {
+            n,
+            phase: first % n,
+        }
+    }
+
+    /// Whether the current `k` is a multiple of `n`; then counts one.
+    #[inline]
+    fn hit(&mut self) -> bool {
+        let hit = self.phase == 0;
+        self.phase += 1;
+        if self.phase == self.n {
+            self.phase = 0;
+        }
+        hit
     }
 }
 
@@ -521,6 +629,9 @@ struct FirStage {
     width: usize,
     /// Next entry to write, in `0..taps.len()`.
     next: usize,
+    /// The last input's `index - delay` and its remainder by `factor`
+    /// (the next one's follows without a division).
+    phase: Option<(i64, i64)>,
 }
 
 impl FirStage {
@@ -532,6 +643,7 @@ impl FirStage {
             ring: Vec::new(),
             width: 0,
             next: 0,
+            phase: None,
         }
     }
 
@@ -551,11 +663,24 @@ impl FirStage {
                 self.ring[2 * l * q + self.next + l] = v;
             }
         }
-        self.next = (self.next + 1) % l;
+        self.next += 1;
+        if self.next == l {
+            self.next = 0;
+        }
         let c = index - self.delay;
-        c.rem_euclid(self.factor as i64)
-            .eq(&0)
-            .then(|| c.div_euclid(self.factor as i64))
+        let f = self.factor as i64;
+        let r = match self.phase {
+            Some((last, r)) if last + 1 == c => {
+                if r + 1 == f {
+                    0
+                } else {
+                    r + 1
+                }
+            }
+            _ => c.rem_euclid(f),
+        };
+        self.phase = Some((c, r));
+        (r == 0).then(|| c.div_euclid(f))
     }
 
     /// The filtered input `delay` samples before the newest, into `y`.
@@ -854,20 +979,31 @@ pub fn simulate_to_mcap(
         .nodes
         .iter()
         .filter_map(|&n| model.node_dof(n).map(|d| (n, d)))
-        .collect();
+        .collect::<Vec<_>>();
+    let truth_json = match opts.truth {
+        true => Some(
+            TruthJson::new(&rec, &model, &nodes).ok_or_else(|| RecordError::Invalid {
+                path: out.to_path_buf(),
+                message: "the /truth topics are not registered".into(),
+            })?,
+        ),
+        false => None,
+    };
     let mut obs = Recording {
         rec,
         acq,
         ids,
         nodes,
         model: &model,
-        truth_stride,
+        contacts_due: Every::new(truth_stride, 0),
         decimator,
         scratch: Vec::new(),
         decimated: Vec::new(),
         dt,
         steps: 0,
         impacts_done: 0,
+        truth_json,
+        json_scratch: Vec::new(),
         previews,
         log_impacts: opts.foxglove.then_some(0),
         logged_impacts: 0,
@@ -879,7 +1015,8 @@ pub fn simulate_to_mcap(
             loaded.run.solver.duration,
             dt,
         ),
-        steps_per_second: ((1.0 / dt).round() as u64).max(1),
+        // due after steps that are whole seconds (the first after 1 s)
+        log_due: Every::new(((1.0 / dt).round() as u64).max(1), 1),
     };
     if opts.foxglove {
         let msg = format!(
@@ -994,6 +1131,163 @@ pub fn simulate_to_mcap(
 mod tests {
     use super::Decimator;
     use std::f64::consts::PI;
+
+    /// Values that exercise serde_json's float formatting (signed zeros,
+    /// subnormals, exponent switches, integer values, non-finite ones).
+    const AWKWARD: [f64; 16] = [
+        -0.0,
+        0.0,
+        1e-300,
+        -5e-324,
+        2.2250738585072014e-308 / 7.0,
+        1e21,
+        -1e22,
+        1e15,
+        4200.0,
+        -1.0,
+        1.0 / 3.0,
+        -2.718281828459045e-7,
+        f64::NAN,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        123456.789,
+    ];
+
+    /// The hand-written truth messages have the bytes serde_json gives for
+    /// the structs (and, for the impacts, the `json!` map) they replace.
+    #[test]
+    fn truth_json_is_serde_json_bytes() {
+        use super::{JsonText, contacts_json, impact_json, nodes_json, pedestal_json, quoted};
+        use crate::config::Side;
+        use crate::model::Regime;
+        use crate::solver::{ImpactEvent, ImpactKind};
+        #[derive(serde::Serialize)]
+        struct Node {
+            node: u32,
+            x: f64,
+            y: f64,
+        }
+        #[derive(serde::Serialize)]
+        struct Nodes {
+            nodes: Vec<Node>,
+            time: f64,
+        }
+        #[derive(serde::Serialize)]
+        struct Pedestal<'a> {
+            pedestal: &'a str,
+            theta: f64,
+            time: f64,
+            zx: f64,
+            zy: f64,
+        }
+        #[derive(serde::Serialize)]
+        struct Edge {
+            edge: Side,
+            lift: f64,
+            regime: Regime,
+        }
+        #[derive(serde::Serialize)]
+        struct Contacts<'a> {
+            edges: Vec<Edge>,
+            pedestal: &'a str,
+            time: f64,
+        }
+        let text = |f: &dyn Fn(&mut JsonText)| {
+            let mut v = Vec::new();
+            f(&mut JsonText(&mut v));
+            String::from_utf8(v).unwrap()
+        };
+        let name = "inner \"roller\" pedestal";
+        let qname = quoted(name);
+        let ids = [13u32, 0, 4_000_000_000];
+        let sides = [Side::A, Side::B, Side::A];
+        let heads: Vec<Vec<u8>> = ids
+            .iter()
+            .map(|&id| format!("{{\"node\":{id},\"x\":").into_bytes())
+            .collect();
+        let edge_heads: Vec<(usize, Vec<u8>)> = sides
+            .iter()
+            .enumerate()
+            .map(|(k, &s)| {
+                let side = serde_json::to_string(&s).unwrap();
+                (k, format!("{{\"edge\":{side},\"lift\":").into_bytes())
+            })
+            .collect();
+        let n = AWKWARD.len();
+        for i in 0..n {
+            let v = |k: usize| AWKWARD[(i + 5 * k) % n];
+            let t = v(7);
+            let x: Vec<f64> = (0..2 * ids.len()).map(v).collect();
+            let want = Nodes {
+                nodes: ids
+                    .iter()
+                    .enumerate()
+                    .map(|(k, &node)| Node {
+                        node,
+                        x: x[2 * k],
+                        y: x[2 * k + 1],
+                    })
+                    .collect(),
+                time: t,
+            };
+            let got = text(&|j| nodes_json(j, &heads, &x, t));
+            assert_eq!(got, serde_json::to_string(&want).unwrap());
+            let q = [v(1), v(2), v(3)];
+            let want = Pedestal {
+                pedestal: name,
+                theta: q[2],
+                time: t,
+                zx: q[0],
+                zy: q[1],
+            };
+            let got = text(&|j| pedestal_json(j, &qname, &q, t));
+            assert_eq!(got, serde_json::to_string(&want).unwrap());
+            let lifts = [v(4), v(5), v(6)];
+            let regimes = [
+                Regime::ALL[i % 3],
+                Regime::ALL[(i + 1) % 3],
+                Regime::ALL[(i + 2) % 3],
+            ];
+            // every edge, one, none
+            for m in [3, 1, 0] {
+                let want = Contacts {
+                    edges: (0..m)
+                        .map(|k| Edge {
+                            edge: sides[k],
+                            lift: lifts[k],
+                            regime: regimes[k],
+                        })
+                        .collect(),
+                    pedestal: name,
+                    time: t,
+                };
+                let got =
+                    text(&|j| contacts_json(j, &edge_heads[..m], &lifts, &regimes, &qname, t));
+                assert_eq!(got, serde_json::to_string(&want).unwrap());
+            }
+            let ev = ImpactEvent {
+                t,
+                edge: 1,
+                kind: [ImpactKind::Foundation, ImpactKind::Cap][i % 2],
+                normal_velocity: (v(8), v(9)),
+                zy_dot: (0.0, 0.0),
+                theta_dot: (0.0, 0.0),
+                impulse: v(10),
+                held_impulse: None,
+                restitution: v(11),
+                lift: v(12),
+            };
+            let want = serde_json::json!({
+                "time": ev.t, "pedestal": name, "edge": format!("{:?}", Side::B),
+                "kind": ev.kind, "normal_velocity_before": ev.normal_velocity.0,
+                "normal_velocity_after": ev.normal_velocity.1,
+                "impulse": ev.impulse, "restitution": ev.restitution,
+            });
+            let side = quoted("B");
+            let got = text(&|j| impact_json(j, &side, &qname, &ev));
+            assert_eq!(got, serde_json::to_string(&want).unwrap());
+        }
+    }
 
     /// Largest |output - expected| over the settled outputs of a unit cosine
     /// at `f` Hz through the decimator, `expected` being the cosine itself
