@@ -35,6 +35,7 @@
 pub mod csv;
 mod framing;
 mod rows;
+mod split;
 pub use rows::{ExportError, ROW_QUEUE_SAMPLES};
 pub mod wav;
 
@@ -1547,21 +1548,10 @@ impl Recording {
         names: &[&str],
         mut each: impl FnMut(usize, Block<'_>) -> bool,
     ) -> Result<(), RecordingError> {
-        let mut refs: Vec<(BlockRef, usize)> = Vec::new();
-        let mut topics = Vec::with_capacity(names.len());
-        for (i, name) in names.iter().enumerate() {
-            let info = self.info(name)?;
-            topics.push((info.topic.clone(), info.dt));
-            if let Some(b) = self.blocks.get(&info.topic) {
-                refs.extend(b.refs.iter().map(|r| (*r, i)));
-            }
-        }
+        let (refs, topics) = self.block_refs(names)?;
         if refs.is_empty() {
             return Ok(());
         }
-        // File order: by chunk, then by position inside it (a stable sort
-        // keeps each channel's own order for unchunked messages too).
-        refs.sort_by_key(|(r, _)| (r.chunk, r.at));
         let mut input = self.source.input().map_err(|source| RecordingError::Io {
             path: self.path.clone(),
             source,
@@ -1601,6 +1591,28 @@ impl Recording {
             }
         }
         Ok(())
+    }
+
+    /// The blocks of the channels `names` in file order, each with its
+    /// index into `names`, and each channel's (topic, sample interval).
+    #[allow(clippy::type_complexity)]
+    fn block_refs(
+        &self,
+        names: &[&str],
+    ) -> Result<(Vec<(BlockRef, usize)>, Vec<(String, f64)>), RecordingError> {
+        let mut refs: Vec<(BlockRef, usize)> = Vec::new();
+        let mut topics = Vec::with_capacity(names.len());
+        for (i, name) in names.iter().enumerate() {
+            let info = self.info(name)?;
+            topics.push((info.topic.clone(), info.dt));
+            if let Some(b) = self.blocks.get(&info.topic) {
+                refs.extend(b.refs.iter().map(|r| (*r, i)));
+            }
+        }
+        // File order: by chunk, then by position inside it (a stable sort
+        // keeps each channel's own order for unchunked messages too).
+        refs.sort_by_key(|(r, _)| (r.chunk, r.at));
+        Ok((refs, topics))
     }
 
     /// (scale, offset) of a waveform channel's codes, from its first block.

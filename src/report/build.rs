@@ -78,7 +78,7 @@ pub struct AnalyzeOptions {
     /// is compared with the baseline's channel of the same name.
     pub baseline: Option<Box<Report>>,
     /// Threads of the streaming pass (spectra and waveform statistics of
-    /// the channels, split among them; one more decodes the log): 0 for
+    /// the channels split among them, and the log's decompression): 0 for
     /// every core, 1 for none besides the caller's. The report does not
     /// depend on it (each channel sees the same blocks in the same order).
     pub threads: usize,
@@ -310,33 +310,10 @@ impl ChannelStream {
     }
 }
 
-/// Decoded blocks for one worker of [`stream_parallel`], their samples
-/// back to back (one buffer per batch, not one per block; emptied batches
-/// go back to the decoder for reuse).
-#[derive(Default)]
-struct Batch {
-    codes: Vec<i16>,
-    values: Vec<f64>,
-    /// (channel, samples, scale, offset, whether codes), in file order.
-    blocks: Vec<(usize, usize, f64, f64, bool)>,
-}
-
-impl Batch {
-    fn samples(&self) -> usize {
-        self.codes.len() + self.values.len()
-    }
-}
-
-/// Batches queued per worker (with [`BATCH_SAMPLES`], bounds the memory
-/// in flight: 8 x 64 Ki samples a worker).
-const QUEUED_BATCHES: usize = 8;
-/// Samples per batch handed to a worker.
-const BATCH_SAMPLES: usize = 1 << 16;
-
-/// The streaming pass on `threads` workers: the caller's thread decodes
-/// the blocks in file order and hands each to the worker that owns its
-/// channel (channel `i` to worker `i % threads`), so each channel's stream
-/// gets its blocks in the same order as in one thread.
+/// The streaming pass on `threads` workers
+/// ([`Recording::stream_blocks_split`]): channel `i` goes to worker
+/// `i % threads`, which also decompresses its share of the chunks, so each
+/// channel's stream gets its blocks in the same order as in one thread.
 fn stream_parallel(
     rec: &Recording,
     names: &[&str],
@@ -349,67 +326,16 @@ fn stream_parallel(
     for (i, s) in streams.iter_mut().enumerate() {
         owned[i % threads].push(s);
     }
-    // Emptied batches, back to the decoder (at most the queued ones plus
-    // two a worker are ever made).
-    let (back_tx, back_rx) = std::sync::mpsc::channel::<Batch>();
-    std::thread::scope(|scope| {
-        let mut senders = Vec::with_capacity(threads);
-        for mut mine in owned {
-            let (tx, rx) = std::sync::mpsc::sync_channel::<Batch>(QUEUED_BATCHES);
-            senders.push(tx);
-            let back = back_tx.clone();
-            scope.spawn(move || {
-                for mut batch in rx {
-                    let (mut c, mut v) = (0, 0);
-                    for &(i, n, scale, offset, codes) in &batch.blocks {
-                        let b = if codes {
-                            c += n;
-                            Block::from_codes(&batch.codes[c - n..c], scale, offset)
-                        } else {
-                            v += n;
-                            Block::from_values(&batch.values[v - n..v])
-                        };
-                        mine[i / threads].push(&b);
-                    }
-                    batch.codes.clear();
-                    batch.values.clear();
-                    batch.blocks.clear();
-                    let _ = back.send(batch);
-                }
-            });
-        }
-        drop(back_tx);
-        // Blocks go in batches of about BATCH_SAMPLES samples per worker
-        // (one hand-over per batch, not per block).
-        let mut batches: Vec<Batch> = (0..threads).map(|_| Batch::default()).collect();
-        let r = rec.stream_blocks(names, |i, b| {
-            let w = i % threads;
-            let batch = &mut batches[w];
-            match b.codes {
-                Some(c) => {
-                    batch.codes.extend_from_slice(c);
-                    batch.blocks.push((i, c.len(), b.scale, b.offset, true));
-                }
-                None => {
-                    let v = b.float_values().unwrap_or_default();
-                    batch.values.extend_from_slice(v);
-                    batch.blocks.push((i, v.len(), b.scale, b.offset, false));
-                }
+    let sinks: Vec<_> = owned
+        .into_iter()
+        .map(|mut mine| {
+            move |i: usize, b: Block<'_>| {
+                mine[i / threads].push(&b);
+                true
             }
-            if batch.samples() < BATCH_SAMPLES {
-                return true;
-            }
-            let next = back_rx.try_recv().unwrap_or_default();
-            senders[w].send(std::mem::replace(batch, next)).is_ok()
-        });
-        for (w, batch) in batches.into_iter().enumerate() {
-            if !batch.blocks.is_empty() {
-                let _ = senders[w].send(batch);
-            }
-        }
-        drop(senders);
-        r
-    })
+        })
+        .collect();
+    rec.stream_blocks_split(names, sinks)
 }
 
 /// Amplitude of a tone near `f`: the largest bin within one bin of `f`,
