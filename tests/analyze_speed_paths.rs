@@ -5,6 +5,8 @@
 //! that decompresses every chunk (plus its fallbacks: uneven blocks, a cut
 //! file, a damaged chunk).
 
+mod common;
+
 use rotordaq::analysis::{
     Average, Detrend, FftPrecision, Scaling, WaveformStream, WelchOptions, WelchOutput,
     WelchStream, Window, waveform_features,
@@ -356,24 +358,7 @@ fn damaged_indexed_chunk_is_found_when_read() {
     write_log(&path, 120, |_| 2560);
     let good = Recording::open_linear(&path).unwrap();
     let mut bytes = std::fs::read(&path).unwrap();
-    // The chunk records (opcode 0x06) in file order, from the linear walk.
-    let mut pos = 8;
-    let mut chunks = Vec::new();
-    while pos + 9 <= bytes.len() {
-        let op = bytes[pos];
-        let n = u64::from_le_bytes(bytes[pos + 1..pos + 9].try_into().unwrap()) as usize;
-        if op == 0x06 {
-            chunks.push(pos);
-        }
-        if op == 0x0f {
-            break;
-        }
-        pos += 9 + n;
-    }
-    let off = chunks[chunks.len() / 2];
-    for b in &mut bytes[off + 9 + 60..off + 9 + 100] {
-        *b ^= 0x5a;
-    }
+    let off = common::damage_middle_chunk(&mut bytes);
     let bad = out("damaged.mcap");
     std::fs::write(&bad, &bytes).unwrap();
     let r = Recording::open(&bad).unwrap();

@@ -5,6 +5,8 @@
 //! sinks had every block before it; a sink that stops or panics ends the
 //! pass without hanging.
 
+mod common;
+
 use rotordaq::record::{Recorder, RecorderOptions, SampleFormat, WaveformChannel, waveform_topic};
 use rotordaq::recording::{Block, Recording};
 use std::path::{Path, PathBuf};
@@ -182,23 +184,7 @@ fn damaged_chunk_fails_like_one_thread() {
     let path = out("damaged_src.mcap");
     write_log(&path, 400, |_| 500);
     let mut bytes = std::fs::read(&path).unwrap();
-    let mut pos = 8;
-    let mut chunks = Vec::new();
-    while pos + 9 <= bytes.len() {
-        let op = bytes[pos];
-        let n = u64::from_le_bytes(bytes[pos + 1..pos + 9].try_into().unwrap()) as usize;
-        if op == 0x06 {
-            chunks.push(pos);
-        }
-        if op == 0x0f {
-            break;
-        }
-        pos += 9 + n;
-    }
-    let off = chunks[chunks.len() / 2];
-    for b in &mut bytes[off + 9 + 60..off + 9 + 100] {
-        *b ^= 0x5a;
-    }
+    let off = common::damage_middle_chunk(&mut bytes);
     let bad = out("damaged.mcap");
     std::fs::write(&bad, &bytes).unwrap();
     let r = Recording::open(&bad).unwrap();

@@ -1563,14 +1563,7 @@ impl Recording {
             // Blocks indexed from the summary were not checked by the scan
             // (the others were, and pass again): a bad one fails the read,
             // and the caller's rescan skips it with a warning.
-            let block = load_block(&mut input, &mut cache, r)
-                .and_then(|b| check_block(&b, Some(topics[i].1)).map(|()| b))
-                .map_err(|message| RecordingError::BadMessage {
-                    path: self.path.clone(),
-                    topic: topics[i].0.clone(),
-                    log_time: 0,
-                    message: format!("reading it back: {message}"),
-                })?;
+            let block = self.checked_block(&mut input, &mut cache, r, &topics[i])?;
             values.clear();
             codes.clear();
             let s16 = block.format == "s16le" && block.codes.len().is_multiple_of(2);
@@ -1591,6 +1584,26 @@ impl Recording {
             }
         }
         Ok(())
+    }
+
+    /// Block `r` of the channel `topic` (name, sample interval) read back
+    /// and checked: blocks indexed from the summary are checked here for
+    /// the first time.
+    fn checked_block(
+        &self,
+        input: &mut Input<'_>,
+        cache: &mut ChunkCache,
+        r: BlockRef,
+        topic: &(String, f64),
+    ) -> Result<WaveformBlock, RecordingError> {
+        load_block(input, cache, r)
+            .and_then(|b| check_block(&b, Some(topic.1)).map(|()| b))
+            .map_err(|message| RecordingError::BadMessage {
+                path: self.path.clone(),
+                topic: topic.0.clone(),
+                log_time: 0,
+                message: format!("reading it back: {message}"),
+            })
     }
 
     /// The blocks of the channels `names` in file order, each with its

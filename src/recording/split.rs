@@ -12,9 +12,7 @@
 //! yet handed on are at most [`ahead`] (per worker count), so memory stays
 //! bounded whatever the log's length.
 
-use super::{
-    Block, ChunkCache, NO_CHUNK, Recording, RecordingError, check_block, decode_s16, load_block,
-};
+use super::{Block, ChunkCache, NO_CHUNK, Recording, RecordingError, decode_s16};
 use std::sync::{Condvar, Mutex, MutexGuard};
 
 /// Blocks not in a chunk taken together as one unit.
@@ -183,14 +181,7 @@ impl Recording {
             for &(r, i) in &refs[unit.clone()] {
                 // As in `stream_blocks`: blocks indexed from the summary are
                 // checked here for the first time.
-                let block = load_block(input, cache, r)
-                    .and_then(|b| check_block(&b, Some(topics[i].1)).map(|()| b))
-                    .map_err(|message| RecordingError::BadMessage {
-                        path: self.path.clone(),
-                        topic: topics[i].0.clone(),
-                        log_time: 0,
-                        message: format!("reading it back: {message}"),
-                    })?;
+                let block = self.checked_block(input, cache, r, &topics[i])?;
                 let p = &mut pieces[i % n];
                 if block.format == "s16le" && block.codes.len().is_multiple_of(2) {
                     let (at, k) = (p.codes.len(), block.codes.len() / 2);

@@ -58,6 +58,23 @@ pub fn records(bytes: &[u8]) -> Vec<(usize, u8, u64)> {
     v
 }
 
+/// Damages an MCAP file's middle chunk record (opcode 0x06): 40 bytes of
+/// its compressed data flipped, past the chunk's header fields. Returns
+/// the chunk record's offset.
+pub fn damage_middle_chunk(bytes: &mut [u8]) -> usize {
+    let chunks: Vec<usize> = records(bytes)
+        .into_iter()
+        .take_while(|&(_, op, _)| op != 0x0f)
+        .filter(|&(_, op, _)| op == 0x06)
+        .map(|(p, _, _)| p)
+        .collect();
+    let off = chunks[chunks.len() / 2];
+    for b in &mut bytes[off + 9 + 60..off + 9 + 100] {
+        *b ^= 0x5a;
+    }
+    off
+}
+
 /// A 16-bit waveform channel `/daq/dev1/NAME`: value = offset + scale * code.
 pub fn s16_channel(
     name: &str,
