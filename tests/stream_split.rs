@@ -105,19 +105,22 @@ fn take(got: &mut [Got], i: usize, b: Block<'_>) {
     b.values_into(0..b.len(), &mut g.values);
 }
 
-/// Each channel's samples through `sinks` sinks (1: `stream_blocks`).
-fn split(r: &Recording, names: &[&str], sinks: usize) -> Vec<Got> {
-    let mut per: Vec<Vec<Got>> = vec![vec![Got::default(); names.len()]; sinks];
-    let fns: Vec<_> = per
-        .iter_mut()
+/// One sink per entry of `per`, each keeping every block it gets.
+fn collectors(per: &mut [Vec<Got>]) -> Vec<impl FnMut(usize, Block<'_>) -> bool + '_> {
+    per.iter_mut()
         .map(|got| {
             move |i: usize, b: Block<'_>| {
                 take(got, i, b);
                 true
             }
         })
-        .collect();
-    r.stream_blocks_split(names, fns).unwrap();
+        .collect()
+}
+
+/// Each channel's samples through `sinks` sinks (1: `stream_blocks`).
+fn split(r: &Recording, names: &[&str], sinks: usize) -> Vec<Got> {
+    let mut per: Vec<Vec<Got>> = vec![vec![Got::default(); names.len()]; sinks];
+    r.stream_blocks_split(names, collectors(&mut per)).unwrap();
     // Channel i only ever reaches sink i % sinks.
     (0..names.len())
         .map(|i| {
@@ -201,16 +204,10 @@ fn damaged_chunk_fails_like_one_thread() {
     assert!(e1.contains(&format!("chunk at {off}")), "{e1}");
     for sinks in [2, 3] {
         let mut per: Vec<Vec<Got>> = vec![vec![Got::default(); names.len()]; sinks];
-        let fns: Vec<_> = per
-            .iter_mut()
-            .map(|got| {
-                move |i: usize, b: Block<'_>| {
-                    take(got, i, b);
-                    true
-                }
-            })
-            .collect();
-        let e = r.stream_blocks_split(&names, fns).unwrap_err().to_string();
+        let e = r
+            .stream_blocks_split(&names, collectors(&mut per))
+            .unwrap_err()
+            .to_string();
         assert_eq!(e, e1);
         for (i, g) in one.iter().enumerate() {
             // One thread stops inside the damaged chunk's first bad

@@ -448,10 +448,17 @@ pub fn fit_interval(x: &[f64], y: &[usize], k: usize) -> Option<(f64, f64, [usiz
             })
         })
         .collect();
+    // the majority class of sorted rows a..b and its count (ties: the
+    // first class), without allocating in the pair loop
     let seg = |a: usize, b: usize| -> (usize, usize) {
-        let counts: Vec<usize> = (0..k).map(|c| prefix[b][c] - prefix[a][c]).collect();
-        let m = argmax(&counts);
-        (m, counts[m])
+        let mut best = (0, prefix[b][0] - prefix[a][0]);
+        for c in 1..k {
+            let m = prefix[b][c] - prefix[a][c];
+            if m > best.1 {
+                best = (c, m);
+            }
+        }
+        best
     };
     let mut best: Option<(f64, f64, [usize; 3], usize)> = None;
     for (i, &(w1, t1)) in cuts.iter().enumerate() {
@@ -468,32 +475,39 @@ pub fn fit_interval(x: &[f64], y: &[usize], k: usize) -> Option<(f64, f64, [usiz
     best
 }
 
-fn interval_accuracy(x: &[f64], y: &[usize], low: f64, high: f64, c: [usize; 3]) -> f64 {
+/// Share of rows `x`, `y` that `predict` (on the value, NaN as below
+/// every threshold) classifies right.
+fn accuracy(x: &[f64], y: &[usize], predict: impl Fn(f64) -> usize) -> f64 {
     let right = x
         .iter()
         .zip(y)
-        .filter(|(v, t)| {
-            let v = key(**v);
-            let p = if v <= low {
-                c[0]
-            } else if v <= high {
-                c[1]
-            } else {
-                c[2]
-            };
-            p == **t
-        })
+        .filter(|(v, c)| predict(key(**v)) == **c)
         .count();
     right as f64 / y.len() as f64
 }
 
+fn interval_accuracy(x: &[f64], y: &[usize], low: f64, high: f64, c: [usize; 3]) -> f64 {
+    accuracy(x, y, |v| {
+        if v <= low {
+            c[0]
+        } else if v <= high {
+            c[1]
+        } else {
+            c[2]
+        }
+    })
+}
+
 fn stump_accuracy(x: &[f64], y: &[usize], thr: f64, below: usize, above: usize) -> f64 {
-    let right = x
-        .iter()
-        .zip(y)
-        .filter(|(v, c)| (if key(**v) > thr { above } else { below }) == **c)
-        .count();
-    right as f64 / y.len() as f64
+    accuracy(x, y, |v| if v > thr { above } else { below })
+}
+
+/// Rules by (test accuracy, train accuracy, feature): best test first,
+/// ties by train accuracy, then by name.
+fn best_first(a: (f64, f64, &str), b: (f64, f64, &str)) -> std::cmp::Ordering {
+    b.0.total_cmp(&a.0)
+        .then(b.1.total_cmp(&a.1))
+        .then(a.2.cmp(b.2))
 }
 
 /// Scores of predictions `pred` against `truth` over `k` classes.
@@ -644,10 +658,10 @@ pub fn baseline(t: &Table, o: &Options) -> Result<BaselineJson, String> {
         });
     }
     stumps.sort_by(|a, b| {
-        b.test_accuracy
-            .total_cmp(&a.test_accuracy)
-            .then(b.train_accuracy.total_cmp(&a.train_accuracy))
-            .then(a.feature.cmp(&b.feature))
+        best_first(
+            (a.test_accuracy, a.train_accuracy, &a.feature),
+            (b.test_accuracy, b.train_accuracy, &b.feature),
+        )
     });
     let mut intervals = Vec::new();
     for (j, name) in d.features.iter().enumerate() {
@@ -666,10 +680,10 @@ pub fn baseline(t: &Table, o: &Options) -> Result<BaselineJson, String> {
         });
     }
     intervals.sort_by(|a, b| {
-        b.test_accuracy
-            .total_cmp(&a.test_accuracy)
-            .then(b.train_accuracy.total_cmp(&a.train_accuracy))
-            .then(a.feature.cmp(&b.feature))
+        best_first(
+            (a.test_accuracy, a.train_accuracy, &a.feature),
+            (b.test_accuracy, b.train_accuracy, &b.feature),
+        )
     });
     let lr = Logistic::fit(xt, yt).map_err(|e| format!("{}: {e}", t.path.display()))?;
     let test = scores(ys, &lr.predict(xs)?, k);
