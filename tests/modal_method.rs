@@ -148,33 +148,50 @@ fn loose_case1_lines_match_fine_newmark() {
 /// Bounces (impacts with rebound) on the loose case 1 in 5 s of output
 /// after the default 1 s run-in: the modal method finds every crossing
 /// inside a step (a bounce and a landing within one step included), so its
-/// count changes by less than 2% between the default step and a fifth of
-/// it, and Newmark's count at the default step agrees within 2%. (The
-/// impact sequences are sensitive: over a 1 s window the counts of any two
-/// runs differ by up to 6%, so the window must be long.)
+/// bounce rate changes by less than 3% between the default step and a
+/// fifth of it, and Newmark's at the default step agrees within 3%.
+///
+/// The impact sequence is chaotic: a change of the step by a few parts in
+/// 1e9 (or of the rounding of one kernel) moves the 5 s count of a single
+/// run by up to 3% (measured 2026-12-24 with the ensembles below:
+/// 9313-9645 at dt 1e-5 s, 9007-9723 at 2e-6 s, standard deviations 1.5%
+/// and 2.8%), so each rate is the mean of six runs (Newmark: four) whose
+/// steps differ by such amounts, and the 3% tolerance is about two and a
+/// half standard errors of the difference of two such means (measured:
+/// +1.8% modal 1e-5 against 2e-6, +0.9% Newmark against modal 1e-5).
 #[test]
 fn modal_bounce_count_converges_with_the_step() {
-    let count = |dt, method| {
-        let mut l = config("paper_case1_loose.toml", 5.0, dt, method);
-        l.run.solver.run_in = 1.0;
-        l.run.output.interval = 1e-3;
-        run_loaded(&l).summary.impacts_in_output
+    let mean_count = |dt: f64, method, runs: usize| {
+        let counts: Vec<f64> = [0.0, 1e-9, -2e-9, 3e-9, -4e-9, 5e-9][..runs]
+            .iter()
+            .map(|e| {
+                let mut l = config("paper_case1_loose.toml", 5.0, dt * (1.0 + e), method);
+                l.run.solver.run_in = 1.0;
+                l.run.output.interval = 1e-3;
+                run_loaded(&l).summary.impacts_in_output as f64
+            })
+            .collect();
+        let mean = counts.iter().sum::<f64>() / counts.len() as f64;
+        (mean, counts)
     };
-    let (m1, m2) = (count(1e-5, Method::Modal), count(2e-6, Method::Modal));
-    let n1 = count(1e-5, Method::Newmark);
-    let ch = m1 as f64 / m2 as f64 - 1.0;
-    let nm = n1 as f64 / m1 as f64 - 1.0;
+    let ((m1, c1), (m2, c2)) = (
+        mean_count(1e-5, Method::Modal, 6),
+        mean_count(2e-6, Method::Modal, 6),
+    );
+    let (n1, cn) = mean_count(1e-5, Method::Newmark, 4);
+    let ch = m1 / m2 - 1.0;
+    let nm = n1 / m1 - 1.0;
     eprintln!(
-        "bounces in 5 s: modal dt 1e-5 {m1}, dt 2e-6 {m2} ({:+.2}%); newmark dt 1e-5 {n1} ({:+.2}% from modal 1e-5, {:+.2}% from modal 2e-6)",
+        "bounces in 5 s: modal dt 1e-5 {c1:?}, dt 2e-6 {c2:?} (means {:+.2}%); newmark dt 1e-5 {cn:?} ({:+.2}% from modal 1e-5, {:+.2}% from modal 2e-6)",
         100.0 * ch,
         100.0 * nm,
-        100.0 * (n1 as f64 / m2 as f64 - 1.0)
+        100.0 * (n1 / m2 - 1.0)
     );
-    assert!(m2 > 5000);
-    assert!(ch.abs() < 0.02, "modal count changed by {:.2}%", 100.0 * ch);
+    assert!(m2 > 5000.0);
+    assert!(ch.abs() < 0.03, "modal rate changed by {:.2}%", 100.0 * ch);
     assert!(
-        nm.abs() < 0.02,
-        "newmark and modal counts differ by {:.2}%",
+        nm.abs() < 0.03,
+        "newmark and modal rates differ by {:.2}%",
         100.0 * nm
     );
 }

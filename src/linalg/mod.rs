@@ -6,7 +6,9 @@
 //! thousand multiply-adds instead of the n^2 of a dense solve.
 
 mod banded;
+mod cexp;
 mod dense;
 
 pub use banded::{BandLu, BandMatrix, avx2};
+pub use cexp::{avx2_fma, cexp_scaled};
 pub use dense::Dense;

@@ -81,8 +81,9 @@ pub(crate) fn phasors(speeds: &super::SpeedProfile, t: f64, out: &mut [(f64, f64
 }
 
 // The kernels below keep eight independent accumulators in a fixed order
-// and never fuse a multiply with an add, so the AVX2 build (four lanes, two
-// vectors) and the baseline give bit-identical results.
+// and fuse every multiply with its add (FMA, one rounding), the AVX2 build
+// with `vfmadd` (four lanes, two vectors), the baseline with
+// `f64::mul_add`: they give bit-identical results.
 
 #[inline(always)]
 fn lanes(x: &[f64]) -> &[f64; 8] {
@@ -101,12 +102,12 @@ fn re_dot_impl(ar: &[f64], ai: &[f64], br: &[f64], bi: &[f64]) -> f64 {
     for ((a, b), (c, d)) in it {
         let (a, b, c, d) = (lanes(a), lanes(b), lanes(c), lanes(d));
         for l in 0..8 {
-            acc[l] += a[l] * c[l] - b[l] * d[l];
+            acc[l] = (-b[l]).mul_add(d[l], a[l].mul_add(c[l], acc[l]));
         }
     }
     let mut s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
     for k in n / 8 * 8..n {
-        s += ar[k] * br[k] - ai[k] * bi[k];
+        s = (-ai[k]).mul_add(bi[k], ar[k].mul_add(br[k], s));
     }
     s
 }
@@ -119,12 +120,12 @@ fn real_dot_impl(a: &[f64], x: &[f64]) -> f64 {
     for (p, q) in a.chunks_exact(8).zip(x.chunks_exact(8)) {
         let (p, q) = (lanes(p), lanes(q));
         for l in 0..8 {
-            acc[l] += p[l] * q[l];
+            acc[l] = p[l].mul_add(q[l], acc[l]);
         }
     }
     let mut s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
     for k in n / 8 * 8..n {
-        s += a[k] * x[k];
+        s = a[k].mul_add(x[k], s);
     }
     s
 }
@@ -135,19 +136,19 @@ fn cmul_impl(cr: &[f64], ci: &[f64], er: &[f64], ei: &[f64], or: &mut [f64], oi:
     let (ci, er, ei, or, oi) = (&ci[..n], &er[..n], &ei[..n], &mut or[..n], &mut oi[..n]);
     for k in 0..n {
         let (a, b) = (cr[k], ci[k]);
-        or[k] = a * er[k] - b * ei[k];
-        oi[k] = a * ei[k] + b * er[k];
+        or[k] = a.mul_add(er[k], -(b * ei[k]));
+        oi[k] = a.mul_add(ei[k], b * er[k]);
     }
 }
 
-/// AVX2 kernels with explicit intrinsics: lanes 0-3 and 4-7 of the eight
-/// accumulators in two vectors, reduced in the baseline's order, multiplies
-/// and adds kept separate: bit-identical to the `_impl` functions.
+/// AVX2 + FMA kernels with explicit intrinsics: lanes 0-3 and 4-7 of the
+/// eight accumulators in two vectors, reduced in the baseline's order, the
+/// same fused operations: bit-identical to the `_impl` functions.
 #[cfg(target_arch = "x86_64")]
 mod simd {
     use std::arch::x86_64::*;
 
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,fma")]
     unsafe fn reduce(a: __m256d, b: __m256d) -> f64 {
         let c = _mm256_add_pd(a, b); // acc[l] + acc[l + 4]
         let mut v = [0.0f64; 4];
@@ -156,7 +157,7 @@ mod simd {
         (v[0] + v[1]) + (v[2] + v[3])
     }
 
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,fma")]
     pub unsafe fn re_dot(ar: &[f64], ai: &[f64], br: &[f64], bi: &[f64]) -> f64 {
         let n = ar.len();
         assert!(ai.len() >= n && br.len() >= n && bi.len() >= n);
@@ -166,30 +167,18 @@ mod simd {
             let k = 8 * c;
             // SAFETY: k + 8 <= n <= every length (asserted above).
             unsafe {
-                let t0 = _mm256_mul_pd(
-                    _mm256_loadu_pd(ar.as_ptr().add(k)),
-                    _mm256_loadu_pd(br.as_ptr().add(k)),
-                );
-                let u0 = _mm256_mul_pd(
-                    _mm256_loadu_pd(ai.as_ptr().add(k)),
-                    _mm256_loadu_pd(bi.as_ptr().add(k)),
-                );
-                a0 = _mm256_add_pd(a0, _mm256_sub_pd(t0, u0));
-                let t1 = _mm256_mul_pd(
-                    _mm256_loadu_pd(ar.as_ptr().add(k + 4)),
-                    _mm256_loadu_pd(br.as_ptr().add(k + 4)),
-                );
-                let u1 = _mm256_mul_pd(
-                    _mm256_loadu_pd(ai.as_ptr().add(k + 4)),
-                    _mm256_loadu_pd(bi.as_ptr().add(k + 4)),
-                );
-                a1 = _mm256_add_pd(a1, _mm256_sub_pd(t1, u1));
+                let (pa, pb) = (ar.as_ptr().add(k), ai.as_ptr().add(k));
+                let (pc, pd) = (br.as_ptr().add(k), bi.as_ptr().add(k));
+                a0 = _mm256_fmadd_pd(_mm256_loadu_pd(pa), _mm256_loadu_pd(pc), a0);
+                a0 = _mm256_fnmadd_pd(_mm256_loadu_pd(pb), _mm256_loadu_pd(pd), a0);
+                a1 = _mm256_fmadd_pd(_mm256_loadu_pd(pa.add(4)), _mm256_loadu_pd(pc.add(4)), a1);
+                a1 = _mm256_fnmadd_pd(_mm256_loadu_pd(pb.add(4)), _mm256_loadu_pd(pd.add(4)), a1);
             }
         }
         // SAFETY: AVX2 is enabled in this function.
         let mut s = unsafe { reduce(a0, a1) };
         for k in 8 * chunks..n {
-            s += ar[k] * br[k] - ai[k] * bi[k];
+            s = (-ai[k]).mul_add(bi[k], ar[k].mul_add(br[k], s));
         }
         s
     }
@@ -197,7 +186,7 @@ mod simd {
     /// `R` `re_dot`s of the rows `(ar[r], ai[r])` with one `(br, bi)`, each
     /// row with its own accumulators as in `re_dot` (the rows' chains run
     /// side by side instead of one after the other).
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,fma")]
     pub unsafe fn re_dots<const R: usize>(
         ar: [&[f64]; R],
         ai: [&[f64]; R],
@@ -222,12 +211,10 @@ mod simd {
                 let d1 = _mm256_loadu_pd(bi.as_ptr().add(k + 4));
                 for r in 0..R {
                     let (pa, pb) = (ar[r].as_ptr().add(k), ai[r].as_ptr().add(k));
-                    let t0 = _mm256_mul_pd(_mm256_loadu_pd(pa), c0);
-                    let u0 = _mm256_mul_pd(_mm256_loadu_pd(pb), d0);
-                    acc[r][0] = _mm256_add_pd(acc[r][0], _mm256_sub_pd(t0, u0));
-                    let t1 = _mm256_mul_pd(_mm256_loadu_pd(pa.add(4)), c1);
-                    let u1 = _mm256_mul_pd(_mm256_loadu_pd(pb.add(4)), d1);
-                    acc[r][1] = _mm256_add_pd(acc[r][1], _mm256_sub_pd(t1, u1));
+                    let a0 = _mm256_fmadd_pd(_mm256_loadu_pd(pa), c0, acc[r][0]);
+                    acc[r][0] = _mm256_fnmadd_pd(_mm256_loadu_pd(pb), d0, a0);
+                    let a1 = _mm256_fmadd_pd(_mm256_loadu_pd(pa.add(4)), c1, acc[r][1]);
+                    acc[r][1] = _mm256_fnmadd_pd(_mm256_loadu_pd(pb.add(4)), d1, a1);
                 }
             }
         }
@@ -236,14 +223,14 @@ mod simd {
             // SAFETY: AVX2 is enabled in this function.
             let mut s = unsafe { reduce(acc[r][0], acc[r][1]) };
             for k in 8 * chunks..n {
-                s += ar[r][k] * br[k] - ai[r][k] * bi[k];
+                s = (-ai[r][k]).mul_add(bi[k], ar[r][k].mul_add(br[k], s));
             }
             out[r] = s;
         }
         out
     }
 
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,fma")]
     pub unsafe fn real_dot(a: &[f64], x: &[f64]) -> f64 {
         let n = a.len();
         assert!(x.len() >= n);
@@ -253,33 +240,29 @@ mod simd {
             let k = 8 * c;
             // SAFETY: k + 8 <= n <= both lengths.
             unsafe {
-                a0 = _mm256_add_pd(
+                a0 = _mm256_fmadd_pd(
+                    _mm256_loadu_pd(a.as_ptr().add(k)),
+                    _mm256_loadu_pd(x.as_ptr().add(k)),
                     a0,
-                    _mm256_mul_pd(
-                        _mm256_loadu_pd(a.as_ptr().add(k)),
-                        _mm256_loadu_pd(x.as_ptr().add(k)),
-                    ),
                 );
-                a1 = _mm256_add_pd(
+                a1 = _mm256_fmadd_pd(
+                    _mm256_loadu_pd(a.as_ptr().add(k + 4)),
+                    _mm256_loadu_pd(x.as_ptr().add(k + 4)),
                     a1,
-                    _mm256_mul_pd(
-                        _mm256_loadu_pd(a.as_ptr().add(k + 4)),
-                        _mm256_loadu_pd(x.as_ptr().add(k + 4)),
-                    ),
                 );
             }
         }
         // SAFETY: AVX2 is enabled in this function.
         let mut s = unsafe { reduce(a0, a1) };
         for k in 8 * chunks..n {
-            s += a[k] * x[k];
+            s = a[k].mul_add(x[k], s);
         }
         s
     }
 
     /// Four `real_dot`s of consecutive rows (`rows` = 4 rows of length n)
     /// with `x`, each row with its own accumulators as in `real_dot`.
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,fma")]
     pub unsafe fn real_dot4(rows: &[f64], n: usize, x: &[f64]) -> [f64; 4] {
         assert!(rows.len() >= 4 * n && x.len() >= n);
         let z = _mm256_setzero_pd();
@@ -293,8 +276,8 @@ mod simd {
                 let x1 = _mm256_loadu_pd(x.as_ptr().add(k + 4));
                 for (r, a) in acc.iter_mut().enumerate() {
                     let p = rows.as_ptr().add(r * n + k);
-                    a[0] = _mm256_add_pd(a[0], _mm256_mul_pd(_mm256_loadu_pd(p), x0));
-                    a[1] = _mm256_add_pd(a[1], _mm256_mul_pd(_mm256_loadu_pd(p.add(4)), x1));
+                    a[0] = _mm256_fmadd_pd(_mm256_loadu_pd(p), x0, a[0]);
+                    a[1] = _mm256_fmadd_pd(_mm256_loadu_pd(p.add(4)), x1, a[1]);
                 }
             }
         }
@@ -303,14 +286,14 @@ mod simd {
             // SAFETY: AVX2 is enabled in this function.
             let mut s = unsafe { reduce(a[0], a[1]) };
             for k in 8 * chunks..n {
-                s += rows[r * n + k] * x[k];
+                s = rows[r * n + k].mul_add(x[k], s);
             }
             out[r] = s;
         }
         out
     }
 
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,fma")]
     pub unsafe fn cmul(
         cr: &[f64],
         ci: &[f64],
@@ -332,18 +315,18 @@ mod simd {
                 let y = _mm256_loadu_pd(ei.as_ptr().add(k));
                 _mm256_storeu_pd(
                     or.as_mut_ptr().add(k),
-                    _mm256_sub_pd(_mm256_mul_pd(a, x), _mm256_mul_pd(b, y)),
+                    _mm256_fmsub_pd(a, x, _mm256_mul_pd(b, y)),
                 );
                 _mm256_storeu_pd(
                     oi.as_mut_ptr().add(k),
-                    _mm256_add_pd(_mm256_mul_pd(a, y), _mm256_mul_pd(b, x)),
+                    _mm256_fmadd_pd(a, y, _mm256_mul_pd(b, x)),
                 );
             }
         }
         for k in 4 * chunks..n {
             let (a, b) = (cr[k], ci[k]);
-            or[k] = a * er[k] - b * ei[k];
-            oi[k] = a * ei[k] + b * er[k];
+            or[k] = a.mul_add(er[k], -(b * ei[k]));
+            oi[k] = a.mul_add(ei[k], b * er[k]);
         }
     }
 }
@@ -352,8 +335,8 @@ mod simd {
 #[inline]
 pub(crate) fn re_dot(ar: &[f64], ai: &[f64], br: &[f64], bi: &[f64]) -> f64 {
     #[cfg(target_arch = "x86_64")]
-    if crate::linalg::avx2() {
-        // SAFETY: AVX2 is present (checked at run time).
+    if crate::linalg::avx2_fma() {
+        // SAFETY: AVX2 and FMA are present (checked at run time).
         return unsafe { simd::re_dot(ar, ai, br, bi) };
     }
     re_dot_impl(ar, ai, br, bi)
@@ -363,8 +346,8 @@ pub(crate) fn re_dot(ar: &[f64], ai: &[f64], br: &[f64], bi: &[f64]) -> f64 {
 #[inline]
 fn re_dots<const R: usize>(ar: [&[f64]; R], ai: [&[f64]; R], br: &[f64], bi: &[f64]) -> [f64; R] {
     #[cfg(target_arch = "x86_64")]
-    if crate::linalg::avx2() {
-        // SAFETY: AVX2 is present (checked at run time).
+    if crate::linalg::avx2_fma() {
+        // SAFETY: AVX2 and FMA are present (checked at run time).
         return unsafe { simd::re_dots(ar, ai, br, bi) };
     }
     std::array::from_fn(|r| re_dot_impl(&ar[r][..br.len()], ai[r], br, bi))
@@ -374,8 +357,8 @@ fn re_dots<const R: usize>(ar: [&[f64]; R], ai: [&[f64]; R], br: &[f64], bi: &[f
 #[inline]
 fn real_dot(a: &[f64], x: &[f64]) -> f64 {
     #[cfg(target_arch = "x86_64")]
-    if crate::linalg::avx2() {
-        // SAFETY: AVX2 is present (checked at run time).
+    if crate::linalg::avx2_fma() {
+        // SAFETY: AVX2 and FMA are present (checked at run time).
         return unsafe { simd::real_dot(a, x) };
     }
     real_dot_impl(a, x)
@@ -388,9 +371,9 @@ fn mat_vec(a: &[f64], x: &[f64], y: &mut [f64]) {
     let rows = y.len();
     let mut i = 0;
     #[cfg(target_arch = "x86_64")]
-    if crate::linalg::avx2() {
+    if crate::linalg::avx2_fma() {
         while i + 4 <= rows {
-            // SAFETY: AVX2 is present (checked at run time).
+            // SAFETY: AVX2 and FMA are present (checked at run time).
             let r = unsafe { simd::real_dot4(&a[i * n..(i + 4) * n], n, x) };
             y[i..i + 4].copy_from_slice(&r);
             i += 4;
@@ -405,8 +388,8 @@ fn mat_vec(a: &[f64], x: &[f64], y: &mut [f64]) {
 #[inline]
 fn cmul(cr: &[f64], ci: &[f64], er: &[f64], ei: &[f64], or: &mut [f64], oi: &mut [f64]) {
     #[cfg(target_arch = "x86_64")]
-    if crate::linalg::avx2() {
-        // SAFETY: AVX2 is present (checked at run time).
+    if crate::linalg::avx2_fma() {
+        // SAFETY: AVX2 and FMA are present (checked at run time).
         return unsafe { simd::cmul(cr, ci, er, ei, or, oi) };
     }
     cmul_impl(cr, ci, er, ei, or, oi)
@@ -585,14 +568,11 @@ impl ModalBasis {
         Ok(b)
     }
 
-    /// `e^{lambda_k tau}` into (re, im).
+    /// `e^{lambda_k tau}` into (re, im), four modes at a time
+    /// ([`crate::linalg::cexp_scaled`], within 2 ulp of libm).
     pub fn exps(&self, tau: f64, re: &mut [f64], im: &mut [f64]) {
-        for k in 0..self.m {
-            let mag = (self.lam_re[k] * tau).exp();
-            let (sn, cs) = (self.lam_im[k] * tau).sin_cos();
-            re[k] = mag * cs;
-            im[k] = mag * sn;
-        }
+        let m = self.m;
+        crate::linalg::cexp_scaled(&self.lam_re, &self.lam_im, tau, &mut re[..m], &mut im[..m]);
     }
 
     /// Particular solution of DOF row `j` of `z` (`j < n`: displacement,
@@ -708,15 +688,48 @@ impl ModalBasis {
         }
     }
 
-    /// Displacements of `dofs` into `u`.
-    fn displacements(&self, dofs: &[usize], c: (&[f64], &[f64]), ph: &[(f64, f64)], u: &mut [f64]) {
-        self.expand_rows(dofs, 0, c, |d| self.particular(d, ph), u);
-    }
-
-    /// Velocities of `dofs` into `v`.
-    fn velocities(&self, dofs: &[usize], c: (&[f64], &[f64]), ph: &[(f64, f64)], v: &mut [f64]) {
-        let n = self.n;
-        self.expand_rows(dofs, n, c, |d| self.particular(n + d, ph), v);
+    /// Displacements of `du` into `u` and velocities of `dv` into `v`, the
+    /// rows of both in one sequence of quads (each row's value is that of
+    /// [`Self::displacement`] or [`Self::velocity`], bit for bit: a row's
+    /// dot product does not depend on its neighbours).
+    fn displacements_velocities(
+        &self,
+        (du, dv): (&[usize], &[usize]),
+        c: (&[f64], &[f64]),
+        ph: &[(f64, f64)],
+        u: &mut [f64],
+        v: &mut [f64],
+    ) {
+        let (n, m) = (self.n, self.m);
+        let total = du.len() + dv.len();
+        let row_of = |i: usize| {
+            if i < du.len() {
+                du[i]
+            } else {
+                n + dv[i - du.len()]
+            }
+        };
+        let (vr, vi) = (&self.v_re, &self.v_im);
+        let mut i = 0;
+        while i < total {
+            // the last quad repeats its last row where the rows run out
+            let q = [i, i + 1, i + 2, i + 3].map(|k| row_of(k.min(total - 1)));
+            let s = re_dots(
+                q.map(|j| &vr[j * m..(j + 1) * m]),
+                q.map(|j| &vi[j * m..(j + 1) * m]),
+                c.0,
+                c.1,
+            );
+            for (&j, x) in q.iter().zip(s).take(total - i) {
+                let val = self.particular(j, ph) + x;
+                if j < n {
+                    u[j] = val;
+                } else {
+                    v[j - n] = val;
+                }
+            }
+            i += 4;
+        }
     }
 
     /// Accelerations of `dofs` into `a`, with `lc = lambda c`.
@@ -1182,21 +1195,26 @@ impl super::Integrator<'_> {
             .expect("basis of the current state");
         let m = b.m;
         mr.ph.at(&self.speeds, self.t);
-        cmul(
-            &mr.c_re[..m],
-            &mr.c_im[..m],
-            &b.lam_re,
-            &b.lam_im,
-            &mut mr.l_re[..m],
-            &mut mr.l_im[..m],
-        );
+        let needs_lc = all || mr.watch.as_ref().is_none_or(|w| !w.a.is_empty());
+        if needs_lc {
+            cmul(
+                &mr.c_re[..m],
+                &mr.c_im[..m],
+                &b.lam_re,
+                &b.lam_im,
+                &mut mr.l_re[..m],
+                &mut mr.l_im[..m],
+            );
+        }
         let c = (&mr.c_re[..m], &mr.c_im[..m]);
         let lc = (&mr.l_re[..m], &mr.l_im[..m]);
         match (&mr.watch, all) {
             (Some(w), false) => {
-                b.displacements(&w.u, c, &mr.ph.v, &mut self.u);
-                b.velocities(&w.v, c, &mr.ph.v, &mut self.v);
-                b.accelerations(&w.a, lc, &mr.ph.v, &mut self.a);
+                let (u, v) = (&mut self.u, &mut self.v);
+                b.displacements_velocities((&w.u, &w.v), c, &mr.ph.v, u, v);
+                if !w.a.is_empty() {
+                    b.accelerations(&w.a, lc, &mr.ph.v, &mut self.a);
+                }
             }
             _ => {
                 for d in 0..self.model.ndof {
@@ -1610,8 +1628,8 @@ impl super::Integrator<'_> {
             let m = b.m;
             mr.ph.at(&self.speeds, self.t);
             let c = (&mr.c_re[..m], &mr.c_im[..m]);
-            b.displacements(&mr.pedestal_dofs, c, &mr.ph.v, &mut self.u);
-            b.velocities(&mr.pedestal_dofs, c, &mr.ph.v, &mut self.v);
+            let pd = &mr.pedestal_dofs;
+            b.displacements_velocities((pd, pd), c, &mr.ph.v, &mut self.u, &mut self.v);
         }
         let before: Vec<f64> = mr.pedestal_dofs.iter().map(|&d| self.v[d]).collect();
         let old = self.cur;
