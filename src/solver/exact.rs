@@ -710,25 +710,40 @@ impl ModalBasis {
             }
         };
         let (vr, vi) = (&self.v_re, &self.v_im);
+        let mut put = |j: usize, x: f64| {
+            let val = self.particular(j, ph) + x;
+            if j < n {
+                u[j] = val;
+            } else {
+                v[j - n] = val;
+            }
+        };
         let mut i = 0;
-        while i < total {
-            // the last quad repeats its last row where the rows run out
-            let q = [i, i + 1, i + 2, i + 3].map(|k| row_of(k.min(total - 1)));
+        while i + 4 <= total {
+            let q = [i, i + 1, i + 2, i + 3].map(row_of);
             let s = re_dots(
                 q.map(|j| &vr[j * m..(j + 1) * m]),
                 q.map(|j| &vi[j * m..(j + 1) * m]),
                 c.0,
                 c.1,
             );
-            for (&j, x) in q.iter().zip(s).take(total - i) {
-                let val = self.particular(j, ph) + x;
-                if j < n {
-                    u[j] = val;
-                } else {
-                    v[j - n] = val;
-                }
-            }
+            q.iter().zip(s).for_each(|(&j, x)| put(j, x));
             i += 4;
+        }
+        // one or two pairs for the last rows
+        while i < total {
+            let q = [i, (i + 1).min(total - 1)].map(row_of);
+            let s = re_dots(
+                q.map(|j| &vr[j * m..(j + 1) * m]),
+                q.map(|j| &vi[j * m..(j + 1) * m]),
+                c.0,
+                c.1,
+            );
+            q.iter()
+                .zip(s)
+                .take(total - i)
+                .for_each(|(&j, x)| put(j, x));
+            i += 2;
         }
     }
 
@@ -1108,7 +1123,7 @@ impl super::Integrator<'_> {
         };
         self.ensure_basis()?;
         self.project(&mut mr);
-        self.modal = Some(mr);
+        self.modal = Some(Box::new(mr));
         Ok(())
     }
 

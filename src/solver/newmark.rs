@@ -167,7 +167,7 @@ pub struct Integrator<'a> {
     /// Whether each edge has ever left contact.
     pub lifted_off: Vec<bool>,
     /// State of the modal method (None for Newmark).
-    pub(super) modal: Option<super::exact::ModalRun>,
+    pub(super) modal: Option<Box<super::exact::ModalRun>>,
     /// Rotor-stator rub, when configured (Newmark only; its force is held
     /// over each step, see [`super::rub`]).
     pub rub: Option<super::rub::Rub>,
