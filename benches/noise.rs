@@ -56,25 +56,22 @@ fn thread_ns() -> f64 {
     t.tv_sec as f64 * 1e9 + t.tv_nsec as f64
 }
 
-/// ns per deviate of `n` draws, and their sum (kept alive).
+/// ns per deviate of `n` draws, each kept alive by `black_box` (a running
+/// sum would add its own loop-carried latency to every draw).
 fn time(n: usize, mut draw: impl FnMut() -> f64) -> f64 {
     let t = thread_ns();
-    let mut s = 0.0;
     for _ in 0..n {
-        s += draw();
+        black_box(draw());
     }
-    black_box(s);
     (thread_ns() - t) / n as f64
 }
 
 /// ns per raw 64-bit word of the ChaCha8 stream (the floor of both).
 fn time_words(n: usize, rng: &mut ChaCha8Rng) -> f64 {
     let t = thread_ns();
-    let mut s = 0u64;
     for _ in 0..n {
-        s = s.wrapping_add(rng.next_u64());
+        black_box(rng.next_u64());
     }
-    black_box(s);
     (thread_ns() - t) / n as f64
 }
 

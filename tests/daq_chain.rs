@@ -6,8 +6,8 @@
 
 use rotordaq::config::LoadedRun;
 use rotordaq::daq::{
-    Acquisition, AntiAlias, Coupling, DaqConfig, DeviceConfig, KeyphasorEvent, Sampling,
-    SensorConfig, SensorKind,
+    Acquisition, AntiAlias, ChannelInfo, Coupling, DaqConfig, DeviceConfig, KeyphasorEvent,
+    Sampling, SensorConfig, SensorKind,
 };
 use rotordaq::model::Model;
 use rotordaq::solver::SpeedProfile;
@@ -681,8 +681,20 @@ fn bad_configs_are_rejected_before_simulation() {
     assert!(toml::from_str::<DaqConfig>("[[devices]]\nbitz = 16").is_err());
 }
 
-#[test]
-fn end_to_end_with_the_solver() {
+/// One 0.5 s solver run of paper case 1 (normal) through the default chain,
+/// noise on or off: node 13 x's 1X (amplitude, phase) in the truth and in
+/// channel 0's values, the channel's response and sensitivity at 1X, the
+/// record length (s), the sample rate and the inner keyphasor's events.
+struct EndToEnd {
+    truth: (f64, f64),
+    daq: (f64, f64),
+    h: (f64, f64),
+    info: ChannelInfo,
+    length: f64,
+    inner_events: usize,
+}
+
+fn end_to_end(noise: bool, seed: Option<u64>) -> EndToEnd {
     // the wiring the simulate command needs: push the integrator's state
     // every solver step (here via an output interval of one step)
     let mut loaded = LoadedRun::embedded("paper_case1_normal.toml").expect("run");
@@ -692,8 +704,12 @@ fn end_to_end_with_the_solver() {
     let m = model();
     let sp = SpeedProfile::from_run(&loaded.run, &m);
     let dt = loaded.run.solver.dt;
-    let mut acq =
-        Acquisition::new(&DaqConfig::default(), &m, &sp, dt, loaded.run.seed).expect("valid");
+    let cfg = DaqConfig {
+        noise,
+        ..DaqConfig::default()
+    };
+    let seed = seed.unwrap_or(loaded.run.seed);
+    let mut acq = Acquisition::new(&cfg, &m, &sp, dt, seed).expect("valid");
     let x13 = node_x(&m, 13);
     let (mut ts, mut truth) = (Vec::new(), Vec::new());
     let mut blocks = Vec::new();
@@ -711,28 +727,98 @@ fn end_to_end_with_the_solver() {
     let (b, e) = acq.finish();
     blocks.extend(b);
     events.extend(e);
-    let info = &acq.channels()[0];
+    let info = acq.channels()[0].clone();
     let (mut t, mut x) = (Vec::new(), Vec::new());
     for b in blocks.iter().filter(|b| b.channel == 0) {
-        for (i, v) in b.values(info).into_iter().enumerate() {
+        for (i, v) in b.values(&info).into_iter().enumerate() {
             t.push(b.t0 + i as f64 * b.dt);
             x.push(v);
         }
     }
     let f = 4200.0 / 60.0;
-    let (a_true, p_true) = fit(&ts, &truth, f, 0.0);
-    let (a, p) = fit(&t, &x, f, 0.0);
-    let h = acq.filter_response(0, f);
-    let (hm, hp) = mag_phase(h);
-    println!(
-        "solver run, node 13 x at 1X: truth {a_true:.4e} m, DAQ {a:.4e} m (|H| {hm:.6}); \
-         phase {:.5} vs {:.5} rad",
-        p,
-        p_true + hp
+    EndToEnd {
+        truth: fit(&ts, &truth, f, 0.0),
+        daq: fit(&t, &x, f, 0.0),
+        h: mag_phase(acq.filter_response(0, f)),
+        length: t.last().copied().unwrap_or(0.0) - t.first().copied().unwrap_or(0.0),
+        info,
+        inner_events: events.iter().filter(|e| e.shaft == "inner").count(),
+    }
+}
+
+/// Spread of a 1X estimate (relative amplitude, phase in rad) from white
+/// noise of one-sided PSD S0 at 1X: sqrt(S0 / T) / A. S0 is the sensor's
+/// density^2 (1e-5 V/sqrt(Hz), the proximity default; the anti-alias filter
+/// passes 70 Hz at 1) plus the device noise and quantization, each a
+/// variance spread over fs / 2.
+fn one_x_sigma(r: &EndToEnd) -> f64 {
+    let d = DaqConfig::default();
+    let density = d.sensors[0].noise_density.unwrap_or(1e-5);
+    let device = d.devices[0].noise_v_rms.powi(2) + r.info.lsb.powi(2) / 12.0;
+    let s0 = density.powi(2) + 2.0 * device / r.info.sample_rate;
+    (s0 / r.length).sqrt() / (r.daq.0 * r.info.sensitivity)
+}
+
+/// The 1X errors over 16 seeds, in units of `one_x_sigma`, from those of
+/// the noise-free run: their rms should be about 1 (slow: 17 solver runs;
+/// `cargo test --release --test daq_chain -- --ignored --nocapture`).
+#[test]
+#[ignore]
+fn end_to_end_noise_spread_over_seeds() {
+    let r0 = end_to_end(false, None);
+    let err = |r: &EndToEnd| {
+        let ((a_true, p_true), (a, p), (hm, hp)) = (r.truth, r.daq, r.h);
+        (a / (a_true * hm) - 1.0, wrap(p - p_true - hp))
+    };
+    let (ea0, ep0) = err(&r0);
+    let (mut sa, mut sp) = (0.0, 0.0);
+    let n = 16;
+    for seed in 1..=n {
+        let r = end_to_end(true, Some(seed));
+        let (ea, ep) = err(&r);
+        let s = one_x_sigma(&r);
+        let (za, zp) = ((ea - ea0) / s, (ep - ep0) / s);
+        println!("seed {seed}: amplitude {za:+.2} sigma, phase {zp:+.2} sigma");
+        sa += za * za;
+        sp += zp * zp;
+    }
+    let (ra, rp) = ((sa / n as f64).sqrt(), (sp / n as f64).sqrt());
+    println!("rms over {n} seeds: amplitude {ra:.2}, phase {rp:.2} sigma");
+    // chi-square with 16 dof: 0.5 % and 99.5 % quantiles 5.14 and 34.27
+    assert!(
+        sa > 5.14 && sa < 34.27 && sp > 5.14 && sp < 34.27,
+        "{sa} {sp}"
     );
-    assert!((a / (a_true * hm) - 1.0).abs() < 0.01);
-    assert!(wrap(p - p_true - hp).abs() < 0.01);
-    assert_eq!(events.iter().filter(|e| e.shaft == "inner").count(), 35);
+}
+
+#[test]
+fn end_to_end_with_the_solver() {
+    // Noise off: the chain's own error at 1X (quantization, interpolation,
+    // the fit's leakage on two time grids) within 1 % and 0.01 rad.
+    let r = end_to_end(false, None);
+    let ((a_true, p_true), (a, p), (hm, hp)) = (r.truth, r.daq, r.h);
+    let (ea, ep) = (a / (a_true * hm) - 1.0, wrap(p - p_true - hp));
+    println!(
+        "solver run, noise off, node 13 x at 1X: truth {a_true:.4e} m, DAQ {a:.4e} m \
+         (|H| {hm:.6}), amplitude error {ea:.2e}, phase error {ep:.2e} rad"
+    );
+    assert!(ea.abs() < 0.01 && ep.abs() < 0.01);
+    assert_eq!(r.inner_events, 35);
+    // Noise on: the 1X estimate's spread from white noise of one-sided PSD
+    // S0 at 1X is sqrt(S0 / T) / A, relative in amplitude and in rad: the
+    // sensor's density^2 (the anti-alias filter passes 70 Hz at 1) plus
+    // the device noise and quantization, variance over fs / 2. Allowed:
+    // the noise-free bound plus 4 sigma.
+    let r = end_to_end(true, None);
+    let ((a_true, p_true), (a, p), (hm, hp)) = (r.truth, r.daq, r.h);
+    let (en, pn) = (a / (a_true * hm) - 1.0, wrap(p - p_true - hp));
+    let sigma = one_x_sigma(&r);
+    println!(
+        "solver run, noise on: DAQ {a:.4e} m, amplitude error {en:.2e}, phase error \
+         {pn:.2e} rad; noise spread sigma {sigma:.2e}"
+    );
+    assert!(en.abs() < 0.01 + 4.0 * sigma && pn.abs() < 0.01 + 4.0 * sigma);
+    assert_eq!(r.inner_events, 35);
 }
 
 #[test]
