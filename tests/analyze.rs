@@ -505,6 +505,13 @@ fn analyze_prints_a_one_screen_summary_unless_verbose() {
                 .unwrap_or_else(|| panic!("no line `{head}`:\n{out}"));
             let conf = format!("confidence {:.2}", f["confidence"].as_f64().unwrap());
             assert!(lines[i].ends_with(&conf), "{}", lines[i]);
+            if f["fault"] == "not_assessed" {
+                // the reason instead of figures (e.g. no order line 10 dB
+                // over the floor: a tight pedestal's accelerometer can sit
+                // there, depending on the noise realisation)
+                assert!(lines[i + 1].trim().len() > 20, "{}", lines[i + 1]);
+                continue;
+            }
             // the figures: `name value >= threshold` (or `<` when failed)
             let figs: Vec<&str> = lines[i + 1].trim().split("; ").collect();
             assert!((1..=3).contains(&figs.len()), "{}", lines[i + 1]);
