@@ -566,6 +566,7 @@ impl Acquisition {
             events: Vec::new(),
             warm: false,
             run_in_weight: 0.0,
+            bank: IirBank::default(),
         };
         let mut names: HashMap<&str, usize> = HashMap::new();
         let mut per_device = vec![0usize; cfg.devices.len()];
@@ -863,6 +864,12 @@ impl Acquisition {
             };
             acq.info[ci].filter_delay = -h.1.atan2(h.0) / (2.0 * PI * f) + boxcar;
         }
+        let chains: Vec<Option<Vec<Biquad>>> = acq
+            .channels
+            .iter()
+            .map(|c| matches!(c.aa, AntiAliasState::Iir(_)).then(|| c.chain()))
+            .collect();
+        acq.bank = IirBank::new(&chains);
         Ok(acq)
     }
 }

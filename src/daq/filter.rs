@@ -39,6 +39,11 @@ impl Biquad {
         y
     }
 
+    /// The state `(s1, s2)`.
+    pub(crate) fn state(&self) -> (f64, f64) {
+        (self.s1, self.s2)
+    }
+
     /// Sets the state to the steady state of a constant input `x` and
     /// returns the steady output (so the chain starts settled, with no
     /// switch-on transient).

@@ -12,6 +12,7 @@
 //! Keyphasors also emit once-per-revolution events with the speed.
 //! `docs/acquisition.md` states every convention and default.
 
+mod bank;
 mod build;
 pub mod config;
 pub mod filter;
@@ -20,8 +21,10 @@ pub mod noise;
 pub use build::max_sample_rate;
 pub use config::*;
 
+use crate::linalg::dot;
 use crate::solver::SpeedProfile;
 use crate::solver::excitation::ShaftSpeed;
+use bank::IirBank;
 use filter::Biquad;
 use noise::{Gauss, Pink};
 use serde::Serialize;
@@ -281,6 +284,8 @@ pub struct Acquisition {
     warm: bool,
     /// Sum of the run-in window weights.
     run_in_weight: f64,
+    /// The IIR chains of the channels that have one, four at a time.
+    bank: IirBank,
 }
 
 impl Acquisition {
@@ -360,11 +365,13 @@ impl Acquisition {
         self.keyphasor_events(tn, first);
         let (dt, noise, monitor) = (self.dt, self.noise, self.monitor);
         let settle = first && !self.warm;
+        let bank = &mut self.bank;
         for (ci, ch) in self.channels.iter_mut().enumerate() {
             let q = ch.measurand(u, v, a, &self.shaft_state, dt);
             if settle {
                 let r = ch.settle_response(q);
                 ch.settle(ch.volts(r));
+                bank.load(ci, ch.chain());
             }
             let r = ch.respond(q);
             let x = ch.volts(r);
@@ -373,7 +380,16 @@ impl Acquisition {
             } else {
                 x
             };
-            ch.filter(m as i64, xn);
+            match bank.slot(ci) {
+                Some(slot) => bank.set_input(slot, xn),
+                None => ch.filter(m as i64, xn),
+            }
+        }
+        bank.process();
+        for (ci, ch) in self.channels.iter_mut().enumerate() {
+            if let Some(slot) = bank.slot(ci) {
+                ch.store(m as i64, bank.output(slot));
+            }
             while m >= ch.ready_at {
                 ch.sample(ci, m, dt, noise, monitor, &mut self.ready);
             }
@@ -439,7 +455,9 @@ impl Acquisition {
         };
         self.run_in_weight += weight;
         let total = self.run_in_weight;
-        for ch in &mut self.channels {
+        let bank = &mut self.bank;
+        let m = k as i64 - n as i64;
+        for (ci, ch) in self.channels.iter_mut().enumerate() {
             let q = ch.measurand(u, v, a, &self.shaft_state, dt);
             if k < w0 {
                 continue;
@@ -458,6 +476,7 @@ impl Acquisition {
                     ch.volts(r)
                 };
                 ch.settle(xm);
+                bank.load(ci, ch.chain());
             }
             let r = ch.respond(q);
             let x = ch.volts(r);
@@ -466,9 +485,18 @@ impl Acquisition {
             } else {
                 x
             };
-            ch.filter(k as i64 - n as i64, xn);
+            match bank.slot(ci) {
+                Some(slot) => bank.set_input(slot, xn),
+                None => ch.filter(m, xn),
+            }
         }
         if k >= s {
+            bank.process();
+            for (ci, ch) in self.channels.iter_mut().enumerate() {
+                if let Some(slot) = bank.slot(ci) {
+                    ch.store(m, bank.output(slot));
+                }
+            }
             self.warm = true;
         }
     }
@@ -638,6 +666,21 @@ impl Channel {
         }
     }
 
+    /// The IIR sections of the chain, in order (coupling, then the
+    /// anti-alias sections; none for an FIR anti-alias filter).
+    fn chain(&self) -> Vec<Biquad> {
+        match &self.aa {
+            AntiAliasState::Iir(s) => self.coupling.iter().chain(s).copied().collect(),
+            AntiAliasState::Fir { .. } => Vec::new(),
+        }
+    }
+
+    /// Stores the output `y` of the banked IIR chain for step `m`.
+    #[inline]
+    fn store(&mut self, m: i64, y: f64) {
+        self.hist[m.rem_euclid(HIST as i64) as usize] = y;
+    }
+
     /// Runs coupling and anti-alias filter on the sample of step `m`
     /// (negative during the run-in).
     #[inline]
@@ -769,25 +812,6 @@ fn boxcar(w: f64) -> (f64, f64) {
     let h = 0.5 * w;
     let g = if h.abs() < 1e-12 { 1.0 } else { h.sin() / h };
     (g * h.cos(), -g * h.sin())
-}
-
-/// `a . b` with four independent accumulators (lets the compiler vectorize).
-#[inline]
-pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0; 4];
-    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
-    let tail: f64 = ca
-        .remainder()
-        .iter()
-        .zip(cb.remainder())
-        .map(|(x, y)| x * y)
-        .sum();
-    for (x, y) in ca.zip(cb) {
-        for k in 0..4 {
-            acc[k] += x[k] * y[k];
-        }
-    }
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 /// The time in [lo, hi] at which the shaft angle reaches `target`

@@ -8,7 +8,9 @@
 mod banded;
 mod cexp;
 mod dense;
+mod dot;
 
 pub use banded::{BandLu, BandMatrix, avx2};
 pub use cexp::{avx2_fma, cexp_scaled};
 pub use dense::Dense;
+pub use dot::{dot, dots};

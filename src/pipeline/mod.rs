@@ -688,10 +688,17 @@ impl FirStage {
         let l = self.taps.len();
         y.clear();
         // entries next .. next + len: oldest to newest
-        y.extend((0..self.width).map(|q| {
+        let window = |q: usize| {
             let start = 2 * l * q + self.next;
-            crate::daq::dot(&self.taps, &self.ring[start..start + l])
-        }));
+            &self.ring[start..start + l]
+        };
+        // four quantities at a time, the last quad repeating its last one
+        for q0 in (0..self.width).step_by(4) {
+            let last = self.width - 1;
+            let s =
+                crate::linalg::dots(&self.taps, [0, 1, 2, 3].map(|i| window((q0 + i).min(last))));
+            y.extend(&s[..(self.width - q0).min(4)]);
+        }
     }
 }
 
