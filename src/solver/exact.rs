@@ -178,7 +178,16 @@ mod simd {
         // SAFETY: AVX2 is enabled in this function.
         let mut s = unsafe { reduce(a0, a1) };
         for k in 8 * chunks..n {
-            s = (-ai[k]).mul_add(bi[k], ar[k].mul_add(br[k], s));
+            // SAFETY: k < n <= every length (asserted above).
+            let (a, b, c, d) = unsafe {
+                (
+                    *ar.get_unchecked(k),
+                    *ai.get_unchecked(k),
+                    *br.get_unchecked(k),
+                    *bi.get_unchecked(k),
+                )
+            };
+            s = (-b).mul_add(d, a.mul_add(c, s));
         }
         s
     }
@@ -223,7 +232,16 @@ mod simd {
             // SAFETY: AVX2 is enabled in this function.
             let mut s = unsafe { reduce(acc[r][0], acc[r][1]) };
             for k in 8 * chunks..n {
-                s = (-ai[r][k]).mul_add(bi[k], ar[r][k].mul_add(br[k], s));
+                // SAFETY: k < n <= every length (asserted above).
+                let (a, b, c, d) = unsafe {
+                    (
+                        *ar[r].get_unchecked(k),
+                        *ai[r].get_unchecked(k),
+                        *br.get_unchecked(k),
+                        *bi.get_unchecked(k),
+                    )
+                };
+                s = (-b).mul_add(d, a.mul_add(c, s));
             }
             out[r] = s;
         }
@@ -286,7 +304,9 @@ mod simd {
             // SAFETY: AVX2 is enabled in this function.
             let mut s = unsafe { reduce(a[0], a[1]) };
             for k in 8 * chunks..n {
-                s = rows[r * n + k].mul_add(x[k], s);
+                // SAFETY: r n + k < 4 n <= rows.len() and k < n <= x.len().
+                let (a, b) = unsafe { (*rows.get_unchecked(r * n + k), *x.get_unchecked(k)) };
+                s = a.mul_add(b, s);
             }
             out[r] = s;
         }
