@@ -36,11 +36,10 @@ impl BandMatrix {
 
     fn from_rows(n: usize, b: usize, data: Vec<f64>) -> Self {
         let w = 2 * b + 1;
-        let mut diag = vec![0.0; n * w];
-        for i in 0..n {
-            for j in 0..w {
-                diag[j * n + i] = data[i * w + j];
-            }
+        assert_eq!(data.len(), n * w, "band storage is n rows of 2 b + 1");
+        let mut diag = Vec::with_capacity(n * w);
+        for j in 0..w {
+            diag.extend(data[j..].iter().step_by(w));
         }
         Self {
             n,
@@ -64,14 +63,31 @@ impl BandMatrix {
     /// `sum s_i A_i` over band matrices of one shape.
     pub fn combine(terms: &[(f64, &BandMatrix)]) -> BandMatrix {
         let first = terms[0].1;
-        let mut data = vec![0.0; first.data.len()];
-        for &(s, m) in terms {
+        let s0 = terms[0].0;
+        // 0.0 + s v, as accumulating into zeros would (a -0.0 product
+        // becomes +0.0)
+        let mut data: Vec<f64> = first.data.iter().map(|v| 0.0 + s0 * v).collect();
+        for &(s, m) in &terms[1..] {
             assert_eq!(m.data.len(), data.len(), "band shapes differ");
             for (d, v) in data.iter_mut().zip(&m.data) {
                 *d += s * v;
             }
         }
         BandMatrix::from_rows(first.n, first.b, data)
+    }
+
+    /// `base + sum_k s_k m_k`, entry by entry in the order of the terms
+    /// (the same operations as `Dense::axpy` on the full matrices, so the
+    /// band of the dense sum, bit for bit).
+    pub fn plus_scaled(base: &BandMatrix, terms: &[(f64, &BandMatrix)]) -> BandMatrix {
+        let mut data = base.data.clone();
+        for &(s, m) in terms {
+            assert_eq!(m.data.len(), data.len(), "band shapes differ");
+            for (d, v) in data.iter_mut().zip(&m.data) {
+                *d += s * v;
+            }
+        }
+        BandMatrix::from_rows(base.n, base.b, data)
     }
 
     /// `y = self * x`.
@@ -170,6 +186,18 @@ impl BandLu {
     /// Factorizes `a` in place of a copy. Returns `None` when a pivot is zero
     /// or tiny relative to its row (the matrix needs pivoting or is singular).
     pub fn factor(a: &BandMatrix) -> Option<Self> {
+        #[cfg(target_arch = "x86_64")]
+        if simd::avx2() {
+            // SAFETY: the CPU supports AVX2 (checked at run time).
+            return unsafe { simd::factor_avx2(a) };
+        }
+        Self::factor_impl(a)
+    }
+
+    /// [`Self::factor`]; its row updates (a product, then a difference,
+    /// element by element) give the same bits in any vector width.
+    #[inline(always)]
+    fn factor_impl(a: &BandMatrix) -> Option<Self> {
         let (n, b, w) = (a.n, a.b, a.w);
         let mut d = a.data.clone();
         for k in 0..n {
@@ -320,6 +348,11 @@ mod simd {
     }
 
     #[target_feature(enable = "avx2")]
+    pub unsafe fn factor_avx2(a: &BandMatrix) -> Option<BandLu> {
+        BandLu::factor_impl(a)
+    }
+
+    #[target_feature(enable = "avx2")]
     pub unsafe fn mul_vec2_padded_avx2(
         a: &BandMatrix,
         xp: &[f64],
@@ -349,6 +382,49 @@ mod tests {
             }
         }
         a
+    }
+
+    /// The gyroscopic update of a speed ramp: the band of the dense sum
+    /// `C0 + w1 G1 + w2 G2` equals the sum of the bands, bit for bit
+    /// (negative speeds and signed zeros included), and `combine` starts
+    /// from `0.0 + s v` as an accumulation into zeros does.
+    #[test]
+    fn band_sums_equal_the_band_of_the_dense_sum() {
+        let (n, b) = (17, 3);
+        let c0 = test_matrix(n, b);
+        let mut g1 = test_matrix(n, b);
+        let g2 = c0.scaled(-1e-3);
+        *g1.at(2, 3) = -0.0;
+        for (w1, w2) in [(314.159, -27.5), (-1.0e-3, 0.0), (0.0, 1.0)] {
+            let mut dense = c0.clone();
+            dense.axpy(w1, &g1);
+            dense.axpy(w2, &g2);
+            let want = BandMatrix::from_dense(&dense, b);
+            let (bc, b1, b2) = (
+                BandMatrix::from_dense(&c0, b),
+                BandMatrix::from_dense(&g1, b),
+                BandMatrix::from_dense(&g2, b),
+            );
+            let got = BandMatrix::plus_scaled(&bc, &[(w1, &b1), (w2, &b2)]);
+            let bits = |m: &BandMatrix| {
+                m.data
+                    .iter()
+                    .chain(&m.diag)
+                    .map(|v| v.to_bits())
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(bits(&got), bits(&want), "w = ({w1}, {w2})");
+            let mut zeros = vec![0.0; b1.data.len()];
+            for (z, v) in zeros.iter_mut().zip(&b1.data) {
+                *z += w2 * v;
+            }
+            let comb = BandMatrix::combine(&[(w2, &b1)]);
+            assert_eq!(
+                bits(&comb),
+                bits(&BandMatrix::from_rows(n, b, zeros)),
+                "combine, s = {w2}"
+            );
+        }
     }
 
     #[test]

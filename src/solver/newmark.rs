@@ -139,6 +139,10 @@ pub struct Integrator<'a> {
     m_lu: BandLu,
     c: BandMatrix,
     c_omegas: Vec<f64>,
+    /// The bands of the damping without gyroscopics and of each shaft's
+    /// gyroscopic matrix: `c` at new speeds is their sum, without a dense
+    /// matrix (speed ramps update it every few steps at low speed).
+    c_parts: (BandMatrix, Vec<BandMatrix>),
     pub(super) states: Vec<ContactState>,
     pub(super) cur: usize,
     pub(super) t0: f64,
@@ -177,6 +181,18 @@ fn band(a: &Dense, b: usize) -> BandMatrix {
     BandMatrix::from_dense(a, b)
 }
 
+/// The band of [`Model::damping_at`] at shaft speeds `omega` (rad/s) from
+/// the bands of its parts: the same sum, entry by entry, so the same bits.
+fn damping_band((base, gyro): &(BandMatrix, Vec<BandMatrix>), omega: &[f64]) -> BandMatrix {
+    let terms: Vec<(f64, &BandMatrix)> = gyro
+        .iter()
+        .zip(omega)
+        .filter(|&(_, &w)| w != 0.0)
+        .map(|(g, &w)| (w, g))
+        .collect();
+    BandMatrix::plus_scaled(base, &terms)
+}
+
 impl<'a> Integrator<'a> {
     /// Starts at time `t0` from displacements `u0`, velocities `v0` and edge
     /// regimes `regimes` (accelerations follow from equilibrium).
@@ -194,7 +210,11 @@ impl<'a> Integrator<'a> {
         let m = band(&model.mass, b);
         let m_lu = BandLu::factor(&m).ok_or_else(|| SolverError::Singular("mass matrix".into()))?;
         let omegas = speeds.omegas(t0);
-        let c = band(&model.damping_at(&omegas), b);
+        let c_parts = (
+            band(&model.damping, b),
+            model.gyroscopic.iter().map(|g| band(g, b)).collect(),
+        );
+        let c = damping_band(&c_parts, &omegas);
         let ne = model.edges.len();
         let mut it = Integrator {
             model,
@@ -204,6 +224,7 @@ impl<'a> Integrator<'a> {
             m_lu,
             c,
             c_omegas: omegas,
+            c_parts,
             states: Vec::new(),
             cur: 0,
             t0,
@@ -816,8 +837,7 @@ impl<'a> Integrator<'a> {
             .zip(&self.c_omegas)
             .any(|(a, b)| (a - b).abs() > 1e-4 * b.abs().max(1.0));
         if changed {
-            let b = self.m.half_bandwidth();
-            self.c = band(&self.model.damping_at(&w), b);
+            self.c = damping_band(&self.c_parts, &w);
             self.c_omegas = w;
             for s in &mut self.states {
                 s.lus.iter_mut().for_each(|l| *l = None);
