@@ -62,32 +62,29 @@ impl BandMatrix {
 
     /// `sum s_i A_i` over band matrices of one shape.
     pub fn combine(terms: &[(f64, &BandMatrix)]) -> BandMatrix {
-        let first = terms[0].1;
-        let s0 = terms[0].0;
+        let (s0, first) = terms[0];
         // 0.0 + s v, as accumulating into zeros would (a -0.0 product
         // becomes +0.0)
-        let mut data: Vec<f64> = first.data.iter().map(|v| 0.0 + s0 * v).collect();
-        for &(s, m) in &terms[1..] {
-            assert_eq!(m.data.len(), data.len(), "band shapes differ");
-            for (d, v) in data.iter_mut().zip(&m.data) {
-                *d += s * v;
-            }
-        }
-        BandMatrix::from_rows(first.n, first.b, data)
+        let data = first.data.iter().map(|v| 0.0 + s0 * v).collect();
+        Self::accumulated(first, data, &terms[1..])
     }
 
     /// `base + sum_k s_k m_k`, entry by entry in the order of the terms
     /// (the same operations as `Dense::axpy` on the full matrices, so the
     /// band of the dense sum, bit for bit).
     pub fn plus_scaled(base: &BandMatrix, terms: &[(f64, &BandMatrix)]) -> BandMatrix {
-        let mut data = base.data.clone();
+        Self::accumulated(base, base.data.clone(), terms)
+    }
+
+    /// The band of `shape`'s shape with rows `data + sum_k s_k m_k`.
+    fn accumulated(shape: &BandMatrix, mut data: Vec<f64>, terms: &[(f64, &BandMatrix)]) -> Self {
         for &(s, m) in terms {
             assert_eq!(m.data.len(), data.len(), "band shapes differ");
             for (d, v) in data.iter_mut().zip(&m.data) {
                 *d += s * v;
             }
         }
-        BandMatrix::from_rows(base.n, base.b, data)
+        BandMatrix::from_rows(shape.n, shape.b, data)
     }
 
     /// `y = self * x`.
