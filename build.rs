@@ -1,8 +1,9 @@
-//! Compiles `schemas/waveform_block.proto` (with the well-known
-//! `google/protobuf/timestamp.proto` that protox bundles, so no `protoc` is
-//! needed) into a serialized `google.protobuf.FileDescriptorSet` in OUT_DIR.
-//! `src/record` embeds it in the MCAP Schema record so that generic tools
-//! decode the waveform messages without our code.
+//! Compiles `schemas/waveform_block.proto` and `schemas/truth_block.proto`
+//! (with the well-known `google/protobuf/timestamp.proto` that protox
+//! bundles, so no `protoc` is needed) into serialized
+//! `google.protobuf.FileDescriptorSet`s in OUT_DIR. `src/record` embeds them
+//! in the MCAP Schema records so that generic tools decode the waveform and
+//! ground-truth messages without our code.
 
 /// The checkout's commit (`git rev-parse HEAD`, 12 digits) as
 /// `ROTORDAQ_GIT_COMMIT`, `unknown` outside a git checkout; rebuilt when
@@ -38,16 +39,22 @@ fn git_commit() {
 
 fn main() {
     git_commit();
-    println!("cargo:rerun-if-changed=schemas/waveform_block.proto");
     let out = std::env::var_os("OUT_DIR").expect("cargo sets OUT_DIR");
-    let fds = protox::Compiler::new(["schemas"])
-        .and_then(|mut c| {
-            c.include_imports(true)
-                .include_source_info(false)
-                .open_file("waveform_block.proto")?;
-            Ok(c.encode_file_descriptor_set())
-        })
-        .unwrap_or_else(|e| panic!("schemas/waveform_block.proto: {e}"));
-    let path = std::path::Path::new(&out).join("waveform_block.fds");
-    std::fs::write(&path, fds).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    // one descriptor set per message schema, each with its imports
+    for (proto, fds_name) in [
+        ("waveform_block.proto", "waveform_block.fds"),
+        ("truth_block.proto", "truth_block.fds"),
+    ] {
+        println!("cargo:rerun-if-changed=schemas/{proto}");
+        let fds = protox::Compiler::new(["schemas"])
+            .and_then(|mut c| {
+                c.include_imports(true)
+                    .include_source_info(false)
+                    .open_file(proto)?;
+                Ok(c.encode_file_descriptor_set())
+            })
+            .unwrap_or_else(|e| panic!("schemas/{proto}: {e}"));
+        let path = std::path::Path::new(&out).join(fds_name);
+        std::fs::write(&path, fds).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    }
 }

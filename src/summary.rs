@@ -111,6 +111,8 @@ pub struct RecordFigures {
     pub waveform_blocks: u64,
     pub samples: u64,
     pub json_messages: u64,
+    /// Ground-truth blocks (`rotordaq.TruthBlock`).
+    pub truth_blocks: u64,
     pub chunks: u32,
     /// File size, bytes.
     pub bytes: u64,
@@ -168,6 +170,7 @@ impl SimulateSummary {
                 waveform_blocks: p.record.waveform_blocks,
                 samples: p.record.samples,
                 json_messages: p.record.json_messages,
+                truth_blocks: p.record.truth_blocks,
                 chunks: p.record.chunks,
                 bytes: p.record.bytes,
             }),

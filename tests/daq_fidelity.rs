@@ -145,22 +145,26 @@ fn truth_topics_carry_the_weak_lines() {
     fine.run.output.interval = fine.run.solver.dt;
     fine.revalidate().unwrap();
     let (_, _, fine) = run_trace(&fine).unwrap();
-    let nodes = &rec.json_messages("/truth/nodes").unwrap();
-    let fs = 1.0 / (nodes[1].0 - nodes[0].0);
+    let nodes = rec.truth_series("/truth/nodes").unwrap().unwrap();
+    let fs = 1.0 / (nodes.time[1] - nodes.time[0]);
+    assert!(
+        (fs - 1.0 / nodes.dt).abs() < 1e-6 * fs,
+        "{fs} vs dt {}",
+        nodes.dt
+    );
     let n = (1.9 * fs).round() as usize;
     for (k, axis) in ["x", "y"].iter().enumerate() {
-        let mcap: Vec<f64> = nodes[..n]
-            .iter()
-            .map(|(_, v)| {
-                assert_eq!(v["nodes"][0]["node"], 13);
-                v["nodes"][0][axis].as_f64().unwrap()
-            })
-            .collect();
+        let signal = nodes.signal(&format!("13.{axis}")).unwrap();
+        assert_eq!(
+            (signal.node, signal.quantity.as_str(), signal.unit.as_str()),
+            (13, *axis, "m")
+        );
+        let mcap = &signal.values[..n];
         let name = ["node13_x", "node13_y"][k];
         let csv = &csv.channel(name).unwrap()[..19_000];
         let fine = &fine.channel(name).unwrap()[..190_000];
         for (label, f) in [("1X2", 90.0), ("X2-X1", 20.0), ("2X2", 180.0)] {
-            let (a, b, c) = (line(&mcap, fs, f), line(csv, 1e4, f), line(fine, 1e5, f));
+            let (a, b, c) = (line(mcap, fs, f), line(csv, 1e4, f), line(fine, 1e5, f));
             eprintln!(
                 "node 13 {axis} {label}: /truth/nodes ({fs} S/s) {a:.4e} m, 1e-4 s truth \
                  {b:.4e} m (ratio {:.4}), 1e-5 s truth {c:.4e} m (ratio {:.4})",

@@ -10,8 +10,8 @@ use mcap::read::Options;
 use prost::Message as _;
 use rotordaq::record::{
     ChannelId, KEYPHASOR, OVERALL, RecordSummary, Recorder, RecorderOptions, SampleFormat,
-    TRUTH_NODES, WAVEFORM_DESCRIPTOR_SET, WAVEFORM_SCHEMA_NAME, WaveformBlock, WaveformChannel,
-    waveform_topic,
+    TRUTH_DESCRIPTOR_SET, TRUTH_SCHEMA_NAME, TruthBlock, TruthSignal, WAVEFORM_DESCRIPTOR_SET,
+    WAVEFORM_SCHEMA_NAME, WaveformBlock, WaveformChannel, waveform_topic,
 };
 
 /// Where tests leave their files (`target/tmp`).
@@ -102,6 +102,8 @@ fn write_sample(path: &Path) -> (RecordSummary, Vec<Vec<i32>>) {
     .iter()
     .map(|c| rec.add_waveform_channel(c).unwrap())
     .collect();
+    let truth_meta = BTreeMap::from([("sample_interval_s".to_string(), "0.2".to_string())]);
+    let truth_topic = rec.add_truth_channel("/truth/nodes", &truth_meta).unwrap();
     let mut noise = Noise(1);
     let mut all = vec![Vec::new(), Vec::new()];
     let dt = 1.0 / RATE;
@@ -118,16 +120,27 @@ fn write_sample(path: &Path) -> (RecordSummary, Vec<Vec<i32>>) {
         }
         if b % 4 == 0 {
             rec.write_keyphasor("inner", t0, b / 4, 4200.0).unwrap();
-            let truth =
-                serde_json::json!({"time": t0, "nodes": [{"node": 5, "x": 1e-6, "y": -2e-6}]});
-            rec.write_json(
-                "/truth/nodes",
-                TRUTH_NODES.name,
-                TRUTH_NODES.json,
+            // two truth samples per block, 0.2 s apart
+            let k = b as f64;
+            let signal = |q: &str, values: Vec<f64>| TruthSignal {
+                name: format!("5.{q}"),
+                unit: "m".into(),
+                values,
+                node: 5,
+                quantity: q.into(),
+                ..TruthSignal::default()
+            };
+            let block = TruthBlock {
                 t0,
-                &truth,
-            )
-            .unwrap();
+                dt: 0.2,
+                first_index: b / 2,
+                count: 2,
+                signals: vec![
+                    signal("x", vec![1e-6 * k, 1e-6 * k + 0.5e-6]),
+                    signal("y", vec![-2e-6 * k, f64::MIN_POSITIVE]),
+                ],
+            };
+            rec.write_truth_block(truth_topic, &block).unwrap();
         }
     }
     (rec.finish().unwrap(), all)
@@ -141,7 +154,8 @@ fn round_trip() {
     assert_eq!(summary.waveform_blocks, 2 * BLOCKS);
     assert_eq!(summary.samples, 2 * BLOCKS * BLOCK as u64);
     // overall per block, keyphasor and truth every 4th block
-    assert_eq!(summary.json_messages, 2 * BLOCKS + 2 * keyphasors);
+    assert_eq!(summary.json_messages, 2 * BLOCKS + keyphasors);
+    assert_eq!(summary.truth_blocks, keyphasors);
     assert_eq!(summary.messages, 4 * BLOCKS + 2 * keyphasors);
     assert_eq!((summary.metadata, summary.attachments), (3, 1));
     let bytes = std::fs::read(&path).unwrap();
@@ -171,6 +185,9 @@ fn round_trip() {
         .find(|x| x.name == WAVEFORM_SCHEMA_NAME)
         .unwrap();
     assert_eq!(&wf_schema.data[..], WAVEFORM_DESCRIPTOR_SET);
+    assert_eq!(schemas[TRUTH_SCHEMA_NAME], "protobuf");
+    let truth_schema = s.schemas.values().find(|x| x.name == TRUTH_SCHEMA_NAME);
+    assert_eq!(&truth_schema.unwrap().data[..], TRUTH_DESCRIPTOR_SET);
     let topics: BTreeMap<&str, &str> = s
         .channels
         .values()
@@ -188,7 +205,7 @@ fn round_trip() {
         ]
     );
     assert_eq!(topics["/daq/dev1/disk1_x"], "protobuf");
-    assert_eq!(topics["/truth/nodes"], "json");
+    assert_eq!(topics["/truth/nodes"], "protobuf");
     let disk = s
         .channels
         .values()
@@ -223,6 +240,7 @@ fn round_trip() {
     let mut got: BTreeMap<String, Vec<i32>> = BTreeMap::new();
     let mut sequences: BTreeMap<String, u32> = BTreeMap::new();
     let mut overall_count = 0;
+    let mut truth_blocks = 0;
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
         let topic = m.channel.topic.clone();
@@ -230,7 +248,17 @@ fn round_trip() {
         let seq = sequences.entry(topic.clone()).or_insert(0);
         assert_eq!(m.sequence, *seq, "{topic}");
         *seq += 1;
-        if m.channel.message_encoding == "protobuf" {
+        if topic == "/truth/nodes" {
+            let b = TruthBlock::decode(&m.data[..]).unwrap();
+            assert_eq!(m.log_time - start, (b.t0 * 1e9).round() as u64);
+            let k = (b.first_index / 2) as f64;
+            assert_eq!(
+                b.signals[0].values,
+                [1e-6 * 4.0 * k, 1e-6 * 4.0 * k + 0.5e-6]
+            );
+            assert_eq!(b.signals[1].values, [-2e-6 * 4.0 * k, f64::MIN_POSITIVE]);
+            truth_blocks += 1;
+        } else if m.channel.message_encoding == "protobuf" {
             let b = WaveformBlock::decode(&m.data[..]).unwrap();
             let codes = b.decode_codes().unwrap();
             let have = got.entry(topic.clone()).or_default();
@@ -290,8 +318,90 @@ fn round_trip() {
         }
     }
     assert_eq!(overall_count, 2 * BLOCKS);
+    assert_eq!(truth_blocks, keyphasors);
     assert_eq!(got["/daq/dev1/disk1_x"], written[0]);
     assert_eq!(got["/daq/dev1/ped_acc"], written[1]);
+
+    // The reader joins the truth blocks into one series per signal.
+    let rec = rotordaq::recording::Recording::open(&path).unwrap();
+    assert_eq!(rec.truth_topics(), ["/truth/nodes"]);
+    let t = rec.truth_series("/truth/nodes").unwrap().unwrap();
+    let n = 2 * keyphasors as usize;
+    assert_eq!((t.len(), t.dt, t.signals.len()), (n, 0.2, 2));
+    for (j, &time) in t.time.iter().enumerate() {
+        assert!((time - 0.2 * j as f64).abs() < 1e-12, "{j}: {time}");
+        let k = (j / 2) as f64;
+        let x = 1e-6 * 4.0 * k + if j % 2 == 1 { 0.5e-6 } else { 0.0 };
+        assert_eq!(t.signal("5.x").unwrap().values[j], x);
+    }
+    let y = t.signal("5.y").unwrap();
+    assert_eq!(
+        (y.node, y.quantity.as_str(), y.unit.as_str()),
+        (5, "y", "m")
+    );
+    assert!(rec.truth_series("/truth/pedestal").unwrap().is_none());
+}
+
+/// A log written before the truth blocks (one JSON message per sample, and
+/// on `/truth/pedestal` and `/truth/contacts` per pedestal) reads into the
+/// same series: times, values, the regime as codes of its levels.
+#[test]
+fn legacy_json_truth_reads_as_series() {
+    let path = out("record_legacy_truth.mcap");
+    let mut rec = Recorder::create(&path, RecorderOptions::new()).unwrap();
+    let schema = r#"{"title": "legacy"}"#;
+    let meta = BTreeMap::from([("sample_interval_s".to_string(), "1e-4".to_string())]);
+    for topic in ["/truth/nodes", "/truth/pedestal", "/truth/contacts"] {
+        rec.add_json_channel(topic, "rotordaq.Legacy", schema, &meta)
+            .unwrap();
+    }
+    let regimes = ["contact", "lifted", "capped"];
+    for k in 0..5u32 {
+        let t = f64::from(k) * 1e-4;
+        let v = f64::from(k);
+        let nodes = serde_json::json!({"nodes": [{"node": 13, "x": v, "y": -v}], "time": t});
+        rec.write_json("/truth/nodes", "rotordaq.Legacy", schema, t, &nodes)
+            .unwrap();
+        for (p, name) in ["p1", "p2"].iter().enumerate() {
+            let q = v + 10.0 * p as f64;
+            let ped =
+                serde_json::json!({"pedestal": name, "theta": q, "time": t, "zx": q, "zy": -q});
+            rec.write_json("/truth/pedestal", "rotordaq.Legacy", schema, t, &ped)
+                .unwrap();
+        }
+        let contacts = serde_json::json!({"edges": [
+            {"edge": "A", "lift": v, "regime": regimes[k as usize % 3]},
+            {"edge": "B", "lift": -v, "regime": "contact"}
+        ], "pedestal": "p1", "time": t});
+        rec.write_json("/truth/contacts", "rotordaq.Legacy", schema, t, &contacts)
+            .unwrap();
+    }
+    rec.finish().unwrap();
+    let r = rotordaq::recording::Recording::open(&path).unwrap();
+    assert_eq!(r.truth_topics().len(), 3);
+    let nodes = r.truth_series("/truth/nodes").unwrap().unwrap();
+    assert_eq!(nodes.dt, 1e-4);
+    // the messages' own `time`s
+    let times: Vec<f64> = (0..5u32).map(|k| f64::from(k) * 1e-4).collect();
+    assert_eq!(nodes.time, times);
+    assert_eq!(
+        nodes.signal("13.x").unwrap().values,
+        [0.0, 1.0, 2.0, 3.0, 4.0]
+    );
+    assert_eq!(nodes.signal("13.y").unwrap().node, 13);
+    let ped = r.truth_series("/truth/pedestal").unwrap().unwrap();
+    assert_eq!(ped.len(), 5, "one time per sample of the first pedestal");
+    assert_eq!(ped.signals.len(), 6);
+    assert_eq!(
+        ped.signal("p2.zy").unwrap().values,
+        [-10.0, -11.0, -12.0, -13.0, -14.0]
+    );
+    assert_eq!(ped.signal("p1.theta").unwrap().unit, "rad");
+    let c = r.truth_series("/truth/contacts").unwrap().unwrap();
+    let regime = c.signal("p1.A.regime").unwrap();
+    assert_eq!(regime.values, [0.0, 1.0, 2.0, 0.0, 1.0]);
+    assert_eq!(regime.levels, regimes);
+    assert_eq!(c.signal("p1.B.lift").unwrap().values[4], -4.0);
 }
 
 #[test]

@@ -155,21 +155,9 @@ fn centreline_of_dc_probes_is_the_mean_shaft_position() {
     // 8 turns of the inner shaft (70 Hz): 0.114 s windows every 0.057 s
     assert_eq!(line.len(), 16);
     let mean = |k: usize| line.iter().map(|p| [p.1, p.2][k]).sum::<f64>() / line.len() as f64;
-    let nodes = rec.json_messages("/truth/nodes").unwrap();
+    let nodes = rec.truth_series("/truth/nodes").unwrap().unwrap();
     let truth = |axis: &str| {
-        let v: Vec<f64> = nodes
-            .iter()
-            .map(|(_, m)| {
-                m["nodes"]
-                    .as_array()
-                    .unwrap()
-                    .iter()
-                    .find(|n| n["node"] == 13)
-                    .unwrap()[axis]
-                    .as_f64()
-                    .unwrap()
-            })
-            .collect();
+        let v = &nodes.signal(&format!("13.{axis}")).unwrap().values;
         v.iter().sum::<f64>() / v.len() as f64
     };
     let (tx, ty) = (truth("x"), truth("y"));

@@ -92,7 +92,12 @@ fn a_rub_that_never_touches_changes_no_recorded_sample() {
     simulate_to_mcap(&far, &p1, &opts).unwrap();
     let (b0, b1) = (std::fs::read(&p0).unwrap(), std::fs::read(&p1).unwrap());
     let (m0, m1) = (messages(&b0), messages(&b1));
-    assert!(m0.len() > 100, "{} messages", m0.len());
+    let truth = m0.iter().filter(|m| m.0.starts_with("/truth/")).count();
+    assert!(
+        m0.len() > 20 && truth >= 3,
+        "{} messages, {truth} truth",
+        m0.len()
+    );
     assert_eq!(m0.len(), m1.len());
     assert!(m0 == m1, "a recorded message differs");
     let _ = std::fs::remove_file(p0);

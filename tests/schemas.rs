@@ -186,9 +186,6 @@ fn sample_log_messages_validate_against_their_embedded_schemas() {
     for topic in [
         "/daq/Dev1/prox13x/overall",
         "/daq/keyphasor/inner",
-        "/truth/nodes",
-        "/truth/pedestal",
-        "/truth/contacts",
         "/truth/impacts",
     ] {
         assert!(

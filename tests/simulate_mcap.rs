@@ -126,9 +126,9 @@ fn python_mcap_client_decodes_and_matches_truth() {
                 "--expect",
                 "/daq/Dev1/prox14y",
             ])
-            .args(["--compare", "/daq/Dev1/prox13x=/truth/nodes:nodes[0].x"])
-            .args(["--compare", "/daq/Dev1/prox13y=/truth/nodes:nodes[0].y"])
-            .args(["--compare", "/daq/Dev1/prox14x=/truth/nodes:nodes[1].x"])
+            .args(["--compare", "/daq/Dev1/prox13x=/truth/nodes:13.x"])
+            .args(["--compare", "/daq/Dev1/prox13y=/truth/nodes:13.y"])
+            .args(["--compare", "/daq/Dev1/prox14x=/truth/nodes:14.x"])
             .arg("--tolerance")
             .arg(tol.to_string())
             .arg("--delay")
@@ -165,11 +165,11 @@ fn same_seed_same_bytes() {
     let ra = Recording::open(&dir.join("a.mcap")).unwrap();
     let rc = Recording::open(&dir.join("c.mcap")).unwrap();
     let (na, nc) = (
-        ra.json_messages("/truth/nodes").unwrap(),
-        rc.json_messages("/truth/nodes").unwrap(),
+        ra.truth_series("/truth/nodes").unwrap().unwrap(),
+        rc.truth_series("/truth/nodes").unwrap().unwrap(),
     );
-    assert_eq!(na.len(), nc.len());
-    assert_eq!(na[100].1, nc[100].1);
+    assert!(na.len() > 100);
+    assert_eq!(na, nc);
     let (wa, wc) = (
         ra.waveform("prox13x").unwrap(),
         rc.waveform("prox13x").unwrap(),
@@ -227,8 +227,8 @@ fn killed_recording_keeps_its_data() {
             w.name
         );
     }
-    let nodes = &rec.json_messages("/truth/nodes").unwrap();
-    assert!(nodes.last().unwrap().0 >= reached - 1.2);
+    let nodes = rec.truth_series("/truth/nodes").unwrap().unwrap();
+    assert!(*nodes.time.last().unwrap() >= reached - 1.2);
     // the metadata and attachments written at the start survive
     assert!(rec.metadata.contains_key("rig") && rec.metadata.contains_key("run"));
     assert_eq!(rec.attachments.len(), 2);

@@ -57,7 +57,7 @@ fn log_times_start_at_the_configured_start_and_the_analysis_does_not_move() {
     let (ba, bb) = (std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
     let (ma, mb) = (messages(&ba), messages(&bb));
     assert_eq!(ma.len(), mb.len());
-    assert!(ma.len() > 30_000, "{} messages", ma.len());
+    assert!(ma.len() > 10_000, "{} messages", ma.len());
     // the same messages, each `start` later; the earliest at `start` itself
     // (the first waveform block, the run-start /log message and truth at t = 0)
     assert_eq!(mb.iter().map(|m| m.1).min(), Some(start));
@@ -93,7 +93,8 @@ fn log_times_start_at_the_configured_start_and_the_analysis_does_not_move() {
             assert_eq!(jx["message"], jy["message"]);
             logs += 1;
         } else {
-            // JSON payload times are s since the run start: unchanged
+            // payload times (JSON, truth blocks) are s since the run start:
+            // unchanged
             assert_eq!(x.3, y.3, "{}", x.0);
         }
     }

@@ -40,23 +40,16 @@ fn probe_phase_is_the_simulated_phase_once_the_filter_delay_is_removed() {
     let rec = Recording::open(&out).unwrap();
     let report = analyze(&rec, &AnalyzeOptions::default()).unwrap();
     // the truth at nodes 13 and 14, 10 kS/s
-    let nodes = rec.json_messages("/truth/nodes").unwrap();
+    let nodes = rec.truth_series("/truth/nodes").unwrap().unwrap();
     let series = |node: u32, axis: &str| -> Vec<f64> {
         nodes
-            .iter()
-            .map(|(_, m)| {
-                let n = m["nodes"]
-                    .as_array()
-                    .unwrap()
-                    .iter()
-                    .find(|n| n["node"] == node)
-                    .unwrap();
-                n[axis].as_f64().unwrap()
-            })
-            .collect()
+            .signal(&format!("{node}.{axis}"))
+            .unwrap()
+            .values
+            .clone()
     };
-    let t0 = nodes[0].1["time"].as_f64().unwrap();
-    let fs = 1.0 / (nodes[1].1["time"].as_f64().unwrap() - t0);
+    let t0 = nodes.time[0];
+    let fs = 1.0 / (nodes.time[1] - t0);
     let mut checked = 0;
     for (shaft, other) in [("inner", "outer"), ("outer", "inner")] {
         let mut kp: Vec<f64> = rec.keyphasor_events()[shaft]

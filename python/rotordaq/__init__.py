@@ -139,8 +139,6 @@ class ContactTruth:
     lift: np.ndarray
     #: Regime code (int8) into :data:`REGIMES`: 0 contact, 1 lifted, 2 capped.
     regime: np.ndarray
-    #: An impact happened at this sample (bool).
-    impact: np.ndarray
 
 
 @dataclass

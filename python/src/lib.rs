@@ -211,7 +211,6 @@ struct ContactTruth {
     time: Vec<f64>,
     lift: Vec<f64>,
     regime: Vec<i8>,
-    impact: Vec<bool>,
 }
 
 /// `/truth/impacts`, as columns.
@@ -341,116 +340,144 @@ fn text(v: &serde_json::Value, key: &str, topic: &str, k: usize) -> Res<String> 
     })
 }
 
-/// The `/truth/...` topics of `rec`, `None` when it has none.
+/// One edge's `/truth/contacts` columns: (edge, lifts, regime codes).
+type EdgeColumns = (String, Vec<f64>, Vec<f64>);
+
+/// The `/truth/...` topics of `rec`, `None` when it has none: the sampled
+/// ones (blocks, or the JSON messages of older files) through
+/// [`Recording::truth_series`], the impact events from their JSON.
 fn read_truth(rec: &Recording, file: &str) -> Res<Option<TruthData>> {
-    const TOPICS: [&str; 4] = [
-        "/truth/nodes",
-        "/truth/pedestal",
-        "/truth/contacts",
-        "/truth/impacts",
-    ];
-    if !rec
-        .topics
-        .iter()
-        .any(|t| TOPICS.contains(&t.topic.as_str()))
-    {
+    const IMPACTS: &str = "/truth/impacts";
+    if rec.truth_topics().is_empty() && !rec.topics.iter().any(|t| t.topic == IMPACTS) {
         return Ok(None);
     }
     let mut t = TruthData::default();
-    let mut counts = [0usize; 4];
-    let mut failure: Option<Failure> = None;
-    let mut each = |i: usize, v: &serde_json::Value| -> Res<()> {
-        let topic = TOPICS[i];
-        let k = counts[i];
-        counts[i] += 1;
-        match i {
-            0 => {
-                t.time.push(num(v, "time", topic, k)?);
-                let nodes = v["nodes"].as_array().map(Vec::as_slice).unwrap_or(&[]);
-                if k == 0 {
-                    for n in nodes {
-                        let id = n["node"].as_u64().ok_or_else(|| {
-                            Failure::Data(format!("{topic}: message 0: a node without `node`"))
-                        })?;
-                        t.nodes.push((id, Vec::new(), Vec::new()));
-                    }
+    if let Some(s) = rec.truth_series("/truth/nodes")? {
+        t.time = s.time;
+        let mut nodes: Vec<(u64, Vec<f64>, Vec<f64>)> = Vec::new();
+        for sig in s.signals {
+            let id = u64::from(sig.node);
+            let at = match nodes.iter().position(|n| n.0 == id) {
+                Some(i) => i,
+                None => {
+                    nodes.push((id, Vec::new(), Vec::new()));
+                    nodes.len() - 1
                 }
-                if nodes.len() != t.nodes.len() {
+            };
+            match sig.quantity.as_str() {
+                "x" => nodes[at].1 = sig.values,
+                "y" => nodes[at].2 = sig.values,
+                q => {
                     return Err(Failure::Data(format!(
-                        "{topic}: message {k}: {} nodes, the first message has {}",
-                        nodes.len(),
-                        t.nodes.len()
+                        "{file}: /truth/nodes: signal `{}` has quantity `{q}`, expected x or y",
+                        sig.name
                     )));
                 }
-                for (n, (id, x, y)) in nodes.iter().zip(t.nodes.iter_mut()) {
-                    if n["node"].as_u64() != Some(*id) {
-                        return Err(Failure::Data(format!(
-                            "{topic}: message {k}: node {} where the first message has node {id}",
-                            n["node"]
-                        )));
-                    }
-                    x.push(num(n, "x", topic, k)?);
-                    y.push(num(n, "y", topic, k)?);
-                }
-            }
-            1 => {
-                let p = t
-                    .pedestals
-                    .entry(text(v, "pedestal", topic, k)?)
-                    .or_default();
-                p.time.push(num(v, "time", topic, k)?);
-                p.zx.push(num(v, "zx", topic, k)?);
-                p.zy.push(num(v, "zy", topic, k)?);
-                p.theta.push(num(v, "theta", topic, k)?);
-            }
-            2 => {
-                let c = t
-                    .contacts
-                    .entry(text(v, "pedestal", topic, k)?)
-                    .or_default();
-                let edges = v["edges"].as_array().map(Vec::as_slice).unwrap_or(&[]);
-                if c.time.is_empty() {
-                    for e in edges {
-                        c.edges.push(text(e, "edge", topic, k)?);
-                    }
-                }
-                if edges.len() != c.edges.len() {
-                    return Err(Failure::Data(format!(
-                        "{topic}: message {k}: {} edges, the pedestal's first message has {}",
-                        edges.len(),
-                        c.edges.len()
-                    )));
-                }
-                c.time.push(num(v, "time", topic, k)?);
-                for e in edges {
-                    c.lift.push(num(e, "lift", topic, k)?);
-                    let r = text(e, "regime", topic, k)?;
-                    let r = Regime::from_name(&r).ok_or_else(|| {
-                        Failure::Data(format!(
-                            "{topic}: message {k}: regime `{r}`, expected contact, lifted or capped"
-                        ))
-                    })?;
-                    c.regime.push(r.code() as i8);
-                    c.impact.push(e["impact"].as_bool().unwrap_or(false));
-                }
-            }
-            _ => {
-                let m = &mut t.impacts;
-                m.time.push(num(v, "time", topic, k)?);
-                m.pedestal.push(text(v, "pedestal", topic, k)?);
-                m.edge.push(text(v, "edge", topic, k)?);
-                m.kind.push(text(v, "kind", topic, k)?);
-                m.normal_velocity_before
-                    .push(num(v, "normal_velocity_before", topic, k)?);
-                m.normal_velocity_after
-                    .push(num(v, "normal_velocity_after", topic, k)?);
-                m.impulse.push(num(v, "impulse", topic, k)?);
-                m.restitution.push(num(v, "restitution", topic, k)?);
             }
         }
+        t.nodes = nodes;
+    }
+    if let Some(s) = rec.truth_series("/truth/pedestal")? {
+        for sig in s.signals {
+            let p = t.pedestals.entry(sig.pedestal.clone()).or_default();
+            if p.time.is_empty() {
+                p.time = s.time.clone();
+            }
+            match sig.quantity.as_str() {
+                "zx" => p.zx = sig.values,
+                "zy" => p.zy = sig.values,
+                "theta" => p.theta = sig.values,
+                q => {
+                    return Err(Failure::Data(format!(
+                        "{file}: /truth/pedestal: signal `{}` has quantity `{q}`, expected zx, zy \
+                         or theta",
+                        sig.name
+                    )));
+                }
+            }
+        }
+    }
+    if let Some(s) = rec.truth_series("/truth/contacts")? {
+        // per pedestal: its edges' (lift, regime) columns
+        let mut columns: BTreeMap<String, Vec<EdgeColumns>> = BTreeMap::new();
+        for sig in s.signals {
+            let edges = columns.entry(sig.pedestal.clone()).or_default();
+            let at = match edges.iter().position(|e| e.0 == sig.edge) {
+                Some(i) => i,
+                None => {
+                    edges.push((sig.edge.clone(), Vec::new(), Vec::new()));
+                    edges.len() - 1
+                }
+            };
+            match sig.quantity.as_str() {
+                "lift" => edges[at].1 = sig.values,
+                "regime" => {
+                    // as Regime codes, whatever order the levels have
+                    let codes: Vec<f64> = sig
+                        .values
+                        .iter()
+                        .map(|&v| {
+                            let level = sig.levels.get(v as usize).map(String::as_str);
+                            level
+                                .and_then(Regime::from_name)
+                                .map_or(-1.0, |r| f64::from(r.code()))
+                        })
+                        .collect();
+                    edges[at].2 = codes;
+                }
+                q => {
+                    return Err(Failure::Data(format!(
+                        "{file}: /truth/contacts: signal `{}` has quantity `{q}`, expected lift \
+                         or regime",
+                        sig.name
+                    )));
+                }
+            }
+        }
+        for (pedestal, edges) in columns {
+            let n = s.time.len();
+            if let Some(e) = edges.iter().find(|e| e.1.len() != n || e.2.len() != n) {
+                return Err(Failure::Data(format!(
+                    "{file}: /truth/contacts: pedestal {pedestal} edge {}: {} lifts and {} \
+                     regimes for {n} sample times",
+                    e.0,
+                    e.1.len(),
+                    e.2.len()
+                )));
+            }
+            let c = ContactTruth {
+                edges: edges.iter().map(|e| e.0.clone()).collect(),
+                time: s.time.clone(),
+                // row-major: one row per sample, one column per edge
+                lift: (0..n)
+                    .flat_map(|k| edges.iter().map(move |e| e.1[k]))
+                    .collect(),
+                regime: (0..n)
+                    .flat_map(|k| edges.iter().map(move |e| e.2[k] as i8))
+                    .collect(),
+            };
+            t.contacts.insert(pedestal, c);
+        }
+    }
+    let mut count = 0usize;
+    let mut failure: Option<Failure> = None;
+    let mut each = |v: &serde_json::Value| -> Res<()> {
+        let (topic, k) = (IMPACTS, count);
+        count += 1;
+        let m = &mut t.impacts;
+        m.time.push(num(v, "time", topic, k)?);
+        m.pedestal.push(text(v, "pedestal", topic, k)?);
+        m.edge.push(text(v, "edge", topic, k)?);
+        m.kind.push(text(v, "kind", topic, k)?);
+        m.normal_velocity_before
+            .push(num(v, "normal_velocity_before", topic, k)?);
+        m.normal_velocity_after
+            .push(num(v, "normal_velocity_after", topic, k)?);
+        m.impulse.push(num(v, "impulse", topic, k)?);
+        m.restitution.push(num(v, "restitution", topic, k)?);
         Ok(())
     };
-    rec.for_each_json_of(&TOPICS, |i, _, v| match each(i, v) {
+    rec.for_each_json(IMPACTS, |_, v| match each(v) {
         Ok(()) => true,
         Err(e) => {
             failure = Some(e);
@@ -621,7 +648,6 @@ fn log_to_py<'py>(py: Python<'py>, log: LogData) -> PyResult<Bound<'py, PyDict>>
                 cd.set_item("time", c.time.into_pyarray(py))?;
                 cd.set_item("lift", c.lift.into_pyarray(py).reshape([n, e])?)?;
                 cd.set_item("regime", c.regime.into_pyarray(py).reshape([n, e])?)?;
-                cd.set_item("impact", c.impact.into_pyarray(py).reshape([n, e])?)?;
                 contacts.set_item(name, cd)?;
             }
             td.set_item("contacts", contacts)?;

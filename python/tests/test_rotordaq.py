@@ -53,7 +53,7 @@ def assert_same_log(a: rotordaq.Log, b: rotordaq.Log):
             for k in ("time", "zx", "zy", "theta"):
                 assert getattr(ta.pedestals[p], k).tobytes() == getattr(tb.pedestals[p], k).tobytes()
         for p in ta.contacts:
-            for k in ("lift", "regime", "impact"):
+            for k in ("time", "lift", "regime"):
                 assert np.array_equal(getattr(ta.contacts[p], k), getattr(tb.contacts[p], k))
         for k, v in ta.impacts.items():
             assert np.array_equal(np.asarray(v), np.asarray(tb.impacts[k])), k

@@ -358,8 +358,8 @@ fn run_mcap(loaded: &LoadedRun, args: &Args, progress: ProgressMode) -> CliResul
     print_summary(&out.model, &out.run);
     let r = &out.record;
     println!(
-        "  recorded      {} waveform blocks ({} samples), {} JSON messages, {} chunks",
-        r.waveform_blocks, r.samples, r.json_messages, r.chunks
+        "  recorded      {} waveform blocks ({} samples), {} truth blocks, {} JSON messages, {} chunks",
+        r.waveform_blocks, r.samples, r.truth_blocks, r.json_messages, r.chunks
     );
     let clipped: u64 = out.clipped.iter().map(|c| c.1).sum();
     if clipped > 0 {

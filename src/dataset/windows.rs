@@ -134,23 +134,44 @@ pub fn windows_of(
     } else {
         (n - len) / hop + 1
     };
-    // Truth, in one pass over the file: contact samples (time, an edge
-    // off its seat, largest lift) and impacts (time, with rebound).
+    // Truth: contact samples (time, an edge off its seat, largest lift)
+    // and impacts (time, with rebound).
     let mut contacts: Vec<(f64, bool, f64)> = Vec::new();
     let mut impacts: Vec<(f64, bool)> = Vec::new();
-    rec.for_each_json_of(&["/truth/contacts", "/truth/impacts"], |topic, _, v| {
-        let t = v["time"].as_f64().unwrap_or(f64::NAN);
-        if topic == 0 {
-            let mut off = false;
-            let mut lift = f64::NEG_INFINITY;
-            for e in v["edges"].as_array().into_iter().flatten() {
-                off |= e["regime"].as_str().is_some_and(|r| r != "contact");
-                lift = lift.max(e["lift"].as_f64().unwrap_or(f64::NEG_INFINITY));
-            }
+    if let Some(c) = rec
+        .truth_series("/truth/contacts")
+        .map_err(|e| e.to_string())?
+    {
+        // per edge: its regime codes and the code of `contact`
+        let regimes: Vec<(&[f64], f64)> = c
+            .signals
+            .iter()
+            .filter(|s| s.quantity == "regime")
+            .map(|s| {
+                let contact = s.levels.iter().position(|l| l == "contact").unwrap_or(0);
+                (s.values.as_slice(), contact as f64)
+            })
+            .collect();
+        let lifts: Vec<&[f64]> = c
+            .signals
+            .iter()
+            .filter(|s| s.quantity == "lift")
+            .map(|s| s.values.as_slice())
+            .collect();
+        for (k, &t) in c.time.iter().enumerate() {
+            let off = regimes
+                .iter()
+                .any(|(r, contact)| r.get(k).is_some_and(|x| x != contact));
+            let lift = lifts
+                .iter()
+                .filter_map(|l| l.get(k).copied())
+                .fold(f64::NEG_INFINITY, f64::max);
             contacts.push((t, off, lift));
-        } else {
-            impacts.push((t, v["restitution"].as_f64().unwrap_or(0.0) > 0.0));
         }
+    }
+    rec.for_each_json("/truth/impacts", |_, v| {
+        let t = v["time"].as_f64().unwrap_or(f64::NAN);
+        impacts.push((t, v["restitution"].as_f64().unwrap_or(0.0) > 0.0));
         true
     })
     .map_err(|e| e.to_string())?;

@@ -6,9 +6,9 @@ use crate::config::{LoadedRun, PedestalState};
 use crate::daq::{Acquisition, Block, DaqError, KeyphasorEvent};
 use crate::model::{Model, ModelError, Regime};
 use crate::record::{
-    ChannelId, JsonSchema, JsonText, JsonTopicId, LogLevel, PREVIEW, RecordError, RecordSummary,
-    Recorder, RecorderOptions, SampleFormat, TRUTH_CONTACTS, TRUTH_NODES, TRUTH_PEDESTAL,
-    WaveformChannel, quoted, waveform_topic,
+    ChannelId, JsonSchema, JsonText, LogLevel, PREVIEW, RecordError, RecordSummary, Recorder,
+    RecorderOptions, SampleFormat, TruthBlock, TruthSignal, TruthTopicId, WaveformChannel, quoted,
+    waveform_topic,
 };
 use crate::solver::transient::{RunError, RunObserver, RunSummary, run_model};
 use crate::solver::{Integrator, SpeedProfile, Watch};
@@ -121,8 +121,10 @@ struct Recording<'a> {
     dt: f64,
     steps: u64,
     impacts_done: usize,
-    /// The truth topics and their fixed text (`None` without the truth).
-    truth_json: Option<TruthJson>,
+    /// The truth blocks being filled (`None` without the truth).
+    truth_blocks: Option<TruthBlocks>,
+    /// Solver steps per truth sample.
+    truth_stride: u64,
     /// Reused text of a `/truth/impacts` message.
     json_scratch: Vec<u8>,
     /// Per channel: its preview topic and decimator (empty: no preview).
@@ -238,41 +240,36 @@ impl Recording<'_> {
         }
     }
 
-    /// `/truth/nodes` and `/truth/pedestal` at time `t` from the decimated
-    /// state `x` (layout of [`Recording::truth_state`]).
-    fn write_truth_sample(&mut self, t: f64, x: &[f64]) -> Result<(), String> {
-        let r = |e: RecordError| e.to_string();
-        let Some(tj) = &self.truth_json else {
+    /// Sample `j` of `/truth/nodes` and `/truth/pedestal` from the
+    /// decimated state `x` (layout of [`Recording::truth_state`]).
+    fn write_truth_sample(&mut self, j: u64, x: &[f64]) -> Result<(), String> {
+        let Some(tb) = &mut self.truth_blocks else {
             return Ok(());
         };
-        self.rec
-            .write_json_with(tj.nodes, t, |j| nodes_json(j, &tj.node_heads, x, t))
-            .map_err(r)?;
-        let base = 2 * self.nodes.len();
-        for (p, name) in tj.pedestal_names.iter().enumerate() {
-            let q = &x[base + 3 * p..base + 3 * p + 3];
-            self.rec
-                .write_json_with(tj.pedestal, t, |j| pedestal_json(j, name, q, t))
-                .map_err(r)?;
-        }
-        Ok(())
+        let t = (j * self.truth_stride) as f64 * self.dt;
+        tb.nodes.push(j, t, x.iter().copied());
+        tb.pedestal
+            .push(j, t, x[2 * self.nodes.len()..].iter().copied());
+        tb.write_full(&mut self.rec).map_err(|e| e.to_string())
     }
 
     /// `/truth/contacts` (exact samples) and the impacts since the last call.
     fn write_contacts(&mut self, t: f64, it: &impl StateView) -> Result<(), String> {
         let r = |e: RecordError| e.to_string();
-        let Some(tj) = &self.truth_json else {
+        let Some(tb) = &mut self.truth_blocks else {
             return Ok(());
         };
         let lifts = it.lifts();
         let regimes = it.regimes();
-        for (edges, name) in tj.edges.iter().zip(&tj.pedestal_names) {
-            self.rec
-                .write_json_with(tj.contacts, t, |j| {
-                    contacts_json(j, edges, &lifts, regimes, name, t)
-                })
-                .map_err(r)?;
-        }
+        let j = tb.contacts.next_index;
+        // per edge of each pedestal in turn: lift, regime (as registered)
+        let values = tb
+            .edge_order
+            .iter()
+            .flat_map(|&k| [lifts[k], f64::from(regimes[k].code())]);
+        tb.contacts.push(j, t, values);
+        tb.write_full(&mut self.rec).map_err(r)?;
+        let tb: &TruthBlocks = tb;
         let impacts = it.impacts();
         while self.impacts_done < impacts.len() {
             let ev = &impacts[self.impacts_done];
@@ -281,8 +278,8 @@ impl Recording<'_> {
                 continue;
             }
             let e = &self.model.edges[ev.edge];
-            let side = &tj.sides[e.side as usize];
-            let ped = &tj.pedestal_names[e.pedestal];
+            let side = &tb.sides[e.side as usize];
+            let ped = &tb.pedestal_names[e.pedestal];
             let mut text = std::mem::take(&mut self.json_scratch);
             text.clear();
             impact_json(&mut JsonText(&mut text), side, ped, ev);
@@ -300,127 +297,194 @@ impl Recording<'_> {
     }
 }
 
-/// The per-sample truth topics and the text of their fixed members,
-/// serialized once (`/truth/nodes`, `/truth/pedestal` and `/truth/contacts`
-/// are written 1e5 times in the default run: by hand, with the bytes
-/// `serde_json` gives for the derived structs of the schemas).
-struct TruthJson {
-    nodes: JsonTopicId,
-    pedestal: JsonTopicId,
-    contacts: JsonTopicId,
-    /// Per truth node: `{"node":13,"x":`.
-    node_heads: Vec<Vec<u8>>,
+/// Samples per ground-truth block: 0.1 s of samples, 1 to [`TRUTH_BLOCK_MAX`].
+const TRUTH_BLOCK_S: f64 = 0.1;
+/// Most samples per signal in one ground-truth block (512 KiB of f64).
+const TRUTH_BLOCK_MAX: u64 = 65_536;
+
+/// The ground-truth topics' blocks being filled, and the text of the
+/// `/truth/impacts` messages' fixed members.
+struct TruthBlocks {
+    nodes: TruthTopic,
+    pedestal: TruthTopic,
+    contacts: TruthTopic,
+    /// The model's edges in the order of the contact signals.
+    edge_order: Vec<usize>,
     /// Per pedestal: its name, quoted.
     pedestal_names: Vec<Vec<u8>>,
-    /// Per pedestal: its edges, as (edge index, `{"edge":"A","lift":`).
-    edges: Vec<Vec<(usize, Vec<u8>)>>,
     /// `"A"`, `"B"`, by [`crate::config::Side`] value.
     sides: [Vec<u8>; 2],
 }
 
-impl TruthJson {
-    /// The pieces of `model`'s truth messages, the topics registered in
-    /// `rec` (`None` if one is not).
-    fn new(rec: &Recorder, model: &Model, nodes: &[(u32, usize)]) -> Option<Self> {
+/// One ground-truth topic: its handle and its block being filled.
+struct TruthTopic {
+    id: TruthTopicId,
+    block: TruthBlock,
+    /// Samples per block.
+    len: u32,
+    /// Index of the next sample.
+    next_index: u64,
+}
+
+impl TruthTopic {
+    fn new(id: TruthTopicId, dt: f64, len: u32, signals: Vec<TruthSignal>) -> Self {
+        let block = TruthBlock {
+            dt,
+            signals: signals
+                .into_iter()
+                .map(|mut s| {
+                    s.values = Vec::with_capacity(len as usize);
+                    s
+                })
+                .collect(),
+            ..TruthBlock::default()
+        };
+        Self {
+            id,
+            block,
+            len,
+            next_index: 0,
+        }
+    }
+
+    /// Appends sample `j` at time `t`: one value per signal, in order.
+    fn push(&mut self, j: u64, t: f64, values: impl Iterator<Item = f64>) {
+        if self.block.count == 0 {
+            self.block.t0 = t;
+            self.block.first_index = j;
+        }
+        for (s, v) in self.block.signals.iter_mut().zip(values) {
+            s.values.push(v);
+        }
+        self.block.count += 1;
+        self.next_index = j + 1;
+    }
+
+    /// Writes the block if it holds `min` samples or more (and at least
+    /// one, and a signal) and starts the next one.
+    fn write_if(&mut self, rec: &mut Recorder, min: u32) -> Result<(), RecordError> {
+        if self.block.count < min.max(1) {
+            return Ok(());
+        }
+        let written = match self.block.signals.is_empty() {
+            true => Ok(()),
+            false => rec.write_truth_block(self.id, &self.block),
+        };
+        self.block.count = 0;
+        for s in &mut self.block.signals {
+            s.values.clear();
+        }
+        written
+    }
+}
+
+impl TruthBlocks {
+    /// The truth topics of `model` registered in `rec` with their Channel
+    /// `meta`data (`[nodes, pedestal, contacts]`), their signals, in
+    /// blocks of [`TRUTH_BLOCK_S`] at sample interval `interval`.
+    fn new(
+        rec: &mut Recorder,
+        model: &Model,
+        nodes: &[(u32, usize)],
+        interval: f64,
+        meta: [BTreeMap<String, String>; 3],
+    ) -> Result<Self, RecordError> {
         let side = |s: crate::config::Side| serde_json::to_vec(&s).unwrap_or_default();
         let sides = [side(crate::config::Side::A), side(crate::config::Side::B)];
-        Some(Self {
-            nodes: rec.json_topic("/truth/nodes", TRUTH_NODES.name)?,
-            pedestal: rec.json_topic("/truth/pedestal", TRUTH_PEDESTAL.name)?,
-            contacts: rec.json_topic("/truth/contacts", TRUTH_CONTACTS.name)?,
-            node_heads: nodes
+        let side_name = |s: crate::config::Side| format!("{s:?}");
+        let len = ((TRUTH_BLOCK_S / interval).round() as u64).clamp(1, TRUTH_BLOCK_MAX) as u32;
+        let signal = |name: String, unit: &str, quantity: &str| TruthSignal {
+            name,
+            unit: unit.into(),
+            quantity: quantity.into(),
+            ..TruthSignal::default()
+        };
+        let node_signals = nodes
+            .iter()
+            .flat_map(|&(id, _)| {
+                ["x", "y"].map(|q| TruthSignal {
+                    node: id,
+                    ..signal(format!("{id}.{q}"), "m", q)
+                })
+            })
+            .collect();
+        let pedestal_signals = model
+            .pedestals
+            .iter()
+            .flat_map(|p| {
+                [("zx", "m"), ("zy", "m"), ("theta", "rad")].map(|(q, unit)| TruthSignal {
+                    pedestal: p.name.clone(),
+                    ..signal(format!("{}.{q}", p.name), unit, q)
+                })
+            })
+            .collect();
+        let mut edge_order = Vec::new();
+        let mut contact_signals = Vec::new();
+        for (p, ped) in model.pedestals.iter().enumerate() {
+            for (k, e) in model
+                .edges
                 .iter()
-                .map(|&(id, _)| {
-                    let mut v = b"{\"node\":".to_vec();
-                    JsonText(&mut v).u64(id as u64).raw(b",\"x\":");
-                    v
-                })
-                .collect(),
+                .enumerate()
+                .filter(|(_, e)| e.pedestal == p)
+            {
+                edge_order.push(k);
+                let edge = side_name(e.side);
+                let of = |s: TruthSignal| TruthSignal {
+                    pedestal: ped.name.clone(),
+                    edge: edge.clone(),
+                    ..s
+                };
+                contact_signals.push(of(signal(format!("{}.{edge}.lift", ped.name), "m", "lift")));
+                contact_signals.push(of(TruthSignal {
+                    levels: Regime::ALL.iter().map(|r| r.name().to_string()).collect(),
+                    ..signal(format!("{}.{edge}.regime", ped.name), "", "regime")
+                }));
+            }
+        }
+        let [m_nodes, m_pedestal, m_contacts] = meta;
+        Ok(Self {
+            nodes: TruthTopic::new(
+                rec.add_truth_channel("/truth/nodes", &m_nodes)?,
+                interval,
+                len,
+                node_signals,
+            ),
+            pedestal: TruthTopic::new(
+                rec.add_truth_channel("/truth/pedestal", &m_pedestal)?,
+                interval,
+                len,
+                pedestal_signals,
+            ),
+            contacts: TruthTopic::new(
+                rec.add_truth_channel("/truth/contacts", &m_contacts)?,
+                interval,
+                len,
+                contact_signals,
+            ),
+            edge_order,
             pedestal_names: model.pedestals.iter().map(|p| quoted(&p.name)).collect(),
-            edges: (0..model.pedestals.len())
-                .map(|p| {
-                    let on_p = model.edges.iter().enumerate();
-                    on_p.filter(|(_, e)| e.pedestal == p)
-                        .map(|(k, e)| {
-                            let mut v = b"{\"edge\":".to_vec();
-                            JsonText(&mut v)
-                                .raw(&sides[e.side as usize])
-                                .raw(b",\"lift\":");
-                            (k, v)
-                        })
-                        .collect()
-                })
-                .collect(),
             sides,
         })
     }
-}
 
-/// A `/truth/nodes` message: `{"nodes":[{"node":..,"x":..,"y":..},..],"time":..}`
-/// (the fields in alphabetical order, as a `serde_json::Value` map has
-/// them, like the schema's examples and earlier files).
-fn nodes_json(j: &mut JsonText, heads: &[Vec<u8>], x: &[f64], t: f64) {
-    j.raw(b"{\"nodes\":[");
-    for (k, head) in heads.iter().enumerate() {
-        if k > 0 {
-            j.raw(b",");
+    /// Writes the blocks that are full.
+    fn write_full(&mut self, rec: &mut Recorder) -> Result<(), RecordError> {
+        for t in [&mut self.nodes, &mut self.pedestal, &mut self.contacts] {
+            t.write_if(rec, t.len)?;
         }
-        j.raw(head)
-            .f64(x[2 * k])
-            .raw(b",\"y\":")
-            .f64(x[2 * k + 1])
-            .raw(b"}");
+        Ok(())
     }
-    j.raw(b"],\"time\":").f64(t).raw(b"}");
-}
 
-/// A `/truth/pedestal` message from the pedestal's quoted `name` and its
-/// state `q` = (Zx, Zy, theta).
-fn pedestal_json(j: &mut JsonText, name: &[u8], q: &[f64], t: f64) {
-    j.raw(b"{\"pedestal\":")
-        .raw(name)
-        .raw(b",\"theta\":")
-        .f64(q[2])
-        .raw(b",\"time\":")
-        .f64(t)
-        .raw(b",\"zx\":")
-        .f64(q[0])
-        .raw(b",\"zy\":")
-        .f64(q[1])
-        .raw(b"}");
-}
-
-/// A `/truth/contacts` message of one pedestal: its `edges` (see
-/// [`TruthJson::edges`]) with every edge's lift and regime.
-fn contacts_json(
-    j: &mut JsonText,
-    edges: &[(usize, Vec<u8>)],
-    lifts: &[f64],
-    regimes: &[Regime],
-    name: &[u8],
-    t: f64,
-) {
-    j.raw(b"{\"edges\":[");
-    for (n, (k, head)) in edges.iter().enumerate() {
-        if n > 0 {
-            j.raw(b",");
+    /// Writes every block that holds samples (at the end of the run, or
+    /// after a failure: nothing sampled is lost).
+    fn write_partial(&mut self, rec: &mut Recorder) -> Result<(), RecordError> {
+        let mut first = Ok(());
+        for t in [&mut self.nodes, &mut self.pedestal, &mut self.contacts] {
+            let r = t.write_if(rec, 1);
+            first = first.and(r);
         }
-        let regime = match regimes[*k] {
-            Regime::Contact => &b"\"contact\""[..],
-            Regime::Lifted => b"\"lifted\"",
-            Regime::Capped => b"\"capped\"",
-        };
-        j.raw(head)
-            .f64(lifts[*k])
-            .raw(b",\"regime\":")
-            .raw(regime)
-            .raw(b"}");
+        first
     }
-    j.raw(b"],\"pedestal\":")
-        .raw(name)
-        .raw(b",\"time\":")
-        .f64(t)
-        .raw(b"}");
 }
 
 /// A `/truth/impacts` message (keys sorted, as the `serde_json::Value` map
@@ -541,14 +605,20 @@ impl Recording<'_> {
 
 impl Recording<'_> {
     /// The decimated truth samples of the last `delay` steps, the state held
-    /// at its last value past the end.
-    fn finish_truth(&mut self) -> Result<(), String> {
+    /// at its last value past the end (`complete`: the run reached its end),
+    /// then every block that holds samples.
+    fn finish_truth(&mut self, complete: bool) -> Result<(), String> {
         let last = self.scratch.clone();
-        for _ in 0..self.decimator.delay {
+        let tail = (0..self.decimator.delay * u64::from(complete)).try_for_each(|_| {
             self.push_truth(&last)?;
             self.steps += 1;
-        }
-        Ok(())
+            Ok::<_, String>(())
+        });
+        let partial = match &mut self.truth_blocks {
+            Some(tb) => tb.write_partial(&mut self.rec).map_err(|e| e.to_string()),
+            None => Ok(()),
+        };
+        tail.and(partial)
     }
 
     /// Pushes the truth state of step `steps` and writes the decimated
@@ -557,7 +627,7 @@ impl Recording<'_> {
         let mut y = std::mem::take(&mut self.decimated);
         let done = self.decimator.push(self.steps as i64, x, &mut y);
         let written = match done {
-            Some(j) if j >= 0 => self.write_truth_sample(j as f64 * self.dt, &y),
+            Some(j) if j >= 0 => self.write_truth_sample(j as u64 / self.truth_stride, &y),
             _ => Ok(()),
         };
         self.decimated = y;
@@ -944,16 +1014,6 @@ pub fn simulate_to_mcap(
         ((opts.truth_interval.unwrap_or(loaded.run.output.interval) / dt).round() as u64).max(1);
     // designed once: the metadata describes the filter that runs
     let decimator = Decimator::new(truth_stride, dt);
-    if opts.truth {
-        for (topic, schema, filtered) in [
-            ("/truth/nodes", TRUTH_NODES, true),
-            ("/truth/pedestal", TRUTH_PEDESTAL, true),
-            ("/truth/contacts", TRUTH_CONTACTS, false),
-        ] {
-            let meta = truth_metadata(&decimator, truth_stride, dt, filtered);
-            rec.add_json_channel(topic, schema.name, schema.json, &meta)?;
-        }
-    }
     let mut previews = Vec::new();
     if opts.foxglove && loaded.run.daq.enabled {
         for ch in acq.channels() {
@@ -987,13 +1047,12 @@ pub fn simulate_to_mcap(
         .iter()
         .filter_map(|&n| model.node_dof(n).map(|d| (n, d)))
         .collect::<Vec<_>>();
-    let truth_json = match opts.truth {
-        true => Some(
-            TruthJson::new(&rec, &model, &nodes).ok_or_else(|| RecordError::Invalid {
-                path: out.to_path_buf(),
-                message: "the /truth topics are not registered".into(),
-            })?,
-        ),
+    let truth_blocks = match opts.truth {
+        true => {
+            let meta = [true, true, false].map(|f| truth_metadata(&decimator, truth_stride, dt, f));
+            let interval = truth_stride as f64 * dt;
+            Some(TruthBlocks::new(&mut rec, &model, &nodes, interval, meta)?)
+        }
         false => None,
     };
     let mut obs = Recording {
@@ -1009,7 +1068,8 @@ pub fn simulate_to_mcap(
         dt,
         steps: 0,
         impacts_done: 0,
-        truth_json,
+        truth_blocks,
+        truth_stride,
         json_scratch: Vec::new(),
         previews,
         log_impacts: opts.foxglove.then_some(0),
@@ -1052,8 +1112,8 @@ pub fn simulate_to_mcap(
         let result = run_model(loaded, &model, &mut obs);
         (result, obs)
     };
-    let truth_tail = if obs.truth && result.is_ok() {
-        obs.finish_truth()
+    let truth_tail = if obs.truth {
+        obs.finish_truth(result.is_ok())
     } else {
         Ok(())
     };
@@ -1160,45 +1220,13 @@ mod tests {
         123456.789,
     ];
 
-    /// The hand-written truth messages have the bytes serde_json gives for
-    /// the structs (and, for the impacts, the `json!` map) they replace.
+    /// The hand-written `/truth/impacts` messages have the bytes
+    /// serde_json gives for the `json!` map they replace.
     #[test]
-    fn truth_json_is_serde_json_bytes() {
-        use super::{JsonText, contacts_json, impact_json, nodes_json, pedestal_json, quoted};
+    fn impact_json_is_serde_json_bytes() {
+        use super::{JsonText, impact_json, quoted};
         use crate::config::Side;
-        use crate::model::Regime;
         use crate::solver::{ImpactEvent, ImpactKind};
-        #[derive(serde::Serialize)]
-        struct Node {
-            node: u32,
-            x: f64,
-            y: f64,
-        }
-        #[derive(serde::Serialize)]
-        struct Nodes {
-            nodes: Vec<Node>,
-            time: f64,
-        }
-        #[derive(serde::Serialize)]
-        struct Pedestal<'a> {
-            pedestal: &'a str,
-            theta: f64,
-            time: f64,
-            zx: f64,
-            zy: f64,
-        }
-        #[derive(serde::Serialize)]
-        struct Edge {
-            edge: Side,
-            lift: f64,
-            regime: Regime,
-        }
-        #[derive(serde::Serialize)]
-        struct Contacts<'a> {
-            edges: Vec<Edge>,
-            pedestal: &'a str,
-            time: f64,
-        }
         let text = |f: &dyn Fn(&mut JsonText)| {
             let mut v = Vec::new();
             f(&mut JsonText(&mut v));
@@ -1206,72 +1234,10 @@ mod tests {
         };
         let name = "inner \"roller\" pedestal";
         let qname = quoted(name);
-        let ids = [13u32, 0, 4_000_000_000];
-        let sides = [Side::A, Side::B, Side::A];
-        let heads: Vec<Vec<u8>> = ids
-            .iter()
-            .map(|&id| format!("{{\"node\":{id},\"x\":").into_bytes())
-            .collect();
-        let edge_heads: Vec<(usize, Vec<u8>)> = sides
-            .iter()
-            .enumerate()
-            .map(|(k, &s)| {
-                let side = serde_json::to_string(&s).unwrap();
-                (k, format!("{{\"edge\":{side},\"lift\":").into_bytes())
-            })
-            .collect();
         let n = AWKWARD.len();
         for i in 0..n {
             let v = |k: usize| AWKWARD[(i + 5 * k) % n];
             let t = v(7);
-            let x: Vec<f64> = (0..2 * ids.len()).map(v).collect();
-            let want = Nodes {
-                nodes: ids
-                    .iter()
-                    .enumerate()
-                    .map(|(k, &node)| Node {
-                        node,
-                        x: x[2 * k],
-                        y: x[2 * k + 1],
-                    })
-                    .collect(),
-                time: t,
-            };
-            let got = text(&|j| nodes_json(j, &heads, &x, t));
-            assert_eq!(got, serde_json::to_string(&want).unwrap());
-            let q = [v(1), v(2), v(3)];
-            let want = Pedestal {
-                pedestal: name,
-                theta: q[2],
-                time: t,
-                zx: q[0],
-                zy: q[1],
-            };
-            let got = text(&|j| pedestal_json(j, &qname, &q, t));
-            assert_eq!(got, serde_json::to_string(&want).unwrap());
-            let lifts = [v(4), v(5), v(6)];
-            let regimes = [
-                Regime::ALL[i % 3],
-                Regime::ALL[(i + 1) % 3],
-                Regime::ALL[(i + 2) % 3],
-            ];
-            // every edge, one, none
-            for m in [3, 1, 0] {
-                let want = Contacts {
-                    edges: (0..m)
-                        .map(|k| Edge {
-                            edge: sides[k],
-                            lift: lifts[k],
-                            regime: regimes[k],
-                        })
-                        .collect(),
-                    pedestal: name,
-                    time: t,
-                };
-                let got =
-                    text(&|j| contacts_json(j, &edge_heads[..m], &lifts, &regimes, &qname, t));
-                assert_eq!(got, serde_json::to_string(&want).unwrap());
-            }
             let ev = ImpactEvent {
                 t,
                 edge: 1,

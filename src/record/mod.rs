@@ -8,8 +8,10 @@
 //!   serialized `FileDescriptorSet` ([`WAVEFORM_DESCRIPTOR_SET`]).
 //! * `/daq/<device>/<channel>/overall`: JSON per-block mean, AC RMS and
 //!   peak-to-peak in engineering units ([`OVERALL`]), for trend plots.
-//! * `/daq/keyphasor/<shaft>` ([`KEYPHASOR`]), `/truth/...` simulation ground
-//!   truth ([`TRUTH_NODES`], [`TRUTH_PEDESTAL`], [`TRUTH_CONTACTS`]) and any
+//! * `/truth/nodes`, `/truth/pedestal`, `/truth/contacts`: simulation ground
+//!   truth as protobuf [`TruthBlock`] messages (blocks of consecutive samples
+//!   of several signals, [`TRUTH_DESCRIPTOR_SET`]).
+//! * `/daq/keyphasor/<shaft>` ([`KEYPHASOR`]), `/truth/impacts` and any
 //!   other JSON topic through [`Recorder::write_json`].
 //! * Metadata records (`rig`, `daq`, `run`) and attachments (config files).
 //!
@@ -25,7 +27,10 @@ mod json;
 mod proto;
 
 pub use json::{JsonText, quoted};
-pub use proto::{WAVEFORM_DESCRIPTOR_SET, WAVEFORM_PROTO, WAVEFORM_SCHEMA_NAME, WaveformBlock};
+pub use proto::{
+    TRUTH_DESCRIPTOR_SET, TRUTH_PROTO, TRUTH_SCHEMA_NAME, TruthBlock, TruthSignal,
+    WAVEFORM_DESCRIPTOR_SET, WAVEFORM_PROTO, WAVEFORM_SCHEMA_NAME, WaveformBlock,
+};
 
 use std::borrow::Cow;
 use std::collections::BTreeMap;
@@ -63,21 +68,6 @@ pub const PREVIEW: JsonSchema = JsonSchema {
 pub const FOXGLOVE_LOG: JsonSchema = JsonSchema {
     name: "foxglove.Log",
     json: include_str!("../../schemas/foxglove_log.json"),
-};
-/// Simulation ground truth (not measured): node displacements, `/truth/nodes`.
-pub const TRUTH_NODES: JsonSchema = JsonSchema {
-    name: "rotordaq.TruthNodes",
-    json: include_str!("../../schemas/truth_nodes.json"),
-};
-/// Simulation ground truth (not measured): pedestal state, `/truth/pedestal`.
-pub const TRUTH_PEDESTAL: JsonSchema = JsonSchema {
-    name: "rotordaq.TruthPedestal",
-    json: include_str!("../../schemas/truth_pedestal.json"),
-};
-/// Simulation ground truth (not measured): edge contacts, `/truth/contacts`.
-pub const TRUTH_CONTACTS: JsonSchema = JsonSchema {
-    name: "rotordaq.TruthContacts",
-    json: include_str!("../../schemas/truth_contacts.json"),
 };
 
 /// The level of a [`FOXGLOVE_LOG`] message (foxglove.LogLevel).
@@ -250,6 +240,11 @@ pub struct ChannelId(usize);
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct JsonTopicId(usize);
 
+/// Handle of a ground-truth topic of one [`Recorder`]
+/// ([`Recorder::add_truth_channel`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct TruthTopicId(usize);
+
 /// What [`Recorder::finish`] wrote.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RecordSummary {
@@ -259,6 +254,8 @@ pub struct RecordSummary {
     pub waveform_blocks: u64,
     pub samples: u64,
     pub json_messages: u64,
+    /// Ground-truth blocks ([`TruthBlock`]).
+    pub truth_blocks: u64,
     pub chunks: u32,
     pub metadata: u32,
     pub attachments: u32,
@@ -291,6 +288,7 @@ pub struct Recorder {
     options: RecorderOptions,
     writer: Option<mcap::Writer<BufWriter<File>>>,
     waveform_schema: Option<u16>,
+    truth_schema: Option<u16>,
     waveforms: Vec<Waveform>,
     /// Every topic name (waveform ones reserved too) -> its entry in `topics`.
     json_topics: BTreeMap<String, usize>,
@@ -301,6 +299,7 @@ pub struct Recorder {
     waveform_blocks: u64,
     samples: u64,
     json_messages: u64,
+    truth_blocks: u64,
     buf: Vec<u8>,
 }
 
@@ -348,6 +347,7 @@ impl Recorder {
             options,
             writer: Some(writer),
             waveform_schema: None,
+            truth_schema: None,
             waveforms: Vec::new(),
             json_topics: BTreeMap::new(),
             topics: Vec::new(),
@@ -357,6 +357,7 @@ impl Recorder {
             waveform_blocks: 0,
             samples: 0,
             json_messages: 0,
+            truth_blocks: 0,
             buf: Vec::new(),
         })
     }
@@ -706,9 +707,85 @@ impl Recorder {
         json(&mut JsonText(&mut data));
         let written = self
             .time_ns(t)
-            .and_then(|log_time| self.write_known(topic.0, log_time, &data));
+            .and_then(|log_time| self.write_json_known(topic.0, log_time, &data));
         self.buf = data;
         written
+    }
+
+    /// Registers a ground-truth topic of [`TruthBlock`] messages (schema
+    /// [`TRUTH_SCHEMA_NAME`], encoding `protobuf`) with its MCAP Channel
+    /// `metadata` (its rate, filter and bandwidth); an error if the topic
+    /// exists already.
+    pub fn add_truth_channel(
+        &mut self,
+        topic: &str,
+        metadata: &BTreeMap<String, String>,
+    ) -> Result<TruthTopicId, RecordError> {
+        if topic.is_empty() || self.json_topics.contains_key(topic) {
+            return Err(self.invalid(format!("truth topic {topic:?} empty or taken")));
+        }
+        let schema = match self.truth_schema {
+            Some(id) => id,
+            None => {
+                let r =
+                    self.writer()?
+                        .add_schema(TRUTH_SCHEMA_NAME, "protobuf", TRUTH_DESCRIPTOR_SET);
+                let id = self.check(r)?;
+                self.truth_schema = Some(id);
+                id
+            }
+        };
+        let r = self
+            .writer()?
+            .add_channel(schema, topic, "protobuf", metadata);
+        let mcap_id = self.check(r)?;
+        self.json_topics.insert(topic.to_owned(), self.topics.len());
+        self.topics.push(JsonTopic {
+            mcap_id,
+            sequence: 0,
+            schema_name: TRUTH_SCHEMA_NAME.into(),
+        });
+        Ok(TruthTopicId(self.topics.len() - 1))
+    }
+
+    /// Writes one ground-truth block on `topic`, at log time `block.t0`
+    /// (also the acquisition time for the flush policy). Every signal must
+    /// hold `block.count` values, at least one.
+    pub fn write_truth_block(
+        &mut self,
+        topic: TruthTopicId,
+        block: &TruthBlock,
+    ) -> Result<(), RecordError> {
+        let Some(entry) = self.topics.get(topic.0) else {
+            return Err(self.invalid(format!("unknown truth topic {}", topic.0)));
+        };
+        if entry.schema_name != TRUTH_SCHEMA_NAME {
+            return Err(self.invalid(format!("topic {} is not a truth topic", topic.0)));
+        }
+        if !(block.dt > 0.0) || !block.dt.is_finite() {
+            return Err(self.invalid(format!("truth block: dt {} not positive", block.dt)));
+        }
+        let n = block.count as usize;
+        if let Some(s) = block.signals.iter().find(|s| s.values.len() != n) {
+            return Err(self.invalid(format!(
+                "truth block: signal {} has {} values, count is {n}",
+                s.name,
+                s.values.len()
+            )));
+        }
+        if n == 0 {
+            return Err(self.invalid("empty truth block".into()));
+        }
+        let log_time = self.time_ns(block.t0)?;
+        self.maybe_flush(block.t0)?;
+        let mut data = std::mem::take(&mut self.buf);
+        data.clear();
+        block.encode(&mut data).expect("Vec grows as needed");
+        let written = self.write_known(topic.0, log_time, &data);
+        self.buf = data;
+        written?;
+        self.truth_blocks += 1;
+        Ok(())
     }
 
     /// A keyphasor event on `/daq/keyphasor/<shaft>` ([`KEYPHASOR`]).
@@ -777,6 +854,7 @@ impl Recorder {
             waveform_blocks: self.waveform_blocks,
             samples: self.samples,
             json_messages: self.json_messages,
+            truth_blocks: self.truth_blocks,
             chunks: stats.chunk_count,
             metadata: stats.metadata_count,
             attachments: stats.attachment_count,
@@ -827,10 +905,22 @@ impl Recorder {
                 entry.schema_name
             )));
         }
-        self.write_known(i, log_time, data)
+        self.write_json_known(i, log_time, data)
     }
 
-    /// Writes `data` on JSON topic entry `i` at `log_time`.
+    /// [`write_known`](Self::write_known), counted as a JSON message.
+    fn write_json_known(
+        &mut self,
+        i: usize,
+        log_time: u64,
+        data: &[u8],
+    ) -> Result<(), RecordError> {
+        self.write_known(i, log_time, data)?;
+        self.json_messages += 1;
+        Ok(())
+    }
+
+    /// Writes `data` on topic entry `i` (JSON or truth) at `log_time`.
     fn write_known(&mut self, i: usize, log_time: u64, data: &[u8]) -> Result<(), RecordError> {
         let path = &self.path;
         let entry = &mut self.topics[i];
@@ -846,9 +936,7 @@ impl Recorder {
             .as_mut()
             .ok_or_else(|| finished(path))?
             .write_to_known_channel(&header, data);
-        self.check(r)?;
-        self.json_messages += 1;
-        Ok(())
+        self.check(r)
     }
 
     fn register_json(
@@ -1129,19 +1217,11 @@ mod tests {
 
     #[test]
     fn record_schemas_are_json_and_truth_says_so() {
-        for s in [
-            KEYPHASOR,
-            OVERALL,
-            TRUTH_NODES,
-            TRUTH_PEDESTAL,
-            TRUTH_CONTACTS,
-        ] {
+        for s in [KEYPHASOR, OVERALL, PREVIEW, FOXGLOVE_LOG] {
             let v: serde_json::Value = serde_json::from_str(s.json).unwrap();
             assert_eq!(v["title"], s.name);
         }
-        for s in [TRUTH_NODES, TRUTH_PEDESTAL, TRUTH_CONTACTS] {
-            assert!(s.json.contains("SIMULATION GROUND TRUTH, NOT MEASURED"));
-        }
+        assert!(TRUTH_PROTO.contains("SIMULATION GROUND TRUTH, NOT MEASURED"));
     }
 
     #[test]

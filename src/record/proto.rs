@@ -1,9 +1,11 @@
-//! The protobuf waveform message and its schema.
+//! The protobuf messages (waveform blocks, ground-truth blocks) and their
+//! schemas.
 //!
-//! [`WaveformBlock`] is written by hand with `prost`'s derive (no code
-//! generation step) and mirrors `schemas/waveform_block.proto` field by field;
-//! the unit test below checks it against the descriptor set that `build.rs`
-//! compiles from that file, so the two cannot drift apart silently.
+//! [`WaveformBlock`] and [`TruthBlock`] are written by hand with `prost`'s
+//! derive (no code generation step) and mirror `schemas/waveform_block.proto`
+//! and `schemas/truth_block.proto` field by field; the unit tests below check
+//! them against the descriptor sets that `build.rs` compiles from those
+//! files, so the two cannot drift apart silently.
 
 /// Serialized `google.protobuf.FileDescriptorSet` of
 /// `schemas/waveform_block.proto` and its import
@@ -45,6 +47,66 @@ pub struct WaveformBlock {
     pub unit: String,
     #[prost(string, tag = "9")]
     pub channel: String,
+}
+
+/// Serialized `google.protobuf.FileDescriptorSet` of
+/// `schemas/truth_block.proto`, compiled by `build.rs`: the data of the
+/// `/truth/nodes`, `/truth/pedestal` and `/truth/contacts` Schema record.
+pub const TRUTH_DESCRIPTOR_SET: &[u8] =
+    include_bytes!(concat!(env!("OUT_DIR"), "/truth_block.fds"));
+
+/// Fully qualified name of the ground-truth block message.
+pub const TRUTH_SCHEMA_NAME: &str = "rotordaq.TruthBlock";
+
+/// The ground-truth `.proto` source.
+pub const TRUTH_PROTO: &str = include_str!("../../schemas/truth_block.proto");
+
+/// One block of consecutive ground-truth samples of several signals (see
+/// `schemas/truth_block.proto`): sample `k` is at `t0 + k dt`, s since the
+/// run start.
+#[derive(Clone, PartialEq, prost::Message)]
+pub struct TruthBlock {
+    /// Time of sample 0, s since the run start.
+    #[prost(double, tag = "1")]
+    pub t0: f64,
+    /// Sample interval, s.
+    #[prost(double, tag = "2")]
+    pub dt: f64,
+    /// Run-wide index of sample 0.
+    #[prost(uint64, tag = "3")]
+    pub first_index: u64,
+    /// Samples per signal.
+    #[prost(uint32, tag = "4")]
+    pub count: u32,
+    #[prost(message, repeated, tag = "5")]
+    pub signals: Vec<TruthSignal>,
+}
+
+/// One signal of a [`TruthBlock`]: its identity and its `count` samples.
+#[derive(Clone, PartialEq, prost::Message)]
+pub struct TruthSignal {
+    /// Unique within the topic, e.g. `13.x`, `inner_roller_pedestal.B.lift`.
+    #[prost(string, tag = "1")]
+    pub name: String,
+    /// `m`, `rad`; empty for a categorical signal.
+    #[prost(string, tag = "2")]
+    pub unit: String,
+    #[prost(double, repeated, tag = "3")]
+    pub values: Vec<f64>,
+    /// Categorical signal: value `i` means `levels[i]`.
+    #[prost(string, repeated, tag = "4")]
+    pub levels: Vec<String>,
+    /// Global model node number (`/truth/nodes`), else 0.
+    #[prost(uint32, tag = "5")]
+    pub node: u32,
+    #[prost(string, tag = "6")]
+    pub pedestal: String,
+    /// `A` or `B` (`/truth/contacts`).
+    #[prost(string, tag = "7")]
+    pub edge: String,
+    /// `x`, `y`, `zx`, `zy`, `theta`, `lift` or `regime`.
+    #[prost(string, tag = "8")]
+    pub quantity: String,
 }
 
 impl WaveformBlock {
@@ -200,5 +262,80 @@ mod tests {
         assert_eq!(f.samples(), Some(vec![0.1]));
         f.codes.pop();
         assert_eq!(f.values(), None);
+    }
+
+    /// The hand-written truth structs match `schemas/truth_block.proto`.
+    #[test]
+    fn truth_structs_match_descriptor_set() {
+        let fds = prost_types::FileDescriptorSet::decode(TRUTH_DESCRIPTOR_SET).unwrap();
+        let file = fds
+            .file
+            .iter()
+            .find(|f| f.name() == "truth_block.proto")
+            .unwrap();
+        assert_eq!(file.package(), "rotordaq");
+        let fields = |name: &str| -> Vec<(String, i32, Type, bool)> {
+            let msg = file.message_type.iter().find(|m| m.name() == name).unwrap();
+            msg.field
+                .iter()
+                .map(|f| {
+                    let repeated =
+                        f.label() == prost_types::field_descriptor_proto::Label::Repeated;
+                    (f.name().to_string(), f.number(), f.r#type(), repeated)
+                })
+                .collect()
+        };
+        let own = |v: &[(&str, i32, Type, bool)]| -> Vec<(String, i32, Type, bool)> {
+            v.iter()
+                .map(|&(n, k, t, r)| (n.to_string(), k, t, r))
+                .collect()
+        };
+        assert_eq!(
+            format!("rotordaq.{}", file.message_type[0].name()),
+            TRUTH_SCHEMA_NAME
+        );
+        assert_eq!(
+            fields("TruthBlock"),
+            own(&[
+                ("t0", 1, Type::Double, false),
+                ("dt", 2, Type::Double, false),
+                ("first_index", 3, Type::Uint64, false),
+                ("count", 4, Type::Uint32, false),
+                ("signals", 5, Type::Message, true),
+            ])
+        );
+        assert_eq!(
+            fields("TruthSignal"),
+            own(&[
+                ("name", 1, Type::String, false),
+                ("unit", 2, Type::String, false),
+                ("values", 3, Type::Double, true),
+                ("levels", 4, Type::String, true),
+                ("node", 5, Type::Uint32, false),
+                ("pedestal", 6, Type::String, false),
+                ("edge", 7, Type::String, false),
+                ("quantity", 8, Type::String, false),
+            ])
+        );
+        let m = TruthBlock {
+            t0: 0.25,
+            dt: 1e-4,
+            first_index: 2500,
+            count: 2,
+            signals: vec![TruthSignal {
+                name: "p.A.regime".into(),
+                values: vec![0.0, 2.0],
+                levels: vec!["contact".into(), "lifted".into(), "capped".into()],
+                pedestal: "p".into(),
+                edge: "A".into(),
+                quantity: "regime".into(),
+                ..TruthSignal::default()
+            }],
+        };
+        let bytes = m.encode_to_vec();
+        assert_eq!(TruthBlock::decode(bytes.as_slice()).unwrap(), m);
+        // proto3 packs the repeated doubles: tag, length, 16 bytes
+        let values = [0x1a, 16];
+        assert!(bytes.windows(2).any(|w| w == values), "{bytes:?}");
     }
 }

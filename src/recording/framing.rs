@@ -296,6 +296,9 @@ pub(super) struct Channel {
     pub message_encoding: String,
     /// The metadata's `sample_rate` (waveform channels), when it parses.
     pub sample_rate: Option<f64>,
+    /// The metadata's `sample_interval_s` (ground-truth topics), when it
+    /// parses.
+    pub sample_interval: Option<f64>,
 }
 
 pub(super) fn channel(body: &[u8]) -> Result<Channel, String> {
@@ -311,6 +314,9 @@ pub(super) fn channel(body: &[u8]) -> Result<Channel, String> {
         topic,
         message_encoding,
         sample_rate: meta.get("sample_rate").and_then(|r| r.parse().ok()),
+        sample_interval: meta
+            .get("sample_interval_s")
+            .and_then(|r| r.trim().parse().ok()),
     })
 }
 

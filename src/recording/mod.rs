@@ -36,7 +36,9 @@ pub mod csv;
 mod framing;
 mod rows;
 mod split;
+mod truth;
 pub use rows::{ExportError, ROW_QUEUE_SAMPLES};
+pub use truth::TruthSeries;
 pub mod wav;
 
 use crate::record::WaveformBlock;
@@ -368,6 +370,11 @@ pub struct Recording {
     /// JSON topics: their messages held when small, else where to read
     /// them ([`json_messages`](Self::json_messages)).
     json: BTreeMap<String, JsonIndex>,
+    /// Ground-truth block topics (`rotordaq.TruthBlock`): where to read
+    /// them ([`for_each_truth_block`](Self::for_each_truth_block)).
+    truth: BTreeMap<String, JsonIndex>,
+    /// Channel metadata `sample_interval_s` by topic, s (the truth topics).
+    sample_intervals: BTreeMap<String, f64>,
     /// The keyphasor events, once read ([`keyphasor_events`](Self::keyphasor_events)).
     keyphasors: std::sync::OnceLock<BTreeMap<String, Vec<KeyphasorEvent>>>,
     /// Bytes from the start of the file read as whole records (up to the
@@ -1090,6 +1097,9 @@ impl Recording {
         {
             st.channel_dt.insert(self.topics.len(), 1.0 / r);
         }
+        if let Some(d) = c.sample_interval.filter(|d| *d > 0.0 && d.is_finite()) {
+            self.sample_intervals.insert(c.topic.clone(), d);
+        }
         st.channels.insert(c.id, self.topics.len());
         self.topics.push(Topic {
             topic: c.topic,
@@ -1190,6 +1200,17 @@ impl Recording {
                     ix.end_index = block.first_index.saturating_add(n as u64);
                     ix.last_odd = n as u64 != ix.block_len;
                     ix.odd_blocks += u64::from(ix.last_odd);
+                } else if topic.schema == crate::record::TRUTH_SCHEMA_NAME
+                    && topic.encoding == "protobuf"
+                {
+                    let name = topic.topic.clone();
+                    // (checked here, decoded again when read)
+                    match truth::check(data) {
+                        Ok(()) => self.index_truth(name, channel_id, at),
+                        Err(e) => self.warnings.push(format!(
+                            "{name}: bad truth block at log time {log_time} ns: {e}"
+                        )),
+                    }
                 } else if topic.encoding == "json" {
                     let name = topic.topic.clone();
                     // (checked here, parsed when read)
@@ -1288,6 +1309,17 @@ impl Recording {
         }
     }
 
+    /// Registers a ground-truth block that decoded: where it is.
+    fn index_truth(&mut self, topic: String, channel: u16, at: BlockRef) {
+        let ix = self.truth.entry(topic).or_default();
+        if !ix.channels.contains(&channel) {
+            ix.channels.push(channel);
+        }
+        if at.chunk == NO_CHUNK || ix.refs.last().is_none_or(|r| r.chunk != at.chunk) {
+            ix.refs.push(at);
+        }
+    }
+
     /// The topics with JSON messages, by name.
     pub fn json_topics(&self) -> impl Iterator<Item = &str> {
         self.json.keys().map(String::as_str)
@@ -1320,26 +1352,60 @@ impl Recording {
         topics: &[&str],
         mut each: impl FnMut(usize, f64, &serde_json::Value) -> bool,
     ) -> Result<(), RecordingError> {
+        let mut unheld = false;
+        for (k, topic) in topics.iter().enumerate() {
+            let Some(ix) = self.json.get(*topic) else {
+                continue;
+            };
+            let Some(h) = &ix.held else {
+                unheld = true;
+                continue;
+            };
+            let mut start = 0;
+            for &(t, end) in &h.msgs {
+                let v = serde_json::from_slice::<serde_json::Value>(&h.data[start..end]);
+                start = end;
+                if let Ok(v) = v
+                    && !each(k, t, &v)
+                {
+                    return Ok(());
+                }
+            }
+        }
+        if !unheld {
+            return Ok(());
+        }
+        // (messages that did not parse during the scan were reported
+        // there and are skipped here)
+        self.read_back(
+            &self.json,
+            topics,
+            |k, t, data| match serde_json::from_slice::<serde_json::Value>(data) {
+                Ok(v) => each(k, t, &v),
+                Err(_) => true,
+            },
+        )
+    }
+
+    /// Reads back the messages of `topics` that `index` does not hold, in
+    /// one pass over the file: `each(index into topics, log time s, message
+    /// bytes)` in file order, until it returns false.
+    fn read_back(
+        &self,
+        index: &BTreeMap<String, JsonIndex>,
+        topics: &[&str],
+        mut each: impl FnMut(usize, f64, &[u8]) -> bool,
+    ) -> Result<(), RecordingError> {
         // channel id -> topic index, and where each topic starts in each
         // of its chunks, for the topics read from the file
         let mut by_channel: BTreeMap<u16, usize> = BTreeMap::new();
         let mut chunks: BTreeMap<u64, BTreeMap<usize, u64>> = BTreeMap::new();
         let mut records: Vec<(u64, usize)> = Vec::new();
         for (k, topic) in topics.iter().enumerate() {
-            let Some(ix) = self.json.get(*topic) else {
+            let Some(ix) = index.get(*topic) else {
                 continue;
             };
-            if let Some(h) = &ix.held {
-                let mut start = 0;
-                for &(t, end) in &h.msgs {
-                    let v = serde_json::from_slice::<serde_json::Value>(&h.data[start..end]);
-                    start = end;
-                    if let Ok(v) = v
-                        && !each(k, t, &v)
-                    {
-                        return Ok(());
-                    }
-                }
+            if ix.held.is_some() {
                 continue;
             }
             for &c in &ix.channels {
@@ -1366,8 +1432,6 @@ impl Recording {
             log_time: 0,
             message: format!("reading it back: {message}"),
         };
-        // (messages that did not parse during the scan were reported
-        // there and are skipped here)
         let mut take = |body: &[u8], from: Option<&BTreeMap<usize, u64>>, at: u64| {
             let (channel, log_time, data) = framing::message(body)?;
             let Some(&k) = by_channel.get(&channel) else {
@@ -1376,10 +1440,7 @@ impl Recording {
             if from.is_some_and(|f| f.get(&k).is_none_or(|&a| at < a)) {
                 return Ok(true);
             }
-            Ok::<_, String>(match serde_json::from_slice::<serde_json::Value>(data) {
-                Ok(v) => each(k, ns_to_s(log_time, self.start_time_ns), &v),
-                Err(_) => true,
-            })
+            Ok::<_, String>(each(k, ns_to_s(log_time, self.start_time_ns), data))
         };
         // File order: chunks and unchunked records by offset.
         let mut order: Vec<(u64, Option<usize>)> = chunks.keys().map(|&c| (c, None)).collect();

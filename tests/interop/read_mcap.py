@@ -13,13 +13,17 @@ topics with a trivial JSON decoder, converts raw codes to engineering units
   and t0 == t0(first block) + (first_index - first) * dt;
 * each `<topic>/overall` message agrees with the mean, AC RMS and
   peak-to-peak recomputed from its block;
-* optionally (--compare WAVE=TRUTH:PATH) a waveform against a ground-truth
-  JSON topic, e.g. `--compare /daq/dev1/disk1_x=/truth/nodes:nodes[0].x`,
+* per ground-truth block (rotordaq.TruthBlock, decoded with its stored
+  schema too): every signal holds `count` values, blocks contiguous by
+  first_index with the same signals, log_time == run start + t0;
+* optionally (--compare WAVE=TRUTH:SIGNAL) a waveform against a ground-truth
+  signal, e.g. `--compare /daq/dev1/disk1_x=/truth/nodes:13.x` (a JSON
+  path such as `nodes[0].x` for a JSON truth topic of older files),
   interpolating the waveform at the truth times; --tolerance bounds the
   maximum absolute difference.
 
 Usage: read_mcap.py FILE.mcap [--expect TOPIC ...] [--allow-truncated]
-                    [--compare WAVE=TRUTH:PATH ... [--tolerance X]]
+                    [--compare WAVE=TRUTH:SIGNAL ... [--tolerance X]]
 Exits non-zero on any failed check. The functions (read_recording, check,
 compare) are meant to be imported and extended.
 """
@@ -100,6 +104,7 @@ class Recording:
     channels: Dict[str, Tuple[str, str]] = field(default_factory=dict)  # topic -> (encoding, schema)
     waveforms: Dict[str, Waveform] = field(default_factory=dict)
     json_topics: Dict[str, List[Tuple[int, Any]]] = field(default_factory=dict)  # (log_time, obj)
+    truth: Dict[str, List[Tuple[int, Any]]] = field(default_factory=dict)  # (log_time, TruthBlock)
     metadata: Dict[str, Dict[str, str]] = field(default_factory=dict)
     attachments: Dict[str, Tuple[str, bytes]] = field(default_factory=dict)
 
@@ -117,7 +122,9 @@ def _codes(fmt: str, data: bytes) -> Optional[List[int]]:
 
 def _add(rec: Recording, schema, channel, message, decoded) -> None:
     rec.channels[channel.topic] = (channel.message_encoding, schema.name if schema else "")
-    if channel.message_encoding == "protobuf":
+    if channel.message_encoding == "protobuf" and schema is not None and schema.name == "rotordaq.TruthBlock":
+        rec.truth.setdefault(channel.topic, []).append((message.log_time, decoded))
+    elif channel.message_encoding == "protobuf":
         m = decoded
         codes = _codes(m.format, m.codes)
         block = Block(
@@ -240,7 +247,50 @@ def check(rec: Recording, expect: List[str]) -> List[str]:
                         bad.append(f"{topic}/overall at {log_time}: {name} {o[name]} != {want}")
                 if o["count"] != len(v):
                     bad.append(f"{topic}/overall at {log_time}: count {o['count']} != {len(v)}")
+    bad.extend(check_truth(rec))
     return bad
+
+
+def check_truth(rec: Recording) -> List[str]:
+    """Consistency of the ground-truth blocks; returns the failures."""
+    bad = []
+    origin = rec.origin_ns()
+    for topic, blocks in rec.truth.items():
+        names = [s.name for s in blocks[0][1].signals]
+        next_index = blocks[0][1].first_index
+        for i, (log_time, b) in enumerate(blocks):
+            where = f"{topic} block {i}"
+            if not (b.dt > 0) or b.count < 1:
+                bad.append(f"{where}: dt {b.dt}, count {b.count}")
+                continue
+            if [s.name for s in b.signals] != names:
+                bad.append(f"{where}: signals {[s.name for s in b.signals]}, the first block has {names}")
+            for s in b.signals:
+                if len(s.values) != b.count:
+                    bad.append(f"{where}: signal {s.name} has {len(s.values)} values, count {b.count}")
+                if s.levels and any(not (0 <= v < len(s.levels)) or v != int(v) for v in s.values):
+                    bad.append(f"{where}: signal {s.name}: a value outside its levels {list(s.levels)}")
+            if b.first_index != next_index:
+                bad.append(f"{where}: first_index {b.first_index}, expected {next_index}")
+            if abs(log_time - origin - b.t0 * 1e9) > 1.0:
+                bad.append(f"{where}: log time {log_time} ns, t0 {b.t0} s from {origin} ns")
+            next_index = b.first_index + b.count
+    return bad
+
+
+def truth_samples(rec: Recording, topic: str, path: str) -> List[Tuple[float, float]]:
+    """(time s since the run start, value) of ground-truth signal `path` of
+    `topic` (a JSON path into the messages of a JSON truth topic)."""
+    if topic in rec.truth:
+        out = []
+        for _, b in rec.truth[topic]:
+            s = next((s for s in b.signals if s.name == path), None)
+            if s is None:
+                raise KeyError(f"{topic}: no signal {path!r} (signals: {[x.name for x in b.signals]})")
+            out.extend((b.t0 + k * b.dt, v) for k, v in enumerate(s.values))
+        return out
+    origin = rec.origin_ns()
+    return [((t - origin) * 1e-9, float(json_path(o, path))) for t, o in rec.json_topics.get(topic, [])]
 
 
 def json_path(obj: Any, path: str) -> Any:
@@ -258,19 +308,19 @@ def json_path(obj: Any, path: str) -> Any:
 
 def compare(rec: Recording, wave_topic: str, truth_topic: str, path: str, delay: float = 0.0) -> Dict[str, float]:
     """Waveform (linearly interpolated) minus truth value at each truth
-    message's log time inside the waveform's span. The waveform lags the
+    sample's time inside the waveform's span. The waveform lags the
     truth by `delay` s (the group delay of the acquisition filters, stored in
     the `daq` metadata), so it is read at truth time + delay."""
     origin = rec.origin_ns()
     ts, vs = rec.waveforms[wave_topic].series(origin)
     diffs = []
-    for log_time, obj in rec.json_topics.get(truth_topic, []):
-        t = (log_time - origin) * 1e-9 + delay
+    for t_truth, value in truth_samples(rec, truth_topic, path):
+        t = t_truth + delay
         i = bisect.bisect_right(ts, t)
         if i == 0 or i >= len(ts):
             continue
         a = (t - ts[i - 1]) / (ts[i] - ts[i - 1])
-        diffs.append(vs[i - 1] + a * (vs[i] - vs[i - 1]) - float(json_path(obj, path)))
+        diffs.append(vs[i - 1] + a * (vs[i] - vs[i - 1]) - value)
     if not diffs:
         return {"n": 0, "max_abs": math.nan, "rms": math.nan}
     return {
@@ -285,7 +335,7 @@ def main() -> int:
     ap.add_argument("mcap")
     ap.add_argument("--expect", action="append", default=[], help="waveform topic that must exist")
     ap.add_argument("--allow-truncated", action="store_true", help="read a file without summary")
-    ap.add_argument("--compare", action="append", default=[], help="WAVE=TRUTH:JSONPATH")
+    ap.add_argument("--compare", action="append", default=[], help="WAVE=TRUTH:SIGNAL (or :JSONPATH)")
     ap.add_argument("--tolerance", type=float, default=None, help="max |wave - truth| for --compare")
     ap.add_argument("--delay", type=float, default=0.0, help="waveform lag behind the truth, s (filter group delay)")
     args = ap.parse_args()
@@ -299,7 +349,8 @@ def main() -> int:
     print(f"{rec.path}{' (truncated: ' + str(rec.error) + ')' if rec.truncated else ''}")
     print("channels:")
     for topic, (enc, schema) in sorted(rec.channels.items()):
-        n = len(rec.waveforms[topic].blocks) if topic in rec.waveforms else len(rec.json_topics.get(topic, []))
+        n = len(rec.waveforms[topic].blocks) if topic in rec.waveforms else len(
+            rec.truth.get(topic, rec.json_topics.get(topic, [])))
         print(f"  {topic:40s} {enc:9s} {schema:24s} {n} messages")
     for topic, w in sorted(rec.waveforms.items()):
         b = w.blocks[0]
