@@ -402,3 +402,91 @@ fn recording_thread_writes_the_same_bytes() {
     }
     assert!(files[0] == files[1], "the cut files differ");
 }
+
+/// `--foxglove` also writes `/truth/preview`: the truth's nodes and pedestal
+/// decimated by 8 (1250 S/s from 10 kS/s) as one JSON object of numbers per
+/// sample, which follows the truth blocks at the same times: the loose
+/// case's node 13 and pedestal content lies mostly under the preview's
+/// 562.5 Hz band, so the preview is the truth less what lies above it
+/// (the same bound, 0.1 of the AC RMS, as the channels' previews in
+/// `tests/foxglove_interop.rs`); its messages validate against the schema
+/// the file embeds (with Python `jsonschema`, when available).
+#[test]
+fn foxglove_truth_preview_follows_the_truth() {
+    let dir = tmpdir("truth_preview");
+    let run = write_run(&dir, 1.0, "");
+    let out = dir.join("fg.mcap");
+    simulate(&run, &out, &["--foxglove"]);
+    let rec = Recording::open(&out).unwrap();
+    let nodes = rec.truth_series("/truth/nodes").unwrap().unwrap();
+    let ped = rec.truth_series("/truth/pedestal").unwrap().unwrap();
+    let preview = rec.json_messages("/truth/preview").unwrap();
+    // 1 s at 1250 S/s, less the filter's tail
+    assert!((1210..=1251).contains(&preview.len()), "{}", preview.len());
+    let keys = [
+        "inner_roller_pedestal_theta",
+        "inner_roller_pedestal_zx",
+        "inner_roller_pedestal_zy",
+        "node13_x",
+        "node13_y",
+        "node14_x",
+        "node14_y",
+    ];
+    for (key, series, signal) in [
+        ("node13_x", &nodes, "13.x"),
+        ("node13_y", &nodes, "13.y"),
+        ("inner_roller_pedestal_zy", &ped, "inner_roller_pedestal.zy"),
+    ] {
+        let v = &series.signal(signal).unwrap().values;
+        let mean = v.iter().sum::<f64>() / v.len() as f64;
+        let ac = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / v.len() as f64).sqrt();
+        let mut dd = 0.0;
+        for (t, m) in &preview {
+            let obj = m.as_object().unwrap();
+            assert_eq!(obj.keys().map(String::as_str).collect::<Vec<_>>(), keys);
+            let k = (t / nodes.dt).round() as usize;
+            assert!(
+                (t - series.time[k]).abs() < 1e-9,
+                "{t} vs {}",
+                series.time[k]
+            );
+            dd += (m[key].as_f64().unwrap() - v[k]).powi(2);
+        }
+        let rel = (dd / preview.len() as f64).sqrt() / ac;
+        eprintln!("/truth/preview.{key}: RMS difference {rel:.4} of the truth's AC RMS {ac:.3e}");
+        assert!(rel < 0.1, "{key}: {rel}");
+    }
+    let bytes = std::fs::read(&out).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let ch = summary
+        .channels
+        .values()
+        .find(|c| c.topic == "/truth/preview")
+        .unwrap();
+    assert_eq!(
+        (
+            ch.metadata["decimation"].as_str(),
+            ch.metadata["sample_rate_hz"].as_str()
+        ),
+        ("8", "1250")
+    );
+    if let Some(py) = python() {
+        let script = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/tests/interop/validate_json.py"
+        );
+        let o = Command::new(&py)
+            .arg(script)
+            .arg("--mcap")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            o.status.success(),
+            "{text}{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        assert!(text.contains("/truth/preview: "), "{text}");
+    }
+}

@@ -7,8 +7,8 @@ use crate::daq::{Acquisition, Block, DaqError, KeyphasorEvent};
 use crate::model::{Model, ModelError, Regime};
 use crate::record::{
     ChannelId, JsonSchema, JsonText, LogLevel, PREVIEW, RecordError, RecordSummary, Recorder,
-    RecorderOptions, SampleFormat, TruthBlock, TruthSignal, TruthTopicId, WaveformChannel, quoted,
-    waveform_topic,
+    RecorderOptions, SampleFormat, TRUTH_PREVIEW, TruthBlock, TruthSignal, TruthTopicId,
+    WaveformChannel, quoted, waveform_topic,
 };
 use crate::solver::transient::{RunError, RunObserver, RunSummary, run_model};
 use crate::solver::{Integrator, SpeedProfile, Watch};
@@ -125,6 +125,8 @@ struct Recording<'a> {
     truth_blocks: Option<TruthBlocks>,
     /// Solver steps per truth sample.
     truth_stride: u64,
+    /// `/truth/preview` (`--foxglove`), `None` without it.
+    truth_preview: Option<TruthPreview>,
     /// Reused text of a `/truth/impacts` message.
     json_scratch: Vec<u8>,
     /// Per channel: its preview topic and decimator (empty: no preview).
@@ -250,7 +252,31 @@ impl Recording<'_> {
         tb.nodes.push(j, t, x.iter().copied());
         tb.pedestal
             .push(j, t, x[2 * self.nodes.len()..].iter().copied());
-        tb.write_full(&mut self.rec).map_err(|e| e.to_string())
+        tb.write_full(&mut self.rec).map_err(|e| e.to_string())?;
+        let Some(p) = &mut self.truth_preview else {
+            return Ok(());
+        };
+        match p.decimator.push(j as i64, x, &mut p.y) {
+            Some(k) if k >= 0 => {
+                let sample: BTreeMap<&str, f64> = p
+                    .keys
+                    .iter()
+                    .map(String::as_str)
+                    .zip(p.y.iter().copied())
+                    .collect();
+                let t = k as f64 * p.interval;
+                self.rec
+                    .write_json(
+                        TRUTH_PREVIEW_TOPIC,
+                        TRUTH_PREVIEW.name,
+                        TRUTH_PREVIEW.json,
+                        t,
+                        &sample,
+                    )
+                    .map_err(|e| e.to_string())
+            }
+            _ => Ok(()),
+        }
     }
 
     /// `/truth/contacts` (exact samples) and the impacts since the last call.
@@ -295,6 +321,38 @@ impl Recording<'_> {
         }
         Ok(())
     }
+}
+
+/// Topic of the decimated truth for plotters (`--foxglove`).
+pub const TRUTH_PREVIEW_TOPIC: &str = "/truth/preview";
+
+/// `/truth/preview`: the `/truth/nodes` and `/truth/pedestal` samples
+/// decimated by [`PREVIEW_DECIMATION`] (as the channels' previews), one
+/// JSON object of numbers per sample.
+struct TruthPreview {
+    /// Per entry of the truth state: its key, `node13_x`, `<pedestal>_zy`.
+    keys: Vec<String>,
+    decimator: Decimator,
+    /// Truth sample interval, s.
+    interval: f64,
+    y: Vec<f64>,
+}
+
+/// MCAP Channel metadata of a preview topic decimating `rate` (S/s).
+fn preview_metadata(rate: f64) -> BTreeMap<String, String> {
+    let out = rate / PREVIEW_DECIMATION as f64;
+    [
+        ("sample_rate_hz", out.to_string()),
+        ("decimation", PREVIEW_DECIMATION.to_string()),
+        ("bandwidth_hz", (0.45 * out).to_string()),
+        (
+            "filter",
+            "linear-phase FIR, delay removed; ripple within 2e-5 to 0.45 of the preview rate, >= 100 dB down from 0.55".to_string(),
+        ),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_string(), v))
+    .collect()
 }
 
 /// Samples per ground-truth block: 0.1 s of samples, 1 to [`TRUTH_BLOCK_MAX`].
@@ -1018,21 +1076,9 @@ pub fn simulate_to_mcap(
     if opts.foxglove && loaded.run.daq.enabled {
         for ch in acq.channels() {
             let topic = format!("{}/preview", waveform_topic(&ch.device, &ch.name));
-            let rate = ch.sample_rate / PREVIEW_DECIMATION as f64;
-            let meta: BTreeMap<String, String> = [
-                ("channel", ch.name.clone()),
-                ("unit", ch.unit.to_string()),
-                ("sample_rate_hz", rate.to_string()),
-                ("decimation", PREVIEW_DECIMATION.to_string()),
-                ("bandwidth_hz", (0.45 * rate).to_string()),
-                (
-                    "filter",
-                    "linear-phase FIR, delay removed; ripple within 2e-5 to 0.45 of the preview rate, >= 100 dB down from 0.55".to_string(),
-                ),
-            ]
-            .into_iter()
-            .map(|(k, v)| (k.to_string(), v))
-            .collect();
+            let mut meta = preview_metadata(ch.sample_rate);
+            meta.insert("channel".into(), ch.name.clone());
+            meta.insert("unit".into(), ch.unit.to_string());
             rec.add_json_channel(&topic, PREVIEW.name, PREVIEW.json, &meta)?;
             previews.push((
                 topic,
@@ -1047,6 +1093,32 @@ pub fn simulate_to_mcap(
         .iter()
         .filter_map(|&n| model.node_dof(n).map(|d| (n, d)))
         .collect::<Vec<_>>();
+    let truth_preview = match opts.foxglove && opts.truth {
+        true => {
+            let interval = truth_stride as f64 * dt;
+            let mut keys: Vec<String> = nodes
+                .iter()
+                .flat_map(|&(id, _)| ["x", "y"].map(|q| format!("node{id}_{q}")))
+                .collect();
+            for p in &model.pedestals {
+                keys.extend(["zx", "zy", "theta"].map(|q| format!("{}_{q}", p.name)));
+            }
+            let meta = preview_metadata(1.0 / interval);
+            rec.add_json_channel(
+                TRUTH_PREVIEW_TOPIC,
+                TRUTH_PREVIEW.name,
+                TRUTH_PREVIEW.json,
+                &meta,
+            )?;
+            Some(TruthPreview {
+                keys,
+                decimator: Decimator::new(PREVIEW_DECIMATION, interval),
+                interval,
+                y: Vec::new(),
+            })
+        }
+        false => None,
+    };
     let truth_blocks = match opts.truth {
         true => {
             let meta = [true, true, false].map(|f| truth_metadata(&decimator, truth_stride, dt, f));
@@ -1070,6 +1142,7 @@ pub fn simulate_to_mcap(
         impacts_done: 0,
         truth_blocks,
         truth_stride,
+        truth_preview,
         json_scratch: Vec::new(),
         previews,
         log_impacts: opts.foxglove.then_some(0),

@@ -64,6 +64,12 @@ pub const PREVIEW: JsonSchema = JsonSchema {
     name: "rotordaq.Preview",
     json: include_str!("../../schemas/preview.json"),
 };
+/// Decimated ground truth for one-number-per-message plotters,
+/// `/truth/preview` (`simulate --foxglove`).
+pub const TRUTH_PREVIEW: JsonSchema = JsonSchema {
+    name: "rotordaq.TruthPreview",
+    json: include_str!("../../schemas/truth_preview.json"),
+};
 /// Foxglove's well-known log message (`/log`).
 pub const FOXGLOVE_LOG: JsonSchema = JsonSchema {
     name: "foxglove.Log",
@@ -1217,11 +1223,16 @@ mod tests {
 
     #[test]
     fn record_schemas_are_json_and_truth_says_so() {
-        for s in [KEYPHASOR, OVERALL, PREVIEW, FOXGLOVE_LOG] {
+        for s in [KEYPHASOR, OVERALL, PREVIEW, TRUTH_PREVIEW, FOXGLOVE_LOG] {
             let v: serde_json::Value = serde_json::from_str(s.json).unwrap();
             assert_eq!(v["title"], s.name);
         }
         assert!(TRUTH_PROTO.contains("SIMULATION GROUND TRUTH, NOT MEASURED"));
+        assert!(
+            TRUTH_PREVIEW
+                .json
+                .contains("SIMULATION GROUND TRUTH, NOT MEASURED")
+        );
     }
 
     #[test]

@@ -86,6 +86,7 @@ const Block = root.lookupType("rotordaq.WaveformBlock");
 // engineering values of every sample, by waveform topic: [t (s), value]
 const series = new Map();
 const previews = new Map();
+const truthPreview = [];
 const logs = [];
 const decoder = new TextDecoder();
 let firstLog = null;
@@ -111,6 +112,13 @@ for await (const m of reader.readMessages()) {
       out.push([t0 + k * b.dt, (b.offset ?? 0) + b.scale * code]);
     }
     series.set(ch.topic, out);
+  } else if (ch.topic === "/truth/preview") {
+    if (ch.messageEncoding !== "json") fail(`${ch.topic}: encoding ${ch.messageEncoding}`);
+    const o = JSON.parse(decoder.decode(m.data));
+    for (const [k, v] of Object.entries(o)) {
+      if (typeof v !== "number") fail(`${ch.topic}: ${k} is not a number`);
+    }
+    truthPreview.push([t, o]);
   } else if (ch.topic.endsWith("/preview")) {
     if (ch.messageEncoding !== "json") fail(`${ch.topic}: encoding ${ch.messageEncoding}`);
     const v = JSON.parse(decoder.decode(m.data)).value;
@@ -156,12 +164,16 @@ for (const [topic, raw] of series) {
   previewSamples += p.length;
 }
 
+// the truth's preview: 1/8 of the 10 kS/s truth, node 13 plottable
+if (truthPreview.length < 1000) fail(`/truth/preview: ${truthPreview.length} samples`);
+if (!("node13_x" in truthPreview[0][1])) fail(`/truth/preview: no node13_x (${Object.keys(truthPreview[0][1])})`);
+
 // /log against foxglove.Log
 for (const [logTime, msg] of logs) checkLog("/log", logTime, msg);
 if (logs.length < 2) fail(`/log: ${logs.length} messages`);
 if (firstLog !== start) fail(`first log time ${firstLog} is not the run start ${start}`);
 console.log(
-  `foxglove interop: ${series.size} waveform channels, ${previewSamples} preview samples, ${logs.length} log messages, from start_time_ns ${start} (${run.get("start_time")})`,
+  `foxglove interop: ${series.size} waveform channels, ${previewSamples} preview samples, ${truthPreview.length} truth preview samples, ${logs.length} log messages, from start_time_ns ${start} (${run.get("start_time")})`,
 );
 
 // the diagnosis sidecar: /diagnosis on the same timeline
