@@ -1,14 +1,17 @@
 //! The recording on a thread of its own: the solver thread copies, at every
-//! step, the few state values the acquisition and the truth read (the
-//! watched DOFs, the edges' regimes, the impact count) into batches, and a
-//! second thread replays them through the same [`Recording`] code. The
-//! file is bit-identical to the one the solver thread writes by itself:
-//! the same computations run in the same order, only elsewhere.
+//! step, what the acquisition and the truth read (the watched DOFs, or,
+//! under the modal method, the modal coefficients and shaft phasors from
+//! which the recording thread expands most of them itself; the edges'
+//! regimes, the impact count) into batches, and a second thread replays
+//! them through the same [`Recording`] code. The file is bit-identical to
+//! the one the solver thread writes by itself: the same computations run
+//! in the same order, only elsewhere.
 
 use super::Recording;
 use crate::model::{Model, Regime};
 use crate::solver::transient::RunObserver;
-use crate::solver::{ImpactEvent, Integrator, Watch};
+use crate::solver::{ImpactEvent, Integrator, ModalBasis, Watch};
+use std::sync::Arc;
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 
 /// What [`Recording`] reads of a run's state.
@@ -62,12 +65,38 @@ enum Call {
     Step(f64),
 }
 
+/// How a step is copied.
+#[derive(Clone, Copy, PartialEq)]
+enum Kind {
+    /// The watched values (Newmark: `u`, `v`, `a` are current).
+    Values,
+    /// The modal coefficients, the phasors and the edge-lift values; the
+    /// recording thread expands the rest.
+    Modal,
+    /// A plain modal step after a copied one: the phasors and the edge-lift
+    /// values only; the recording thread advances the coefficients it
+    /// holds by `e^{lambda dt}` itself, as the step did.
+    Plain,
+}
+
 /// Copied steps.
 #[derive(Default)]
 struct Batch {
     calls: Vec<Call>,
-    /// Per step: the watched `u`, then `v`, then `a` values.
+    /// Per step: how it is copied.
+    kinds: Vec<Kind>,
+    /// Per step copied as values: the watched `u`, then `v`, then `a`.
     values: Vec<f64>,
+    /// Per [`Kind::Modal`] step: the coefficients' real parts, then their
+    /// imaginary parts (`m` each).
+    coefficients: Vec<f64>,
+    /// Per `Modal` or `Plain` step: every shaft's phasor.
+    phasors: Vec<(f64, f64)>,
+    /// Shafts (phasors per modal step).
+    shafts: usize,
+    /// The basis of the modal steps from the step at this index on (sent
+    /// when it changes).
+    bases: Vec<(usize, Arc<ModalBasis>)>,
     /// Per step: every edge's regime.
     regimes: Vec<Regime>,
     /// Per step: the number of impacts so far.
@@ -79,9 +108,30 @@ struct Batch {
 }
 
 impl Batch {
+    /// An empty batch with room for what this one holds.
+    fn empty_like(&self) -> Self {
+        Self {
+            calls: Vec::with_capacity(self.calls.len()),
+            kinds: Vec::with_capacity(self.kinds.len()),
+            values: Vec::with_capacity(self.values.len()),
+            coefficients: Vec::with_capacity(self.coefficients.len()),
+            phasors: Vec::with_capacity(self.phasors.len()),
+            bases: Vec::new(),
+            shafts: 0,
+            regimes: Vec::with_capacity(self.regimes.len()),
+            impacts_len: Vec::with_capacity(self.impacts_len.len()),
+            impacts: Vec::new(),
+            full: None,
+        }
+    }
+
     fn clear(&mut self) {
         self.calls.clear();
+        self.kinds.clear();
         self.values.clear();
+        self.coefficients.clear();
+        self.phasors.clear();
+        self.bases.clear();
         self.regimes.clear();
         self.impacts_len.clear();
         self.impacts.clear();
@@ -91,7 +141,7 @@ impl Batch {
 
 enum Msg<'a> {
     Start(Box<Recording<'a>>),
-    Steps(Batch),
+    Steps(Box<Batch>),
 }
 
 /// The state as the recording thread rebuilds it.
@@ -131,17 +181,60 @@ fn copied_dofs(rec: &Recording, model: &Model) -> Watch {
     rec.watch().with_edge_lifts(model)
 }
 
-/// The recording thread: replays every batch; on an error it stops
-/// reading (the solver thread then stops too) and keeps the message.
+/// Who expands which of the copied DOFs in the modal method's steps: the
+/// solver thread the displacements the edge lifts read (it follows them
+/// anyway, [`Integrator::watch`]), the recording thread all the others
+/// from the copied modal state. The expansion of the watched DOFs at every
+/// step is the modal method's largest cost after the step itself; this
+/// split leaves the two threads about equally loaded on the default run.
+/// A row's value does not depend on the thread or its neighbours, so the
+/// file is the same bit for bit.
+#[derive(Clone)]
+struct Split {
+    /// Copied as values.
+    solver: Watch,
+    /// Expanded by the recording thread.
+    replay: Watch,
+}
+
+impl Split {
+    fn new(dofs: &Watch, model: &Model) -> Self {
+        let solver = Watch::default().with_edge_lifts(model);
+        let solver = Watch {
+            u: solver
+                .u
+                .into_iter()
+                .filter(|d| dofs.u.contains(d))
+                .collect(),
+            ..Watch::default()
+        };
+        let replay = Watch {
+            u: dofs
+                .u
+                .iter()
+                .copied()
+                .filter(|d| !solver.u.contains(d))
+                .collect(),
+            v: dofs.v.clone(),
+            a: dofs.a.clone(),
+        };
+        Self { solver, replay }
+    }
+}
+
+/// The recording thread: replays every batch (`w`: the DOFs the solver
+/// thread copies, `split`: who expands which of them in modal steps, both
+/// the [`Relay`]'s own); on an error it stops reading (the solver thread
+/// then stops too) and keeps the message.
 fn replay<'a>(
     model: &'a Model,
+    (w, split): (Watch, Split),
     rx: Receiver<Msg<'a>>,
-    back: SyncSender<Batch>,
+    back: SyncSender<Box<Batch>>,
 ) -> Option<(Box<Recording<'a>>, Result<(), String>)> {
     let Ok(Msg::Start(mut rec)) = rx.recv() else {
         return None;
     };
-    let w = copied_dofs(&rec, model);
     let n = model.ndof;
     let mut s = Replay {
         model,
@@ -153,6 +246,9 @@ fn replay<'a>(
     };
     let ne = model.edges.len();
     let width = w.u.len() + w.v.len() + w.a.len();
+    let mut basis: Option<Arc<ModalBasis>> = None;
+    // the coefficients of the last modal step, scratch, `lambda c`
+    let (mut c, mut t, mut lc) = Default::default();
     for msg in rx {
         let Msg::Steps(b) = msg else { continue };
         if let Some([u, v, a]) = &b.full {
@@ -161,11 +257,51 @@ fn replay<'a>(
             s.a.copy_from_slice(a);
         }
         let mut added = b.impacts.iter();
+        let mut bases = b.bases.iter().peekable();
+        let (mut at_values, mut at_coefficients, mut at_modal) = (0, 0, 0);
         for (i, call) in b.calls.iter().enumerate() {
-            let mut x = b.values[i * width..(i + 1) * width].iter();
-            for (dofs, out) in [(&w.u, &mut s.u), (&w.v, &mut s.v), (&w.a, &mut s.a)] {
-                for (&d, &val) in dofs.iter().zip(&mut x) {
-                    out[d] = val;
+            if b.kinds[i] != Kind::Values {
+                if let Some((_, next)) = bases.next_if(|(from, _)| *from == i) {
+                    c = (vec![0.0; next.m], vec![0.0; next.m]);
+                    t = c.clone();
+                    lc = c.clone();
+                    basis = Some(next.clone());
+                }
+                let Some(basis) = basis.as_deref() else {
+                    return Some((rec, Err("a modal step came without its basis".into())));
+                };
+                let m = basis.m;
+                if b.kinds[i] == Kind::Modal {
+                    let x = &b.coefficients[at_coefficients..at_coefficients + 2 * m];
+                    c.0.copy_from_slice(&x[..m]);
+                    c.1.copy_from_slice(&x[m..]);
+                    at_coefficients += 2 * m;
+                } else {
+                    basis.advance((&c.0, &c.1), (&mut t.0, &mut t.1));
+                    std::mem::swap(&mut c, &mut t);
+                }
+                let ph = &b.phasors[b.shafts * at_modal..b.shafts * (at_modal + 1)];
+                at_modal += 1;
+                let n = split.solver.u.len();
+                for (&d, &val) in split
+                    .solver
+                    .u
+                    .iter()
+                    .zip(&b.values[at_values..at_values + n])
+                {
+                    s.u[d] = val;
+                }
+                at_values += n;
+                let lc = (&mut lc.0[..], &mut lc.1[..]);
+                let out = (&mut s.u[..], &mut s.v[..], &mut s.a[..]);
+                basis.expand_watched(&split.replay, (&c.0, &c.1), ph, lc, out);
+            } else {
+                let mut x = b.values[at_values..at_values + width].iter();
+                at_values += width;
+                for (dofs, out) in [(&w.u, &mut s.u), (&w.v, &mut s.v), (&w.a, &mut s.a)] {
+                    for (&d, &val) in dofs.iter().zip(&mut x) {
+                        out[d] = val;
+                    }
                 }
             }
             s.regimes.clear();
@@ -197,10 +333,15 @@ pub(super) struct Relay<'s, 'a> {
     rec: Option<Box<Recording<'a>>>,
     progress: crate::progress::RunMeter,
     dofs: Watch,
+    split: Split,
     tx: Option<SyncSender<Msg<'a>>>,
-    back: Receiver<Batch>,
-    batch: Batch,
+    back: Receiver<Box<Batch>>,
+    batch: Box<Batch>,
     impacts_sent: usize,
+    /// The basis last sent with a modal step.
+    basis: Option<Arc<ModalBasis>>,
+    /// The step count of the last step copied as modal.
+    last_modal: Option<u64>,
     thread: Option<std::thread::ScopedJoinHandle<'s, Option<ReplayEnd<'a>>>>,
     /// The recording thread's own result, once joined.
     ended: Option<ReplayEnd<'a>>,
@@ -220,11 +361,16 @@ impl<'s, 'a: 's> Relay<'s, 'a> {
         let off = crate::progress::RunMeter::new(crate::progress::ProgressMode::Off, 0.0, 0.0, 1.0);
         let progress = std::mem::replace(&mut rec.progress, off);
         let dofs = copied_dofs(&rec, model);
+        let split = Split::new(&dofs, model);
         let (tx, rx) = sync_channel(BATCHES_IN_FLIGHT);
         let (back_tx, back) = sync_channel(BATCHES_IN_FLIGHT + 1);
         let thread = std::thread::Builder::new()
             .name("rotordaq-record".into())
-            .spawn_scoped(scope, move || replay(model, rx, back_tx));
+            .spawn_scoped(scope, {
+                // what the replay writes is what this side copies
+                let copied = (dofs.clone(), split.clone());
+                move || replay(model, copied, rx, back_tx)
+            });
         let (rec, tx, thread) = match thread {
             Ok(h) => (Some(Box::new(rec)), Some(tx), Some(h)),
             // no thread to be had: record on this one (see `finish`)
@@ -234,10 +380,13 @@ impl<'s, 'a: 's> Relay<'s, 'a> {
             rec,
             progress,
             dofs,
+            split,
             tx,
             back,
-            batch: Batch::default(),
+            batch: Box::default(),
             impacts_sent: 0,
+            basis: None,
+            last_modal: None,
             thread,
             ended: None,
             lost: None,
@@ -260,9 +409,37 @@ impl<'s, 'a: 's> Relay<'s, 'a> {
         }
         let b = &mut self.batch;
         b.calls.push(call);
-        b.values.extend(self.dofs.u.iter().map(|&d| it.u[d]));
-        b.values.extend(self.dofs.v.iter().map(|&d| it.v[d]));
-        b.values.extend(self.dofs.a.iter().map(|&d| it.a[d]));
+        match it.modal_state() {
+            // the recording thread expands the watched DOFs
+            Some(ms) => {
+                let same = self
+                    .basis
+                    .as_ref()
+                    .is_some_and(|p| Arc::ptr_eq(p, ms.basis));
+                let plain = ms.plain && same && self.last_modal == ms.step.checked_sub(1);
+                b.kinds.push(if plain { Kind::Plain } else { Kind::Modal });
+                if !same {
+                    self.basis = Some(ms.basis.clone());
+                    b.bases.push((b.calls.len() - 1, ms.basis.clone()));
+                }
+                if !plain {
+                    b.coefficients.extend_from_slice(ms.c_re);
+                    b.coefficients.extend_from_slice(ms.c_im);
+                }
+                self.last_modal = Some(ms.step);
+                b.values
+                    .extend(self.split.solver.u.iter().map(|&d| it.u[d]));
+                b.shafts = ms.ph.len();
+                b.phasors.extend_from_slice(ms.ph);
+            }
+            None => {
+                self.last_modal = None;
+                b.kinds.push(Kind::Values);
+                b.values.extend(self.dofs.u.iter().map(|&d| it.u[d]));
+                b.values.extend(self.dofs.v.iter().map(|&d| it.v[d]));
+                b.values.extend(self.dofs.a.iter().map(|&d| it.a[d]));
+            }
+        }
         b.regimes.extend_from_slice(it.regimes());
         b.impacts_len.push(it.impacts.len());
         if it.impacts.len() > self.impacts_sent {
@@ -280,7 +457,11 @@ impl<'s, 'a: 's> Relay<'s, 'a> {
         if self.batch.calls.is_empty() && self.batch.full.is_none() {
             return Ok(());
         }
-        let mut next = self.back.try_recv().unwrap_or_default();
+        // a returned batch keeps its capacity; a new one takes this one's
+        let mut next = match self.back.try_recv() {
+            Ok(b) => b,
+            Err(_) => Box::new(self.batch.empty_like()),
+        };
         next.clear();
         let full = std::mem::replace(&mut self.batch, next);
         self.send(Msg::Steps(full))
@@ -344,7 +525,11 @@ impl<'s, 'a: 's> RunObserver for Relay<'s, 'a> {
         self.progress.update(done, run_in);
     }
     fn dofs(&self) -> Option<Watch> {
-        Some(self.dofs.clone())
+        // without a second thread the recording reads `u`, `v`, `a` here
+        Some(match self.tx {
+            Some(_) => self.split.solver.clone(),
+            None => self.dofs.clone(),
+        })
     }
     fn run_in_from(&self, n: u64) -> Option<u64> {
         self.rec.as_ref().and_then(|r| r.run_in_from(n))

@@ -207,19 +207,59 @@ mod simd {
         for r in 0..R {
             assert!(ar[r].len() >= n && ai[r].len() >= n);
         }
+        // SAFETY: every row holds n values (asserted above).
+        unsafe { re_dots_ptr(ar.map(|a| a.as_ptr()), ai.map(|a| a.as_ptr()), br, bi) }
+    }
+
+    /// `re_dots` of rows `rows` of the row-major `(vr, vi)` with `m`
+    /// columns, without building the row slices.
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn re_dots_rows<const R: usize>(
+        (vr, vi): (&[f64], &[f64]),
+        m: usize,
+        rows: [usize; R],
+        br: &[f64],
+        bi: &[f64],
+    ) -> [f64; R] {
+        let n = br.len();
+        assert!(bi.len() >= n && n <= m);
+        let end = rows.iter().max().map_or(0, |&j| (j + 1) * m);
+        assert!(vr.len() >= end && vi.len() >= end);
+        // SAFETY: row j spans j m .. j m + n <= (j + 1) m <= end <= len.
+        unsafe {
+            re_dots_ptr(
+                rows.map(|j| vr.as_ptr().add(j * m)),
+                rows.map(|j| vi.as_ptr().add(j * m)),
+                br,
+                bi,
+            )
+        }
+    }
+
+    /// The kernel of `re_dots`: rows at `pa[r]`, `pb[r]`, each `br.len()`
+    /// long; `bi` at least as long as `br`.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn re_dots_ptr<const R: usize>(
+        pa: [*const f64; R],
+        pb: [*const f64; R],
+        br: &[f64],
+        bi: &[f64],
+    ) -> [f64; R] {
+        let n = br.len();
         let z = _mm256_setzero_pd();
         let mut acc = [[z, z]; R];
         let chunks = n / 8;
         for c in 0..chunks {
             let k = 8 * c;
-            // SAFETY: k + 8 <= n <= every length (asserted above).
+            // SAFETY: k + 8 <= n <= every length (the callers' contract).
             unsafe {
                 let c0 = _mm256_loadu_pd(br.as_ptr().add(k));
                 let d0 = _mm256_loadu_pd(bi.as_ptr().add(k));
                 let c1 = _mm256_loadu_pd(br.as_ptr().add(k + 4));
                 let d1 = _mm256_loadu_pd(bi.as_ptr().add(k + 4));
                 for r in 0..R {
-                    let (pa, pb) = (ar[r].as_ptr().add(k), ai[r].as_ptr().add(k));
+                    let (pa, pb) = (pa[r].add(k), pb[r].add(k));
                     let a0 = _mm256_fmadd_pd(_mm256_loadu_pd(pa), c0, acc[r][0]);
                     acc[r][0] = _mm256_fnmadd_pd(_mm256_loadu_pd(pb), d0, a0);
                     let a1 = _mm256_fmadd_pd(_mm256_loadu_pd(pa.add(4)), c1, acc[r][1]);
@@ -232,11 +272,11 @@ mod simd {
             // SAFETY: AVX2 is enabled in this function.
             let mut s = unsafe { reduce(acc[r][0], acc[r][1]) };
             for k in 8 * chunks..n {
-                // SAFETY: k < n <= every length (asserted above).
+                // SAFETY: k < n <= every length (the callers' contract).
                 let (a, b, c, d) = unsafe {
                     (
-                        *ar[r].get_unchecked(k),
-                        *ai[r].get_unchecked(k),
+                        *pa[r].add(k),
+                        *pb[r].add(k),
                         *br.get_unchecked(k),
                         *bi.get_unchecked(k),
                     )
@@ -360,6 +400,27 @@ pub(crate) fn re_dot(ar: &[f64], ai: &[f64], br: &[f64], bi: &[f64]) -> f64 {
         return unsafe { simd::re_dot(ar, ai, br, bi) };
     }
     re_dot_impl(ar, ai, br, bi)
+}
+
+/// [`re_dots`] of rows `rows` of the row-major `(vr, vi)` with `m` columns.
+#[inline]
+fn re_dots_rows<const R: usize>(
+    v: (&[f64], &[f64]),
+    m: usize,
+    rows: [usize; R],
+    br: &[f64],
+    bi: &[f64],
+) -> [f64; R] {
+    #[cfg(target_arch = "x86_64")]
+    if crate::linalg::avx2_fma() {
+        // SAFETY: AVX2 and FMA are present (checked at run time).
+        return unsafe { simd::re_dots_rows(v, m, rows, br, bi) };
+    }
+    let n = br.len();
+    std::array::from_fn(|r| {
+        let j = rows[r] * m;
+        re_dot_impl(&v.0[j..j + n], &v.1[j..j + n], br, bi)
+    })
 }
 
 /// [`re_dot`] of `R` rows with one `(br, bi)`: the same bits, row by row.
@@ -691,17 +752,12 @@ impl ModalBasis {
     ) {
         let m = self.m;
         let (vr, vi) = (&self.v_re, &self.v_im);
-        let row = |d: usize| (off + d) * m..(off + d + 1) * m;
         // the last quad repeats its last row where `dofs` runs out: four
         // independent chains cost about what one does
         for q in dofs.chunks(4) {
-            let pick = |i: usize| q[i.min(q.len() - 1)];
-            let s = re_dots(
-                [0, 1, 2, 3].map(|i| &vr[row(pick(i))]),
-                [0, 1, 2, 3].map(|i| &vi[row(pick(i))]),
-                c.0,
-                c.1,
-            );
+            let pick = |i: usize| off + q[i.min(q.len() - 1)];
+            let rows = [pick(0), pick(1), pick(2), pick(3)];
+            let s = re_dots_rows((vr, vi), m, rows, c.0, c.1);
             for (&d, x) in q.iter().zip(s) {
                 out[d] = p(d) + x;
             }
@@ -740,30 +796,55 @@ impl ModalBasis {
         };
         let mut i = 0;
         while i + 4 <= total {
-            let q = [i, i + 1, i + 2, i + 3].map(row_of);
-            let s = re_dots(
-                q.map(|j| &vr[j * m..(j + 1) * m]),
-                q.map(|j| &vi[j * m..(j + 1) * m]),
-                c.0,
-                c.1,
-            );
+            let q = [row_of(i), row_of(i + 1), row_of(i + 2), row_of(i + 3)];
+            let s = re_dots_rows((vr, vi), m, q, c.0, c.1);
             q.iter().zip(s).for_each(|(&j, x)| put(j, x));
             i += 4;
         }
         // one or two pairs for the last rows
         while i < total {
-            let q = [i, (i + 1).min(total - 1)].map(row_of);
-            let s = re_dots(
-                q.map(|j| &vr[j * m..(j + 1) * m]),
-                q.map(|j| &vi[j * m..(j + 1) * m]),
-                c.0,
-                c.1,
-            );
+            let q = [row_of(i), row_of((i + 1).min(total - 1))];
+            let s = re_dots_rows((vr, vi), m, q, c.0, c.1);
             q.iter()
                 .zip(s)
                 .take(total - i)
                 .for_each(|(&j, x)| put(j, x));
             i += 2;
+        }
+    }
+
+    /// One plain step of the coefficients: `out = c e^{lambda dt}`, the
+    /// product the step itself takes.
+    pub(crate) fn advance(&self, c: (&[f64], &[f64]), out: (&mut [f64], &mut [f64])) {
+        let m = self.m;
+        cmul(
+            &c.0[..m],
+            &c.1[..m],
+            &self.edt_re,
+            &self.edt_im,
+            &mut out.0[..m],
+            &mut out.1[..m],
+        );
+    }
+
+    /// The DOFs of `w` into `u`, `v`, `a` (`out`) for coefficients `c`
+    /// and phasors `ph`; `lc` is scratch for `lambda c` (used only when `w`
+    /// watches accelerations).
+    pub(crate) fn expand_watched(
+        &self,
+        w: &Watch,
+        c: (&[f64], &[f64]),
+        ph: &[(f64, f64)],
+        lc: (&mut [f64], &mut [f64]),
+        out: (&mut [f64], &mut [f64], &mut [f64]),
+    ) {
+        let (u, v, a) = out;
+        self.displacements_velocities((&w.u, &w.v), c, ph, u, v);
+        if !w.a.is_empty() {
+            let m = self.m;
+            let (lr, li) = (&mut lc.0[..m], &mut lc.1[..m]);
+            cmul(c.0, c.1, &self.lam_re, &self.lam_im, lr, li);
+            self.accelerations(&w.a, (lr, li), ph, a);
         }
     }
 
@@ -930,6 +1011,29 @@ impl Watch {
     }
 }
 
+/// The modal method's state at one instant
+/// ([`super::Integrator::modal_state`]):
+/// what an observer needs to expand the DOFs it reads itself.
+#[derive(Clone, Copy)]
+pub struct ModalState<'a> {
+    /// The contact state's modes and particular solution (shared: an
+    /// observer on another thread may keep it).
+    pub(crate) basis: &'a std::sync::Arc<ModalBasis>,
+    /// Real parts of the weighted modal coefficients (`m`).
+    pub c_re: &'a [f64],
+    /// Imaginary parts of the coefficients.
+    pub c_im: &'a [f64],
+    /// `e^{i angle}` of each shaft at the instant.
+    pub ph: &'a [(f64, f64)],
+    /// Steps taken so far ([`super::Stats::steps`]).
+    pub step: u64,
+    /// Whether the last step was plain: the coefficients are those of the
+    /// step before times `e^{lambda dt}` ([`ModalBasis::advance`]), same
+    /// basis, no event; so an observer that holds them can advance them
+    /// itself, bit for bit.
+    pub plain: bool,
+}
+
 /// Change of basis between two contact states at an event (the state `z`
 /// is continuous; its particular part changes).
 struct Transfer {
@@ -1065,6 +1169,9 @@ pub(crate) struct ModalRun {
     pedestal_dofs: Vec<usize>,
     /// Whether `u`, `v`, `a` hold the state at `t` (for the watched DOFs).
     expanded: bool,
+    /// Whether the last step was one plain step: `c` multiplied by
+    /// `e^{lambda dt}` of the same basis, nothing else (no event).
+    plain: bool,
     transfers: std::collections::HashMap<(usize, usize), Transfer>,
 }
 
@@ -1139,6 +1246,7 @@ impl super::Integrator<'_> {
             watch: None,
             pedestal_dofs,
             expanded: true,
+            plain: false,
             transfers: Default::default(),
         };
         self.ensure_basis()?;
@@ -1158,7 +1266,7 @@ impl super::Integrator<'_> {
                 self.p.dt,
             )?;
             self.stats.factorizations += 1;
-            self.states[self.cur].modal = Some(Box::new(b));
+            self.states[self.cur].modal = Some(std::sync::Arc::new(b));
         }
         Ok(())
     }
@@ -1230,28 +1338,16 @@ impl super::Integrator<'_> {
             .expect("basis of the current state");
         let m = b.m;
         mr.ph.at(&self.speeds, self.t);
-        let needs_lc = all || mr.watch.as_ref().is_none_or(|w| !w.a.is_empty());
-        if needs_lc {
-            cmul(
-                &mr.c_re[..m],
-                &mr.c_im[..m],
-                &b.lam_re,
-                &b.lam_im,
-                &mut mr.l_re[..m],
-                &mut mr.l_im[..m],
-            );
-        }
         let c = (&mr.c_re[..m], &mr.c_im[..m]);
-        let lc = (&mr.l_re[..m], &mr.l_im[..m]);
+        let lc = (&mut mr.l_re[..m], &mut mr.l_im[..m]);
         match (&mr.watch, all) {
             (Some(w), false) => {
-                let (u, v) = (&mut self.u, &mut self.v);
-                b.displacements_velocities((&w.u, &w.v), c, &mr.ph.v, u, v);
-                if !w.a.is_empty() {
-                    b.accelerations(&w.a, lc, &mr.ph.v, &mut self.a);
-                }
+                let out = (&mut self.u[..], &mut self.v[..], &mut self.a[..]);
+                b.expand_watched(w, c, &mr.ph.v, lc, out);
             }
             _ => {
+                cmul(c.0, c.1, &b.lam_re, &b.lam_im, lc.0, lc.1);
+                let lc = (&*lc.0, &*lc.1);
                 for d in 0..self.model.ndof {
                     self.u[d] = b.displacement(d, c, &mr.ph.v);
                     self.v[d] = b.velocity(d, c, &mr.ph.v);
@@ -1259,6 +1355,30 @@ impl super::Integrator<'_> {
                 }
             }
         }
+    }
+
+    /// The modal method's state at `t` (`None` under Newmark, whose `u`,
+    /// `v`, `a` are always current): the contact state's basis, the
+    /// coefficients and the shaft phasors, from which an observer can
+    /// expand DOFs it does not watch ([`Self::watch`]) exactly as
+    /// [`Self::expand`] would, bit for bit. Call [`Self::expand`] after
+    /// the step first (it brings the phasors to `t`).
+    pub fn modal_state(&self) -> Option<ModalState<'_>> {
+        let mr = self.modal.as_deref()?;
+        let basis = self.states[self.cur]
+            .modal
+            .as_ref()
+            .expect("ensure_basis runs on every change of contact state");
+        debug_assert!(mr.ph.t == self.t, "phasors at t: call expand first");
+        let m = basis.m;
+        Some(ModalState {
+            basis,
+            c_re: &mr.c_re[..m],
+            c_im: &mr.c_im[..m],
+            ph: &mr.ph.v,
+            step: self.stats.steps,
+            plain: mr.plain,
+        })
     }
 
     /// Violation beyond the boundary minus half the tolerance of edge `e`
@@ -1718,6 +1838,8 @@ impl super::Integrator<'_> {
         let mut cands = Vec::new();
         let mut lifts_fresh = false;
         let tiny = super::time_floor(dt, t_end);
+        let mut whole;
+        mr.plain = false;
         loop {
             let h = t_end - self.t;
             if h <= tiny {
@@ -1726,7 +1848,8 @@ impl super::Integrator<'_> {
             {
                 let b = self.basis();
                 let m = b.m;
-                if (h - dt).abs() <= 1e-9 * dt {
+                whole = (h - dt).abs() <= 1e-9 * dt;
+                if whole {
                     cmul(
                         &mr.c_re[..m],
                         &mr.c_im[..m],
@@ -1746,6 +1869,7 @@ impl super::Integrator<'_> {
                     None => {
                         std::mem::swap(&mut mr.c_re, &mut mr.t_re);
                         std::mem::swap(&mut mr.c_im, &mut mr.t_im);
+                        mr.plain = whole && events == 0;
                         self.t = t_end;
                         lifts_fresh = true;
                         mr.start_lift.copy_from_slice(&mr.lifts);
@@ -1868,6 +1992,86 @@ mod tests {
                 di[k]
             );
         }
+    }
+}
+
+#[cfg(test)]
+mod relay_contract {
+    use super::*;
+    use crate::config::Method;
+    use crate::solver::{Integrator, NewmarkParams, SpeedProfile};
+
+    /// What the recording thread relies on (`src/pipeline/relay.rs`): after
+    /// a plain step the coefficients are the previous ones advanced by
+    /// `ModalBasis::advance`, bit for bit, in the same basis; and expanding
+    /// DOFs from `modal_state` gives what `expand` gives, bit for bit.
+    #[test]
+    fn plain_steps_advance_and_modal_state_expands_bit_for_bit() {
+        let l = crate::config::LoadedRun::embedded("paper_case1_loose.toml").unwrap();
+        let model = Model::build(&l.rig, l.run.fault.as_ref()).unwrap();
+        let speeds = SpeedProfile::from_run(&l.run, &model);
+        let (u, v, regimes) =
+            crate::solver::transient::initial_state(&model, &speeds, l.run.solver.start, 0.0)
+                .unwrap();
+        let p = NewmarkParams {
+            method: Method::Modal,
+            dt: 1e-5,
+            ..NewmarkParams::default()
+        };
+        let mut it = Integrator::new(&model, speeds, p, 0.0, u, v, regimes).unwrap();
+        // the integrator follows the edge lifts only; DOFs 64 (node 13 x)
+        // and 73 (pedestal Zy) and the velocity of 73 come from modal_state
+        it.watch(Some(Watch::default()));
+        let w = Watch {
+            u: vec![64, 73],
+            v: vec![73],
+            a: vec![],
+        };
+        let (mut plain, mut other) = (0, 0);
+        it.expand();
+        let prev = |ms: &ModalState| {
+            let b: &ModalBasis = ms.basis;
+            (ms.c_re.to_vec(), ms.c_im.to_vec(), b as *const ModalBasis)
+        };
+        let mut last = prev(&it.modal_state().expect("modal method"));
+        for _ in 0..20_000 {
+            it.step().unwrap();
+            it.expand();
+            let ms = it.modal_state().expect("modal method");
+            let basis: &ModalBasis = ms.basis;
+            if ms.plain {
+                let (pr, pi, pb) = &last;
+                assert!(std::ptr::eq(*pb, basis), "a plain step keeps the basis");
+                let m = basis.m;
+                let (mut ar, mut ai) = (vec![0.0; m], vec![0.0; m]);
+                basis.advance((pr, pi), (&mut ar, &mut ai));
+                assert!(ar == ms.c_re && ai == ms.c_im, "step {}", ms.step);
+                plain += 1;
+            } else {
+                other += 1;
+            }
+            let n = model.ndof;
+            let (mut uu, mut vv, mut aa) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+            let (mut lr, mut li) = (vec![0.0; basis.m], vec![0.0; basis.m]);
+            let out = (&mut uu[..], &mut vv[..], &mut aa[..]);
+            basis.expand_watched(&w, (ms.c_re, ms.c_im), ms.ph, (&mut lr, &mut li), out);
+            let (x, y, z) = (uu[64], uu[73], vv[73]);
+            last = prev(&ms);
+            // what `expand_all` computes, and the integrator's own lift row
+            let c = (ms.c_re, ms.c_im);
+            let full = (
+                basis.displacement(64, c, ms.ph),
+                basis.displacement(73, c, ms.ph),
+                basis.velocity(73, c, ms.ph),
+            );
+            assert_eq!((x, y, z), full, "step {}", ms.step);
+            assert_eq!(y, it.u[73], "step {}", ms.step);
+        }
+        // the loose pedestal bounces: both kinds occur, plain ones most
+        assert!(
+            other > 20 && plain > 10 * other,
+            "{plain} plain, {other} other"
+        );
     }
 }
 

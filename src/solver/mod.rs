@@ -9,7 +9,8 @@ pub mod rub;
 pub mod statics;
 pub mod transient;
 
-pub use exact::Watch;
+pub(crate) use exact::ModalBasis;
+pub use exact::{ModalState, Watch};
 pub use excitation::SpeedProfile;
 pub use newmark::{ImpactEvent, ImpactKind, Integrator, NewmarkParams, Stats};
 pub use rub::{Rub, RubTruth};

@@ -124,7 +124,7 @@ pub(super) struct ContactState {
     k: BandMatrix,
     f_const: Vec<f64>,
     /// Modes and particular solution (modal method), built on first use.
-    pub(super) modal: Option<Box<ModalBasis>>,
+    pub(super) modal: Option<std::sync::Arc<ModalBasis>>,
     /// Effective-stiffness factors for sub-step lengths `m dt / QUANTA`,
     /// index m (QUANTA is the whole step), built on first use.
     lus: Vec<Option<BandLu>>,
