@@ -8,6 +8,78 @@
 
 use super::Dense;
 
+/// `d = base + sum_k s_k v_k` (no base: `0.0 + s_0 v_0 + ...`) entry by
+/// entry, the terms added in order (so the same bits as copying `base` and
+/// adding one term at a time), in one pass (the AVX2 build of the same loop
+/// when the CPU has it).
+fn accumulate(d: &mut [f64], base: Option<&[f64]>, terms: &[(f64, &[f64])]) {
+    #[cfg(target_arch = "x86_64")]
+    if simd::avx2() {
+        // SAFETY: the CPU supports AVX2 (checked at run time).
+        unsafe { simd::accumulate_avx2(d, base, terms) };
+        return;
+    }
+    accumulate_impl(d, base, terms)
+}
+
+#[inline(always)]
+fn accumulate_impl(d: &mut [f64], base: Option<&[f64]>, terms: &[(f64, &[f64])]) {
+    match (base, terms) {
+        (Some(b), [(s1, v1), (s2, v2)]) => {
+            for (((d, b), v1), v2) in d.iter_mut().zip(b).zip(*v1).zip(*v2) {
+                *d = b + s1 * v1 + s2 * v2;
+            }
+        }
+        (None, [(s0, v0), (s1, v1), (s2, v2)]) => {
+            for (((d, v0), v1), v2) in d.iter_mut().zip(*v0).zip(*v1).zip(*v2) {
+                *d = 0.0 + s0 * v0 + s1 * v1 + s2 * v2;
+            }
+        }
+        _ => {
+            let mut rest = terms;
+            match base {
+                Some(b) => d.copy_from_slice(b),
+                None => {
+                    let (s0, v0) = terms[0];
+                    for (d, v) in d.iter_mut().zip(v0) {
+                        *d = 0.0 + s0 * v;
+                    }
+                    rest = &terms[1..];
+                }
+            }
+            for &(s, v) in rest {
+                for (d, v) in d.iter_mut().zip(v) {
+                    *d += s * v;
+                }
+            }
+        }
+    }
+}
+
+/// Whether `piv` is usable without pivoting: above `1e-13` of its row's
+/// largest entry (false for NaN).
+#[inline(always)]
+fn pivot_ok(piv: f64, row: &[f64]) -> bool {
+    piv.abs() > 1e-13 * max_abs(row)
+}
+
+/// `max |r_i|` (0 for an empty row; NaNs ignored, as `f64::max` does) in four
+/// lanes: max is exact, so any grouping gives the same value.
+#[inline(always)]
+fn max_abs(r: &[f64]) -> f64 {
+    let mut m = [0.0f64; 4];
+    let chunks = r.chunks_exact(4);
+    for (l, v) in chunks.remainder().iter().enumerate() {
+        m[l] = m[l].max(v.abs());
+    }
+    for c in chunks {
+        for l in 0..4 {
+            m[l] = m[l].max(c[l].abs());
+        }
+    }
+    m[0].max(m[1]).max(m[2].max(m[3]))
+}
+
 /// A square band matrix with equal lower and upper half-bandwidth `b`.
 #[derive(Clone, Debug)]
 pub struct BandMatrix {
@@ -74,6 +146,22 @@ impl BandMatrix {
     /// band of the dense sum, bit for bit).
     pub fn plus_scaled(base: &BandMatrix, terms: &[(f64, &BandMatrix)]) -> BandMatrix {
         Self::accumulated(base, base.data.clone(), terms)
+    }
+
+    /// `self = base + sum_k s_k m_k` in place ([`Self::plus_scaled`]'s
+    /// operations, so the same bits): the rows and the diagonals are each
+    /// summed entry by entry (the diagonals are a permutation of the rows, so
+    /// summing them equals transposing the summed rows), without allocation.
+    pub fn set_plus_scaled(&mut self, base: &BandMatrix, terms: &[(f64, &BandMatrix)]) {
+        assert_eq!(self.data.len(), base.data.len(), "band shapes differ");
+        assert!(
+            terms.iter().all(|(_, m)| m.data.len() == self.data.len()),
+            "band shapes differ"
+        );
+        let rows: Vec<(f64, &[f64])> = terms.iter().map(|&(s, m)| (s, &m.data[..])).collect();
+        accumulate(&mut self.data, Some(&base.data), &rows);
+        let diags: Vec<(f64, &[f64])> = terms.iter().map(|&(s, m)| (s, &m.diag[..])).collect();
+        accumulate(&mut self.diag, Some(&base.diag), &diags);
     }
 
     /// The band of `shape`'s shape with rows `data + sum_k s_k m_k`.
@@ -177,78 +265,157 @@ pub struct BandLu {
     lcol: Vec<f64>,
     ucol: Vec<f64>,
     dinv: Vec<f64>,
+    /// The columns again as the lanes 1..=b of `4 nv` lanes, `nv = (b + 4) /
+    /// 4` (lane 0 and the rest zero; `lwin[k 4nv + t] = L[k + t, k]`,
+    /// `uwin[i 4nv + t] = U[i - t, i]`), for the AVX2 solve that keeps the
+    /// next `b + 1` unknowns in registers; empty when `b > 15`.
+    lwin: Vec<f64>,
+    uwin: Vec<f64>,
 }
 
 impl BandLu {
     /// Factorizes `a` in place of a copy. Returns `None` when a pivot is zero
     /// or tiny relative to its row (the matrix needs pivoting or is singular).
     pub fn factor(a: &BandMatrix) -> Option<Self> {
+        let mut lu = Self::empty(a.n, a.b);
+        lu.data.copy_from_slice(&a.data);
+        lu.eliminate().then_some(lu)
+    }
+
+    /// The factors of `sum_k s_k A_k`: the same bits as
+    /// `factor(&BandMatrix::combine(terms))`, without the intermediate matrix.
+    pub fn combination(terms: &[(f64, &BandMatrix)]) -> Option<Self> {
+        let (_, first) = terms[0];
+        let mut lu = Self::empty(first.n, first.b);
+        lu.refactor_combination(terms).then_some(lu)
+    }
+
+    /// [`Self::combination`] into this factorization's storage (same shape),
+    /// reusing it: a speed ramp refactorizes every few steps. Returns false
+    /// when a pivot fails; the factors are then unusable.
+    pub fn refactor_combination(&mut self, terms: &[(f64, &BandMatrix)]) -> bool {
+        assert!(!terms.is_empty(), "no terms");
+        assert!(
+            terms.iter().all(|(_, m)| m.data.len() == self.data.len()),
+            "band shapes differ"
+        );
+        // BandMatrix::combine's operations: 0.0 + s0 v, then += s v per term
+        let rows: Vec<(f64, &[f64])> = terms.iter().map(|&(s, m)| (s, &m.data[..])).collect();
+        accumulate(&mut self.data, None, &rows);
+        self.eliminate()
+    }
+
+    fn empty(n: usize, b: usize) -> Self {
+        let w = 2 * b + 1;
+        Self {
+            n,
+            b,
+            w,
+            data: vec![0.0; n * w],
+            lcol: vec![0.0; n * b],
+            ucol: vec![0.0; n * b],
+            dinv: vec![0.0; n],
+            lwin: vec![0.0; n * Self::window_lanes(b)],
+            uwin: vec![0.0; n * Self::window_lanes(b)],
+        }
+    }
+
+    /// Lanes of the AVX2 solve's register window (`b + 1` rounded up to
+    /// whole vectors; 0 when `b > 15`, which takes the column sweeps).
+    fn window_lanes(b: usize) -> usize {
+        if b <= 15 { 4 * ((b + 4) / 4) } else { 0 }
+    }
+
+    /// Elimination of `self.data` in place, then the column copies.
+    fn eliminate(&mut self) -> bool {
         #[cfg(target_arch = "x86_64")]
         if simd::avx2() {
             // SAFETY: the CPU supports AVX2 (checked at run time).
-            return unsafe { simd::factor_avx2(a) };
+            return unsafe { simd::eliminate_avx2(self) };
         }
-        Self::factor_impl(a)
+        self.eliminate_rows() && {
+            self.copy_columns();
+            true
+        }
     }
 
-    /// [`Self::factor`]; its row updates (a product, then a difference,
-    /// element by element) give the same bits in any vector width.
-    #[inline(always)]
-    fn factor_impl(a: &BandMatrix) -> Option<Self> {
-        let (n, b, w) = (a.n, a.b, a.w);
-        let mut d = a.data.clone();
+    /// Gaussian elimination without pivoting on the rows, in place; false
+    /// when a pivot is not above `1e-13` of its row's largest entry. Each
+    /// row update is a product, then a difference, element by element (the
+    /// AVX2 build does the same operations: the same bits).
+    fn eliminate_rows(&mut self) -> bool {
+        let (n, b, w) = (self.n, self.b, self.w);
+        let d = &mut self.data[..n * w];
         for k in 0..n {
             let piv = d[k * w + b];
-            let row_max = d[k * w..(k + 1) * w]
-                .iter()
-                .fold(0.0f64, |m, v| m.max(v.abs()));
-            if !(piv.abs() > 1e-13 * row_max) {
-                return None;
+            if !pivot_ok(piv, &d[k * w..(k + 1) * w]) {
+                return false;
             }
             let iend = (k + b + 1).min(n);
-            let jend = (k + b + 1).min(n);
+            let len = iend - (k + 1);
             for i in k + 1..iend {
                 // entry (i, k) sits at column offset k + b - i in row i
                 let ik = i * w + (k + b - i);
                 let f = d[ik] / piv;
                 d[ik] = f;
                 if f != 0.0 {
-                    // row i, columns k+1..jend -= f * row k, same columns
-                    let len = jend - (k + 1);
+                    // row i, columns k+1..iend -= f * row k, same columns
                     let (head, tail) = d.split_at_mut(i * w);
-                    let src = &head[k * w + b + 1..k * w + b + 1 + len];
-                    let dst = &mut tail[k + 1 + b - i..k + 1 + b - i + len];
+                    let src = &head[k * w + b + 1..][..len];
+                    let dst = &mut tail[k + 1 + b - i..][..len];
                     for (x, y) in dst.iter_mut().zip(src) {
                         *x -= f * y;
                     }
                 }
             }
         }
-        let mut lcol = vec![0.0; n * b];
-        let mut ucol = vec![0.0; n * b];
-        let mut dinv = vec![0.0; n];
+        true
+    }
+
+    /// The factors' columns (`lcol`, `ucol`) and reciprocal pivots from the
+    /// eliminated rows; every entry is written (storage is reused).
+    #[inline(always)]
+    fn copy_columns(&mut self) {
+        let (n, b, w) = (self.n, self.b, self.w);
+        let d = &self.data[..n * w];
         for k in 0..n {
-            dinv[k] = 1.0 / d[k * w + b];
-            for j in 0..b {
-                let i = k + 1 + j;
-                if i < n {
-                    lcol[k * b + j] = d[i * w + (k + b - i)];
-                }
-                if k + j >= b {
-                    let r = k + j - b; // row of U in column k
-                    ucol[k * b + j] = d[r * w + (k + b - r)];
+            self.dinv[k] = 1.0 / d[k * w + b];
+            let (lcol, ucol) = (&mut self.lcol[k * b..][..b], &mut self.ucol[k * b..][..b]);
+            // L[k + 1 + j, k] sits in row k + 1 + j at offset b - 1 - j
+            let jl = b.min(n - 1 - k);
+            for (j, l) in lcol.iter_mut().enumerate() {
+                *l = if j < jl {
+                    d[(k + 1 + j) * w + (b - 1 - j)]
+                } else {
+                    0.0
+                };
+            }
+            // U[k + j - b, k] sits in row k + j - b at offset 2 b - j
+            let ju = b - b.min(k);
+            for (j, u) in ucol.iter_mut().enumerate() {
+                *u = if j >= ju {
+                    d[(k + j - b) * w + (2 * b - j)]
+                } else {
+                    0.0
+                };
+            }
+        }
+        let nw = Self::window_lanes(b);
+        if nw > 0 {
+            for k in 0..n {
+                let (lw, uw) = (
+                    &mut self.lwin[k * nw..][..nw],
+                    &mut self.uwin[k * nw..][..nw],
+                );
+                lw.fill(0.0);
+                uw.fill(0.0);
+                lw[1..=b].copy_from_slice(&self.lcol[k * b..][..b]);
+                // lane t holds U[k - t, k] = ucol[k b + b - t]
+                for t in 1..=b {
+                    uw[t] = self.ucol[k * b + b - t];
                 }
             }
         }
-        Some(Self {
-            n,
-            b,
-            w,
-            data: d,
-            lcol,
-            ucol,
-            dinv,
-        })
     }
 
     /// Solves `A x = rhs` in place on a padded vector (`n + 2b` long, the
@@ -264,15 +431,15 @@ impl BandLu {
         self.solve_padded_impl(xp)
     }
 
-    #[inline(always)]
+    /// [`Self::solve_padded`], column sweeps of multiply-subtracts.
     fn solve_padded_impl(&self, xp: &mut [f64]) {
         let (n, b) = (self.n, self.b);
-        debug_assert!(xp.len() >= n + 2 * b);
+        assert!(xp.len() >= n + 2 * b, "padded vector shorter than n + 2 b");
         // forward, column sweep: x[k+1..k+b] -= L[.., k] x[k]
         for k in 0..n {
             let xk = xp[b + k];
-            let col = &self.lcol[k * b..(k + 1) * b];
-            for (x, l) in xp[b + k + 1..b + k + 1 + b].iter_mut().zip(col) {
+            let col = &self.lcol[k * b..][..b];
+            for (x, l) in xp[b + k + 1..][..b].iter_mut().zip(col) {
                 *x -= l * xk;
             }
         }
@@ -280,8 +447,8 @@ impl BandLu {
         for i in (0..n).rev() {
             let xi = xp[b + i] * self.dinv[i];
             xp[b + i] = xi;
-            let col = &self.ucol[i * b..(i + 1) * b];
-            for (x, u) in xp[i..i + b].iter_mut().zip(col) {
+            let col = &self.ucol[i * b..][..b];
+            for (x, u) in xp[i..][..b].iter_mut().zip(col) {
                 *x -= u * xi;
             }
         }
@@ -345,8 +512,60 @@ mod simd {
     }
 
     #[target_feature(enable = "avx2")]
-    pub unsafe fn factor_avx2(a: &BandMatrix) -> Option<BandLu> {
-        BandLu::factor_impl(a)
+    pub unsafe fn accumulate_avx2(d: &mut [f64], base: Option<&[f64]>, terms: &[(f64, &[f64])]) {
+        super::accumulate_impl(d, base, terms)
+    }
+
+    /// [`BandLu::eliminate_rows`] with each row update split into whole
+    /// vectors and a masked rest, on raw pointers (bounds checked once), then
+    /// the column copies. The same operations, so the same bits.
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn eliminate_avx2(lu: &mut BandLu) -> bool {
+        use std::arch::x86_64::*;
+        let (n, b, w) = (lu.n, lu.b, lu.w);
+        assert!(lu.data.len() >= n * w);
+        let d = lu.data.as_mut_ptr();
+        for k in 0..n {
+            // SAFETY: row k lies within data (asserted above).
+            let (piv, ok) = unsafe {
+                let row = std::slice::from_raw_parts(d.add(k * w), w);
+                (row[b], super::pivot_ok(row[b], row))
+            };
+            if !ok {
+                return false;
+            }
+            let iend = (k + b + 1).min(n);
+            let len = iend - (k + 1);
+            let (nv, r) = (len / 4, len % 4);
+            // SAFETY: rows k..iend lie within data; the source (row k,
+            // columns k+1..iend) and each destination (row i > k, the same
+            // columns) are disjoint.
+            unsafe {
+                let m = _mm256_loadu_si256(MASKS[r].as_ptr().cast());
+                let src = d.add(k * w + b + 1);
+                for i in k + 1..iend {
+                    // entry (i, k) sits at column offset k + b - i in row i
+                    let ik = d.add(i * w + (k + b - i));
+                    let f = *ik / piv;
+                    *ik = f;
+                    if f != 0.0 {
+                        let (dst, vs) = (ik.add(1), _mm256_set1_pd(f));
+                        for q in 0..nv {
+                            let (x, y) = (dst.add(4 * q), src.add(4 * q));
+                            let p = _mm256_mul_pd(_mm256_loadu_pd(y), vs);
+                            _mm256_storeu_pd(x, _mm256_sub_pd(_mm256_loadu_pd(x), p));
+                        }
+                        if r > 0 {
+                            let (x, y) = (dst.add(4 * nv), src.add(4 * nv));
+                            let p = _mm256_mul_pd(_mm256_maskload_pd(y, m), vs);
+                            _mm256_maskstore_pd(x, m, _mm256_sub_pd(_mm256_maskload_pd(x, m), p));
+                        }
+                    }
+                }
+            }
+        }
+        lu.copy_columns();
+        true
     }
 
     #[target_feature(enable = "avx2")]
@@ -357,13 +576,194 @@ mod simd {
         zp: &[f64],
         y: &mut [f64],
     ) {
-        BandMatrix::mul_vec2_padded_impl(a, xp, bm, zp, y)
+        use std::arch::x86_64::*;
+        debug_assert_eq!(a.b, bm.b);
+        let (n, w) = (a.n, a.w);
+        assert!(xp.len() >= n + 2 * a.b && zp.len() >= n + 2 * a.b && y.len() >= n);
+        assert!(a.diag.len() >= n * w && bm.diag.len() >= n * w && a.diag.len() == bm.diag.len());
+        // Rows in blocks of 16 (four vectors of accumulators held in
+        // registers across all the diagonals, instead of a load and a store
+        // of y per diagonal); each y[i] still gets 0 + (a x + b z) for the
+        // diagonals in order, as in the baseline: the same bits.
+        let (ad, bd, x, z) = (a.diag.as_ptr(), bm.diag.as_ptr(), xp.as_ptr(), zp.as_ptr());
+        let mut i0 = 0;
+        // SAFETY: rows i0..i0 + 16 <= n, so every diagonal entry (j n + i <
+        // w n) and every padded entry (j + i < n + 2 b) read is in bounds.
+        unsafe {
+            while i0 + 16 <= n {
+                let mut acc = [_mm256_setzero_pd(); 4];
+                for j in 0..w {
+                    for (q, acc) in acc.iter_mut().enumerate() {
+                        let i = i0 + 4 * q;
+                        let p = _mm256_mul_pd(
+                            _mm256_loadu_pd(ad.add(j * n + i)),
+                            _mm256_loadu_pd(x.add(j + i)),
+                        );
+                        let r = _mm256_mul_pd(
+                            _mm256_loadu_pd(bd.add(j * n + i)),
+                            _mm256_loadu_pd(z.add(j + i)),
+                        );
+                        *acc = _mm256_add_pd(*acc, _mm256_add_pd(p, r));
+                    }
+                }
+                for (q, acc) in acc.iter().enumerate() {
+                    _mm256_storeu_pd(y.as_mut_ptr().add(i0 + 4 * q), *acc);
+                }
+                i0 += 16;
+            }
+            while i0 + 4 <= n {
+                let mut acc = _mm256_setzero_pd();
+                for j in 0..w {
+                    let p = _mm256_mul_pd(
+                        _mm256_loadu_pd(ad.add(j * n + i0)),
+                        _mm256_loadu_pd(x.add(j + i0)),
+                    );
+                    let r = _mm256_mul_pd(
+                        _mm256_loadu_pd(bd.add(j * n + i0)),
+                        _mm256_loadu_pd(z.add(j + i0)),
+                    );
+                    acc = _mm256_add_pd(acc, _mm256_add_pd(p, r));
+                }
+                _mm256_storeu_pd(y.as_mut_ptr().add(i0), acc);
+                i0 += 4;
+            }
+        }
+        for (i, y) in y.iter_mut().enumerate().take(n).skip(i0) {
+            let mut s = 0.0;
+            for j in 0..w {
+                s += a.diag[j * n + i] * xp[j + i] + bm.diag[j * n + i] * zp[j + i];
+            }
+            *y = s;
+        }
+    }
+
+    /// [`BandLu::solve_padded`] with the next `b + 1` unknowns of each sweep
+    /// held in `NV` registers (a window that slides one lane per column)
+    /// instead of memory: the column sweeps' chain of store, reload and
+    /// update becomes broadcast, multiply, subtract, shift. Each unknown
+    /// receives the same products in the same order as in the column sweeps
+    /// (lanes outside a column are blended back unchanged), so the bits are
+    /// the baseline's. Half-bandwidths above 15 take the baseline.
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn solve_padded_avx2(lu: &BandLu, xp: &mut [f64]) {
+        // SAFETY (all arms): this build has AVX2; the sweeps check bounds.
+        unsafe {
+            match BandLu::window_lanes(lu.b) / 4 {
+                1 => solve_window::<1>(lu, xp),
+                2 => solve_window::<2>(lu, xp),
+                3 => solve_window::<3>(lu, xp),
+                4 => solve_window::<4>(lu, xp),
+                _ => lu.solve_padded_impl(xp),
+            }
+        }
     }
 
     #[target_feature(enable = "avx2")]
-    pub unsafe fn solve_padded_avx2(lu: &BandLu, xp: &mut [f64]) {
-        lu.solve_padded_impl(xp)
+    unsafe fn solve_window<const NV: usize>(lu: &BandLu, xp: &mut [f64]) {
+        let (n, b) = (lu.n, lu.b);
+        assert!(xp.len() >= n + 2 * b, "padded vector shorter than n + 2 b");
+        assert!(lu.lwin.len() >= n * 4 * NV && lu.uwin.len() >= n * 4 * NV && lu.dinv.len() >= n);
+        // SAFETY: AVX2 in this build; the windows' loads and stores are
+        // bounds-checked in `sweep`, the columns lie within lwin / uwin.
+        unsafe {
+            // forward: unknown k at b + k, L's column k
+            sweep::<NV>(xp, b, 1, n, b, lu.lwin.as_ptr(), None);
+            // backward: unknown i at b + i, from i = n - 1 down, U's column i
+            sweep::<NV>(
+                xp,
+                b + n - 1,
+                -1,
+                n,
+                b,
+                lu.uwin.as_ptr().add((n - 1) * 4 * NV),
+                Some(lu.dinv.as_ptr().add(n - 1)),
+            );
+        }
     }
+
+    /// One sweep over `n` unknowns starting at `x[start]` and moving by
+    /// `step` (+1 or -1): unknown k is final when it reaches lane 0 (times
+    /// its reciprocal pivot when `dinv` is given: the backward sweep), is
+    /// stored, and its column `cols[k 4NV + 1 ..= b]` (moving by `step`
+    /// columns) updates lanes 1..=b; then the window shifts by one lane and
+    /// reads the next entry (0 outside `x`: the padding's zeros).
+    #[target_feature(enable = "avx2")]
+    unsafe fn sweep<const NV: usize>(
+        x: &mut [f64],
+        start: usize,
+        step: isize,
+        n: usize,
+        b: usize,
+        cols: *const f64,
+        dinv: Option<*const f64>,
+    ) {
+        use std::arch::x86_64::*;
+        let len = x.len() as isize;
+        let xp = x.as_mut_ptr();
+        let at = |i: isize| {
+            if (0..len).contains(&i) {
+                unsafe { *xp.offset(i) }
+            } else {
+                0.0
+            }
+        };
+        let lanes = 4 * NV as isize;
+        // SAFETY: every pointer access below is to an index checked against
+        // len (at, the store of a position inside the sweep), or within the
+        // n columns of 4 NV lanes.
+        unsafe {
+            let mut w = [_mm256_setzero_pd(); NV];
+            let mut keep = [_mm256_setzero_pd(); NV];
+            for r in 0..NV {
+                let mut v = [0.0f64; 4];
+                let mut m = [0.0f64; 4];
+                for l in 0..4 {
+                    let t = 4 * r + l;
+                    v[l] = at(start as isize + step * t as isize);
+                    // lanes beyond b keep their value (lane 0 is shifted out)
+                    m[l] = if t > b { f64::from_bits(u64::MAX) } else { 0.0 };
+                }
+                w[r] = _mm256_loadu_pd(v.as_ptr());
+                keep[r] = _mm256_loadu_pd(m.as_ptr());
+            }
+            let tail = 4 * NV - 1 > b;
+            let mut pos = start as isize;
+            let mut col = cols;
+            let mut dv = dinv;
+            for _ in 0..n {
+                let mut s = _mm256_cvtsd_f64(w[0]);
+                if let Some(d) = dv {
+                    s *= *d;
+                    dv = Some(d.wrapping_offset(-1));
+                }
+                debug_assert!((0..len).contains(&pos));
+                *xp.offset(pos) = s;
+                let vs = _mm256_set1_pd(s);
+                for r in 0..NV {
+                    let p = _mm256_mul_pd(_mm256_loadu_pd(col.add(4 * r)), vs);
+                    let u = _mm256_sub_pd(w[r], p);
+                    // only the last vector can hold lanes beyond b
+                    w[r] = if r + 1 == NV && tail {
+                        _mm256_blendv_pd(u, w[r], keep[r])
+                    } else {
+                        u
+                    };
+                }
+                let inc = _mm256_set1_pd(at(pos + step * lanes));
+                for r in 0..NV {
+                    let next = if r + 1 < NV { w[r + 1] } else { inc };
+                    // [w1, w2, w3, next0]
+                    let t = _mm256_permute2f128_pd(w[r], next, 0x21);
+                    w[r] = _mm256_shuffle_pd(w[r], t, 0b0101);
+                }
+                pos += step;
+                col = col.wrapping_offset(step * lanes);
+            }
+        }
+    }
+
+    /// Lane masks for the last 0-3 entries of a row.
+    const MASKS: [[i64; 4]; 4] = [[0, 0, 0, 0], [-1, 0, 0, 0], [-1, -1, 0, 0], [-1, -1, -1, 0]];
 }
 
 #[cfg(test)]
@@ -421,6 +821,84 @@ mod tests {
                 bits(&BandMatrix::from_rows(n, b, zeros)),
                 "combine, s = {w2}"
             );
+        }
+    }
+
+    fn lu_bits(lu: &BandLu) -> Vec<u64> {
+        lu.data
+            .iter()
+            .chain(&lu.lcol)
+            .chain(&lu.ucol)
+            .chain(&lu.dinv)
+            .map(|v| v.to_bits())
+            .collect()
+    }
+
+    /// A speed ramp refactorizes in the storage of stale factors and sums
+    /// the damping in place: both give the bits of the allocating forms
+    /// (`factor(&combine(..))`, `plus_scaled`), whatever the storage held.
+    #[test]
+    fn in_place_refactorization_and_damping_sum_equal_the_allocating_forms() {
+        for (n, b) in [(17, 3), (23, 11), (9, 8), (40, 13)] {
+            let k = BandMatrix::from_dense(&test_matrix(n, b), b);
+            let mut g = test_matrix(n, b);
+            *g.at(1, 0) = -0.0;
+            let g = BandMatrix::from_dense(&g.scaled(0.37), b);
+            let m = BandMatrix::from_dense(&test_matrix(n, b).scaled(1e-3), b);
+            let terms = [(1.0, &k), (4e4, &m), (-2e2, &g)];
+            let want = BandLu::factor(&BandMatrix::combine(&terms)).expect("factors");
+            let mut reused = BandLu::factor(&k).expect("factors of k");
+            assert!(reused.refactor_combination(&terms));
+            assert_eq!(lu_bits(&reused), lu_bits(&want), "n {n} b {b}");
+            let fresh = BandLu::combination(&terms).expect("factors");
+            assert_eq!(lu_bits(&fresh), lu_bits(&want), "n {n} b {b}");
+
+            let mut c = BandMatrix::from_dense(&test_matrix(n, b).scaled(-5.0), b);
+            c.set_plus_scaled(&k, &[(314.159, &g), (-27.5, &m)]);
+            let sum = BandMatrix::plus_scaled(&k, &[(314.159, &g), (-27.5, &m)]);
+            let bits = |x: &BandMatrix| {
+                x.data
+                    .iter()
+                    .chain(&x.diag)
+                    .map(|v| v.to_bits())
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(bits(&c), bits(&sum), "n {n} b {b}");
+        }
+    }
+
+    /// The AVX2 elimination and solve (whole vectors and a masked rest)
+    /// give the baseline's bits for half-bandwidths of every residue mod 4,
+    /// and the solve leaves the padding zero.
+    #[test]
+    fn vector_kernels_equal_the_baseline() {
+        for (n, b) in [
+            (9, 1),
+            (17, 2),
+            (21, 3),
+            (30, 4),
+            (23, 11),
+            (40, 13),
+            (12, 11),
+        ] {
+            let a = BandMatrix::from_dense(&test_matrix(n, b), b);
+            let mut base = BandLu::empty(n, b);
+            base.data.copy_from_slice(&a.data);
+            assert!(base.eliminate_rows());
+            base.copy_columns();
+            let rhs: Vec<f64> = (0..n).map(|i| (i as f64 * 0.7).sin()).collect();
+            let mut xb = vec![0.0; n + 2 * b];
+            xb[b..b + n].copy_from_slice(&rhs);
+            let mut xv = xb.clone();
+            base.solve_padded_impl(&mut xb);
+            if avx2() {
+                let lu = BandLu::factor(&a).expect("factors");
+                assert_eq!(lu_bits(&lu), lu_bits(&base), "n {n} b {b}");
+                lu.solve_padded(&mut xv);
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&xv), bits(&xb), "n {n} b {b}");
+            }
+            assert!(xb[..b].iter().chain(&xb[b + n..]).all(|&v| v == 0.0));
         }
     }
 

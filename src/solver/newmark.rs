@@ -126,8 +126,10 @@ pub(super) struct ContactState {
     /// Modes and particular solution (modal method), built on first use.
     pub(super) modal: Option<std::sync::Arc<ModalBasis>>,
     /// Effective-stiffness factors for sub-step lengths `m dt / QUANTA`,
-    /// index m (QUANTA is the whole step), built on first use.
-    lus: Vec<Option<BandLu>>,
+    /// index m (QUANTA is the whole step), built on first use, each with
+    /// the damping version ([`Integrator::c_version`]) it was built for; a
+    /// stale one is refactorized in its own storage.
+    lus: Vec<Option<(u64, BandLu)>>,
 }
 
 /// The time integrator: state (t, u, v, a) and the machinery to advance it.
@@ -139,6 +141,9 @@ pub struct Integrator<'a> {
     m_lu: BandLu,
     c: BandMatrix,
     c_omegas: Vec<f64>,
+    /// Incremented whenever `c` changes (speed ramps): factors built for an
+    /// older version are stale.
+    c_version: u64,
     /// The bands of the damping without gyroscopics and of each shaft's
     /// gyroscopic matrix: `c` at new speeds is their sum, without a dense
     /// matrix (speed ramps update it every few steps at low speed).
@@ -184,13 +189,16 @@ fn band(a: &Dense, b: usize) -> BandMatrix {
 /// The band of [`Model::damping_at`] at shaft speeds `omega` (rad/s) from
 /// the bands of its parts: the same sum, entry by entry, so the same bits.
 fn damping_band((base, gyro): &(BandMatrix, Vec<BandMatrix>), omega: &[f64]) -> BandMatrix {
-    let terms: Vec<(f64, &BandMatrix)> = gyro
-        .iter()
+    BandMatrix::plus_scaled(base, &gyro_terms(gyro, omega))
+}
+
+/// The nonzero-speed terms `(omega_s, G_s)` of the damping sum.
+fn gyro_terms<'g>(gyro: &'g [BandMatrix], omega: &[f64]) -> Vec<(f64, &'g BandMatrix)> {
+    gyro.iter()
         .zip(omega)
         .filter(|&(_, &w)| w != 0.0)
         .map(|(g, &w)| (w, g))
-        .collect();
-    BandMatrix::plus_scaled(base, &terms)
+        .collect()
 }
 
 impl<'a> Integrator<'a> {
@@ -224,6 +232,7 @@ impl<'a> Integrator<'a> {
             m_lu,
             c,
             c_omegas: omegas,
+            c_version: 0,
             c_parts,
             states: Vec::new(),
             cur: 0,
@@ -306,14 +315,19 @@ impl<'a> Integrator<'a> {
         self.states.len() - 1
     }
 
-    fn effective(&self, k: &BandMatrix, h: f64) -> Option<BandLu> {
+    /// The terms of the effective stiffness `K + a0 M + a1 C` of eq. (12)'s
+    /// Newmark form for a step of length `h`.
+    fn effective_terms<'m>(&'m self, k: &'m BandMatrix, h: f64) -> [(f64, &'m BandMatrix); 3] {
         let (g, bt) = (self.p.gamma, self.p.beta);
-        let keff = BandMatrix::combine(&[
+        [
             (1.0, k),
             (1.0 / (bt * h * h), &self.m),
             (g / (bt * h), &self.c),
-        ]);
-        BandLu::factor(&keff)
+        ]
+    }
+
+    fn effective(&self, k: &BandMatrix, h: f64) -> Option<BandLu> {
+        BandLu::combination(&self.effective_terms(k, h))
     }
 
     /// Load at time t in the current state: gravity + edge constants + unbalance.
@@ -392,7 +406,7 @@ impl<'a> Integrator<'a> {
         self.load(self.t + h);
         let cur = self.cur;
         if let Some(lu) = self.states[cur].lus[m].take() {
-            self.newmark_update(h, &lu, m == QUANTA);
+            self.newmark_update(h, &lu.1, m == QUANTA);
             self.states[cur].lus[m] = Some(lu);
         }
         Ok(())
@@ -406,14 +420,23 @@ impl<'a> Integrator<'a> {
     /// Factorizes the effective stiffness of the current state for the
     /// sub-step `m dt / QUANTA` unless cached.
     fn ensure_lu(&mut self, m: usize) -> Result<(), SolverError> {
-        if self.states[self.cur].lus[m].is_none() {
-            let h = m as f64 * self.quantum();
-            let lu = self
-                .effective(&self.states[self.cur].k, h)
-                .ok_or_else(|| SolverError::Singular("effective stiffness".into()))?;
-            self.stats.factorizations += 1;
-            self.states[self.cur].lus[m] = Some(lu);
-        }
+        let version = self.c_version;
+        let cur = self.cur;
+        let cached = self.states[cur].lus[m].take();
+        let lu = match cached {
+            Some((v, lu)) if v == version => Some(lu),
+            stale => {
+                self.stats.factorizations += 1;
+                let h = m as f64 * self.quantum();
+                let terms = self.effective_terms(&self.states[cur].k, h);
+                match stale {
+                    Some((_, mut lu)) => lu.refactor_combination(&terms).then_some(lu),
+                    None => BandLu::combination(&terms),
+                }
+            }
+        };
+        let lu = lu.ok_or_else(|| SolverError::Singular("effective stiffness".into()))?;
+        self.states[cur].lus[m] = Some((version, lu));
         Ok(())
     }
 
@@ -837,11 +860,11 @@ impl<'a> Integrator<'a> {
             .zip(&self.c_omegas)
             .any(|(a, b)| (a - b).abs() > 1e-4 * b.abs().max(1.0));
         if changed {
-            self.c = damping_band(&self.c_parts, &w);
+            let (base, gyro) = &self.c_parts;
+            self.c.set_plus_scaled(base, &gyro_terms(gyro, &w));
             self.c_omegas = w;
-            for s in &mut self.states {
-                s.lus.iter_mut().for_each(|l| *l = None);
-            }
+            // every state's factors are now stale (refactorized on use)
+            self.c_version += 1;
         }
     }
 
