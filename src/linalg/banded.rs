@@ -730,14 +730,20 @@ mod simd {
             let mut pos = start as isize;
             let mut col = cols;
             let mut dv = dinv;
+            // lane 0 of the window, as the scalar the previous column left
+            let mut raw = _mm256_cvtsd_f64(w[0]);
             for _ in 0..n {
-                let mut s = _mm256_cvtsd_f64(w[0]);
+                let mut s = raw;
                 if let Some(d) = dv {
                     s *= *d;
                     dv = Some(d.wrapping_offset(-1));
                 }
                 debug_assert!((0..len).contains(&pos));
                 *xp.offset(pos) = s;
+                // The next unknown (lane 1, which becomes lane 0) in scalar:
+                // the same product and difference as its lane below, but on
+                // a shorter dependency chain than through the shift.
+                raw = _mm256_cvtsd_f64(_mm256_unpackhi_pd(w[0], w[0])) - *col.add(1) * s;
                 let vs = _mm256_set1_pd(s);
                 for r in 0..NV {
                     let p = _mm256_mul_pd(_mm256_loadu_pd(col.add(4 * r)), vs);
