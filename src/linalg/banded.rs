@@ -809,25 +809,23 @@ mod tests {
                 BandMatrix::from_dense(&g2, b),
             );
             let got = BandMatrix::plus_scaled(&bc, &[(w1, &b1), (w2, &b2)]);
-            let bits = |m: &BandMatrix| {
-                m.data
-                    .iter()
-                    .chain(&m.diag)
-                    .map(|v| v.to_bits())
-                    .collect::<Vec<_>>()
-            };
-            assert_eq!(bits(&got), bits(&want), "w = ({w1}, {w2})");
+            assert_eq!(band_bits(&got), band_bits(&want), "w = ({w1}, {w2})");
             let mut zeros = vec![0.0; b1.data.len()];
             for (z, v) in zeros.iter_mut().zip(&b1.data) {
                 *z += w2 * v;
             }
             let comb = BandMatrix::combine(&[(w2, &b1)]);
             assert_eq!(
-                bits(&comb),
-                bits(&BandMatrix::from_rows(n, b, zeros)),
+                band_bits(&comb),
+                band_bits(&BandMatrix::from_rows(n, b, zeros)),
                 "combine, s = {w2}"
             );
         }
+    }
+
+    /// The bits of a band matrix's rows and diagonals.
+    fn band_bits(m: &BandMatrix) -> Vec<u64> {
+        m.data.iter().chain(&m.diag).map(|v| v.to_bits()).collect()
     }
 
     fn lu_bits(lu: &BandLu) -> Vec<u64> {
@@ -862,14 +860,7 @@ mod tests {
             let mut c = BandMatrix::from_dense(&test_matrix(n, b).scaled(-5.0), b);
             c.set_plus_scaled(&k, &[(314.159, &g), (-27.5, &m)]);
             let sum = BandMatrix::plus_scaled(&k, &[(314.159, &g), (-27.5, &m)]);
-            let bits = |x: &BandMatrix| {
-                x.data
-                    .iter()
-                    .chain(&x.diag)
-                    .map(|v| v.to_bits())
-                    .collect::<Vec<_>>()
-            };
-            assert_eq!(bits(&c), bits(&sum), "n {n} b {b}");
+            assert_eq!(band_bits(&c), band_bits(&sum), "n {n} b {b}");
         }
     }
 
