@@ -662,6 +662,9 @@ mod simd {
     unsafe fn solve_window<const NV: usize>(lu: &BandLu, xp: &mut [f64]) {
         let (n, b) = (lu.n, lu.b);
         assert!(xp.len() >= n + 2 * b, "padded vector shorter than n + 2 b");
+        if n == 0 {
+            return;
+        }
         assert!(lu.lwin.len() >= n * 4 * NV && lu.uwin.len() >= n * 4 * NV && lu.dinv.len() >= n);
         // SAFETY: AVX2 in this build; the windows' loads and stores are
         // bounds-checked in `sweep`, the columns lie within lwin / uwin.

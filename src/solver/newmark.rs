@@ -870,8 +870,14 @@ impl<'a> Integrator<'a> {
 
     pub(super) fn check_finite(&self) -> Result<(), SolverError> {
         let lim = self.p.divergence_limit;
+        // one branch-free pass (vectorizable) in the common case; the DOF
+        // is looked up only when something is wrong
+        let bad = |x: f64| !x.is_finite() || x.abs() > lim;
+        if !self.u.iter().fold(false, |acc, &x| acc | bad(x)) {
+            return Ok(());
+        }
         for (i, &x) in self.u.iter().enumerate() {
-            if !x.is_finite() || x.abs() > lim {
+            if bad(x) {
                 return Err(SolverError::Diverged {
                     t: self.t,
                     dof: self.model.dofs[i].to_string(),
