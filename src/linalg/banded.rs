@@ -8,30 +8,40 @@
 
 use super::Dense;
 
-/// `d = base + sum_k s_k v_k` (no base: `0.0 + s_0 v_0 + ...`) entry by
-/// entry, the terms added in order (so the same bits as copying `base` and
-/// adding one term at a time), in one pass (the AVX2 build of the same loop
-/// when the CPU has it).
-fn accumulate(d: &mut [f64], base: Option<&[f64]>, terms: &[(f64, &[f64])]) {
+/// Which storage of a band matrix [`accumulate`] sums: its rows or its
+/// diagonals.
+type Part = fn(&BandMatrix) -> &[f64];
+
+/// `d = base + sum_k s_k part(m_k)` (no base: `0.0 + s_0 part(m_0) + ...`)
+/// entry by entry, the terms added in order (so the same bits as copying
+/// `base` and adding one term at a time), in one pass (the AVX2 build of the
+/// same loop when the CPU has it).
+fn accumulate(d: &mut [f64], base: Option<&[f64]>, terms: &[(f64, &BandMatrix)], part: Part) {
+    assert!(
+        terms.iter().all(|(_, m)| part(m).len() == d.len())
+            && base.is_none_or(|b| b.len() == d.len()),
+        "band shapes differ"
+    );
     #[cfg(target_arch = "x86_64")]
     if simd::avx2() {
         // SAFETY: the CPU supports AVX2 (checked at run time).
-        unsafe { simd::accumulate_avx2(d, base, terms) };
+        unsafe { simd::accumulate_avx2(d, base, terms, part) };
         return;
     }
-    accumulate_impl(d, base, terms)
+    accumulate_impl(d, base, terms, part)
 }
 
 #[inline(always)]
-fn accumulate_impl(d: &mut [f64], base: Option<&[f64]>, terms: &[(f64, &[f64])]) {
+fn accumulate_impl(d: &mut [f64], base: Option<&[f64]>, terms: &[(f64, &BandMatrix)], part: Part) {
     match (base, terms) {
-        (Some(b), [(s1, v1), (s2, v2)]) => {
-            for (((d, b), v1), v2) in d.iter_mut().zip(b).zip(*v1).zip(*v2) {
+        (Some(b), &[(s1, m1), (s2, m2)]) => {
+            for (((d, b), v1), v2) in d.iter_mut().zip(b).zip(part(m1)).zip(part(m2)) {
                 *d = b + s1 * v1 + s2 * v2;
             }
         }
-        (None, [(s0, v0), (s1, v1), (s2, v2)]) => {
-            for (((d, v0), v1), v2) in d.iter_mut().zip(*v0).zip(*v1).zip(*v2) {
+        (None, &[(s0, m0), (s1, m1), (s2, m2)]) => {
+            let (v0, v1, v2) = (part(m0), part(m1), part(m2));
+            for (((d, v0), v1), v2) in d.iter_mut().zip(v0).zip(v1).zip(v2) {
                 *d = 0.0 + s0 * v0 + s1 * v1 + s2 * v2;
             }
         }
@@ -40,15 +50,15 @@ fn accumulate_impl(d: &mut [f64], base: Option<&[f64]>, terms: &[(f64, &[f64])])
             match base {
                 Some(b) => d.copy_from_slice(b),
                 None => {
-                    let (s0, v0) = terms[0];
-                    for (d, v) in d.iter_mut().zip(v0) {
+                    let (s0, m0) = terms[0];
+                    for (d, v) in d.iter_mut().zip(part(m0)) {
                         *d = 0.0 + s0 * v;
                     }
                     rest = &terms[1..];
                 }
             }
-            for &(s, v) in rest {
-                for (d, v) in d.iter_mut().zip(v) {
+            for &(s, m) in rest {
+                for (d, v) in d.iter_mut().zip(part(m)) {
                     *d += s * v;
                 }
             }
@@ -153,15 +163,8 @@ impl BandMatrix {
     /// summed entry by entry (the diagonals are a permutation of the rows, so
     /// summing them equals transposing the summed rows), without allocation.
     pub fn set_plus_scaled(&mut self, base: &BandMatrix, terms: &[(f64, &BandMatrix)]) {
-        assert_eq!(self.data.len(), base.data.len(), "band shapes differ");
-        assert!(
-            terms.iter().all(|(_, m)| m.data.len() == self.data.len()),
-            "band shapes differ"
-        );
-        let rows: Vec<(f64, &[f64])> = terms.iter().map(|&(s, m)| (s, &m.data[..])).collect();
-        accumulate(&mut self.data, Some(&base.data), &rows);
-        let diags: Vec<(f64, &[f64])> = terms.iter().map(|&(s, m)| (s, &m.diag[..])).collect();
-        accumulate(&mut self.diag, Some(&base.diag), &diags);
+        accumulate(&mut self.data, Some(&base.data), terms, |m| &m.data);
+        accumulate(&mut self.diag, Some(&base.diag), terms, |m| &m.diag);
     }
 
     /// The band of `shape`'s shape with rows `data + sum_k s_k m_k`.
@@ -295,13 +298,8 @@ impl BandLu {
     /// when a pivot fails; the factors are then unusable.
     pub fn refactor_combination(&mut self, terms: &[(f64, &BandMatrix)]) -> bool {
         assert!(!terms.is_empty(), "no terms");
-        assert!(
-            terms.iter().all(|(_, m)| m.data.len() == self.data.len()),
-            "band shapes differ"
-        );
         // BandMatrix::combine's operations: 0.0 + s0 v, then += s v per term
-        let rows: Vec<(f64, &[f64])> = terms.iter().map(|&(s, m)| (s, &m.data[..])).collect();
-        accumulate(&mut self.data, None, &rows);
+        accumulate(&mut self.data, None, terms, |m| &m.data);
         self.eliminate()
     }
 
@@ -512,8 +510,13 @@ mod simd {
     }
 
     #[target_feature(enable = "avx2")]
-    pub unsafe fn accumulate_avx2(d: &mut [f64], base: Option<&[f64]>, terms: &[(f64, &[f64])]) {
-        super::accumulate_impl(d, base, terms)
+    pub unsafe fn accumulate_avx2(
+        d: &mut [f64],
+        base: Option<&[f64]>,
+        terms: &[(f64, &BandMatrix)],
+        part: super::Part,
+    ) {
+        super::accumulate_impl(d, base, terms, part)
     }
 
     /// [`BandLu::eliminate_rows`] with each row update split into whole
@@ -586,24 +589,28 @@ mod simd {
         // of y per diagonal); each y[i] still gets 0 + (a x + b z) for the
         // diagonals in order, as in the baseline: the same bits.
         let (ad, bd, x, z) = (a.diag.as_ptr(), bm.diag.as_ptr(), xp.as_ptr(), zp.as_ptr());
+        // a_j[i..i+4] x[j+i..] + b_j[i..i+4] z[j+i..], for rows i..i+4 <= n
+        // (so every diagonal entry, j n + i < w n, and every padded entry,
+        // j + i < n + 2 b, read is in bounds)
+        let term = |j: usize, i: usize| unsafe {
+            let p = _mm256_mul_pd(
+                _mm256_loadu_pd(ad.add(j * n + i)),
+                _mm256_loadu_pd(x.add(j + i)),
+            );
+            let r = _mm256_mul_pd(
+                _mm256_loadu_pd(bd.add(j * n + i)),
+                _mm256_loadu_pd(z.add(j + i)),
+            );
+            _mm256_add_pd(p, r)
+        };
         let mut i0 = 0;
-        // SAFETY: rows i0..i0 + 16 <= n, so every diagonal entry (j n + i <
-        // w n) and every padded entry (j + i < n + 2 b) read is in bounds.
+        // SAFETY: the stores are to rows i0..i0 + 16 (or + 4) <= n of y.
         unsafe {
             while i0 + 16 <= n {
                 let mut acc = [_mm256_setzero_pd(); 4];
                 for j in 0..w {
                     for (q, acc) in acc.iter_mut().enumerate() {
-                        let i = i0 + 4 * q;
-                        let p = _mm256_mul_pd(
-                            _mm256_loadu_pd(ad.add(j * n + i)),
-                            _mm256_loadu_pd(x.add(j + i)),
-                        );
-                        let r = _mm256_mul_pd(
-                            _mm256_loadu_pd(bd.add(j * n + i)),
-                            _mm256_loadu_pd(z.add(j + i)),
-                        );
-                        *acc = _mm256_add_pd(*acc, _mm256_add_pd(p, r));
+                        *acc = _mm256_add_pd(*acc, term(j, i0 + 4 * q));
                     }
                 }
                 for (q, acc) in acc.iter().enumerate() {
@@ -614,15 +621,7 @@ mod simd {
             while i0 + 4 <= n {
                 let mut acc = _mm256_setzero_pd();
                 for j in 0..w {
-                    let p = _mm256_mul_pd(
-                        _mm256_loadu_pd(ad.add(j * n + i0)),
-                        _mm256_loadu_pd(x.add(j + i0)),
-                    );
-                    let r = _mm256_mul_pd(
-                        _mm256_loadu_pd(bd.add(j * n + i0)),
-                        _mm256_loadu_pd(z.add(j + i0)),
-                    );
-                    acc = _mm256_add_pd(acc, _mm256_add_pd(p, r));
+                    acc = _mm256_add_pd(acc, term(j, i0));
                 }
                 _mm256_storeu_pd(y.as_mut_ptr().add(i0), acc);
                 i0 += 4;
@@ -867,8 +866,8 @@ mod tests {
         }
     }
 
-    /// The AVX2 elimination and solve (whole vectors and a masked rest)
-    /// give the baseline's bits for half-bandwidths of every residue mod 4,
+    /// The AVX2 elimination (whole vectors and a masked rest) and solve
+    /// (a register window) give the baseline's bits for half-bandwidths of every residue mod 4,
     /// and the solve leaves the padding zero.
     #[test]
     fn vector_kernels_equal_the_baseline() {
