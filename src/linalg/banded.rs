@@ -255,10 +255,12 @@ impl BandMatrix {
 
 /// LU factors of a band matrix (unit lower `L`, upper `U`, same band).
 ///
-/// Besides the row layout, the factors are kept column by column
-/// (`lcol[k b + j] = L[k + 1 + j, k]`, `ucol[i b + j] = U[i - b + j, i]`) with
-/// reciprocal pivots, so that the padded solve runs as column sweeps whose
-/// inner loops are independent multiply-adds.
+/// Besides the row layout, the factors are copied column by column, as the
+/// padded solve reads them, with reciprocal pivots: as the AVX2 solve's
+/// register windows (`lwin`, `uwin`), or, without AVX2 or for `b > 15`, as
+/// columns (`lcol[k b + j] = L[k + 1 + j, k]`, `ucol[i b + j] = U[i - b + j,
+/// i]`) for column sweeps whose inner loops are independent multiply-adds.
+/// Only one of the two copies is kept (the other is empty).
 #[derive(Clone, Debug)]
 pub struct BandLu {
     n: usize,
@@ -271,9 +273,25 @@ pub struct BandLu {
     /// The columns again as the lanes 1..=b of `4 nv` lanes, `nv = (b + 4) /
     /// 4` (lane 0 and the rest zero; `lwin[k 4nv + t] = L[k + t, k]`,
     /// `uwin[i 4nv + t] = U[i - t, i]`), for the AVX2 solve that keeps the
-    /// next `b + 1` unknowns in registers; empty when `b > 15`.
-    lwin: Vec<f64>,
-    uwin: Vec<f64>,
+    /// next `b + 1` unknowns in registers; empty when `b > 15` or without
+    /// AVX2.
+    lwin: Vec<Quad>,
+    uwin: Vec<Quad>,
+}
+
+/// Four lanes aligned to 32 bytes: a window's vectors then never straddle
+/// a cache line (with `Vec<f64>`'s 16-byte alignment half of them did, and
+/// the solve ran 6 % slower or faster depending on where malloc put them).
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C, align(32))]
+struct Quad([f64; 4]);
+
+/// The lanes of `q`, in order.
+#[cfg(test)]
+fn lanes(q: &[Quad]) -> &[f64] {
+    // SAFETY: `Quad` is `repr(C)` over `[f64; 4]` with size 32 (no padding),
+    // so `q` is `4 q.len()` contiguous f64.
+    unsafe { std::slice::from_raw_parts(q.as_ptr().cast(), 4 * q.len()) }
 }
 
 impl BandLu {
@@ -303,18 +321,27 @@ impl BandLu {
         self.eliminate()
     }
 
+    /// Zeroed storage in the layout the padded solve of this machine reads.
     fn empty(n: usize, b: usize) -> Self {
+        Self::with_layout(n, b, avx2() && Self::window_lanes(b) > 0)
+    }
+
+    /// Zeroed storage with the factors' copies as register windows
+    /// (`windowed`, needs AVX2 and `b <= 15`) or as columns.
+    fn with_layout(n: usize, b: usize, windowed: bool) -> Self {
         let w = 2 * b + 1;
+        let nw = if windowed { Self::window_lanes(b) } else { 0 };
+        let cols = if nw > 0 { 0 } else { n * b };
         Self {
             n,
             b,
             w,
             data: vec![0.0; n * w],
-            lcol: vec![0.0; n * b],
-            ucol: vec![0.0; n * b],
+            lcol: vec![0.0; cols],
+            ucol: vec![0.0; cols],
             dinv: vec![0.0; n],
-            lwin: vec![0.0; n * Self::window_lanes(b)],
-            uwin: vec![0.0; n * Self::window_lanes(b)],
+            lwin: vec![Quad::default(); n * nw / 4],
+            uwin: vec![Quad::default(); n * nw / 4],
         }
     }
 
@@ -370,14 +397,22 @@ impl BandLu {
         true
     }
 
-    /// The factors' columns (`lcol`, `ucol`) and reciprocal pivots from the
-    /// eliminated rows; every entry is written (storage is reused).
+    /// The reciprocal pivots and the factors' columns (`lcol`, `ucol`) from
+    /// the eliminated rows, for the column sweeps; every entry is written
+    /// (storage is reused). The AVX2 elimination writes the register
+    /// windows itself, as it goes.
     #[inline(always)]
     fn copy_columns(&mut self) {
         let (n, b, w) = (self.n, self.b, self.w);
+        debug_assert!(
+            !self.windowed(),
+            "windows are written by the AVX2 elimination"
+        );
         let d = &self.data[..n * w];
+        for (k, r) in self.dinv[..n].iter_mut().enumerate() {
+            *r = 1.0 / d[k * w + b];
+        }
         for k in 0..n {
-            self.dinv[k] = 1.0 / d[k * w + b];
             let (lcol, ucol) = (&mut self.lcol[k * b..][..b], &mut self.ucol[k * b..][..b]);
             // L[k + 1 + j, k] sits in row k + 1 + j at offset b - 1 - j
             let jl = b.min(n - 1 - k);
@@ -398,22 +433,13 @@ impl BandLu {
                 };
             }
         }
-        let nw = Self::window_lanes(b);
-        if nw > 0 {
-            for k in 0..n {
-                let (lw, uw) = (
-                    &mut self.lwin[k * nw..][..nw],
-                    &mut self.uwin[k * nw..][..nw],
-                );
-                lw.fill(0.0);
-                uw.fill(0.0);
-                lw[1..=b].copy_from_slice(&self.lcol[k * b..][..b]);
-                // lane t holds U[k - t, k] = ucol[k b + b - t]
-                for t in 1..=b {
-                    uw[t] = self.ucol[k * b + b - t];
-                }
-            }
-        }
+    }
+
+    /// Whether the padded solve is the AVX2 register window (which reads
+    /// `lwin`, `uwin`) rather than the column sweeps (`lcol`, `ucol`); set
+    /// when the storage is made ([`Self::with_layout`]).
+    fn windowed(&self) -> bool {
+        !self.lwin.is_empty()
     }
 
     /// Solves `A x = rhs` in place on a padded vector (`n + 2b` long, the
@@ -520,14 +546,22 @@ mod simd {
     }
 
     /// [`BandLu::eliminate_rows`] with each row update split into whole
-    /// vectors and a masked rest, on raw pointers (bounds checked once), then
+    /// vectors and a rest (a pair, a single), on raw pointers (bounds checked once), then
     /// the column copies. The same operations, so the same bits.
     #[target_feature(enable = "avx2")]
     pub unsafe fn eliminate_avx2(lu: &mut BandLu) -> bool {
         use std::arch::x86_64::*;
         let (n, b, w) = (lu.n, lu.b, lu.w);
-        assert!(lu.data.len() >= n * w);
+        assert!(lu.data.len() >= n * w && lu.dinv.len() >= n);
+        let windowed = lu.windowed();
+        let nw = BandLu::window_lanes(b);
+        assert!(!windowed || (4 * lu.lwin.len() >= n * nw && 4 * lu.uwin.len() >= n * nw));
         let d = lu.data.as_mut_ptr();
+        let (lw, uw, dinv) = (
+            lu.lwin.as_mut_ptr().cast::<f64>(),
+            lu.uwin.as_mut_ptr().cast::<f64>(),
+            lu.dinv.as_mut_ptr(),
+        );
         for k in 0..n {
             // SAFETY: row k lies within data (asserted above).
             let (piv, ok) = unsafe {
@@ -542,15 +576,26 @@ mod simd {
             let (nv, r) = (len / 4, len % 4);
             // SAFETY: rows k..iend lie within data; the source (row k,
             // columns k+1..iend) and each destination (row i > k, the same
-            // columns) are disjoint.
+            // columns) are disjoint; window entries (k' < n, lane <= b < nw)
+            // lie within lwin / uwin (asserted above).
             unsafe {
-                let m = _mm256_loadu_si256(MASKS[r].as_ptr().cast());
+                *dinv.add(k) = 1.0 / piv;
+                if windowed {
+                    // row k is final: U[k, k + t] is lane t of window k + t
+                    for t in 1..=len {
+                        *uw.add((k + t) * nw + t) = *d.add(k * w + b + t);
+                    }
+                }
                 let src = d.add(k * w + b + 1);
                 for i in k + 1..iend {
                     // entry (i, k) sits at column offset k + b - i in row i
                     let ik = d.add(i * w + (k + b - i));
                     let f = *ik / piv;
                     *ik = f;
+                    if windowed {
+                        // L[i, k] is lane i - k of window k
+                        *lw.add(k * nw + i - k) = f;
+                    }
                     if f != 0.0 {
                         let (dst, vs) = (ik.add(1), _mm256_set1_pd(f));
                         for q in 0..nv {
@@ -558,16 +603,26 @@ mod simd {
                             let p = _mm256_mul_pd(_mm256_loadu_pd(y), vs);
                             _mm256_storeu_pd(x, _mm256_sub_pd(_mm256_loadu_pd(x), p));
                         }
-                        if r > 0 {
-                            let (x, y) = (dst.add(4 * nv), src.add(4 * nv));
-                            let p = _mm256_mul_pd(_mm256_maskload_pd(y, m), vs);
-                            _mm256_maskstore_pd(x, m, _mm256_sub_pd(_mm256_maskload_pd(x, m), p));
+                        // the rest as a pair and a single (masked moves are
+                        // slow on AMD cores)
+                        let (mut x, mut y) = (dst.add(4 * nv), src.add(4 * nv));
+                        if r >= 2 {
+                            let p = _mm_mul_pd(_mm_loadu_pd(y), _mm256_castpd256_pd128(vs));
+                            _mm_storeu_pd(x, _mm_sub_pd(_mm_loadu_pd(x), p));
+                            (x, y) = (x.add(2), y.add(2));
+                        }
+                        if r % 2 == 1 {
+                            *x -= f * *y;
                         }
                     }
                 }
             }
         }
-        lu.copy_columns();
+        // the windows were written as the factors became final (their other
+        // lanes are never written: zero since the storage was made)
+        if !windowed {
+            lu.copy_columns();
+        }
         true
     }
 
@@ -647,7 +702,7 @@ mod simd {
     pub unsafe fn solve_padded_avx2(lu: &BandLu, xp: &mut [f64]) {
         // SAFETY (all arms): this build has AVX2; the sweeps check bounds.
         unsafe {
-            match BandLu::window_lanes(lu.b) / 4 {
+            match lu.lwin.len() / lu.n.max(1) {
                 1 => solve_window::<1>(lu, xp),
                 2 => solve_window::<2>(lu, xp),
                 3 => solve_window::<3>(lu, xp),
@@ -664,12 +719,12 @@ mod simd {
         if n == 0 {
             return;
         }
-        assert!(lu.lwin.len() >= n * 4 * NV && lu.uwin.len() >= n * 4 * NV && lu.dinv.len() >= n);
+        assert!(lu.lwin.len() >= n * NV && lu.uwin.len() >= n * NV && lu.dinv.len() >= n);
         // SAFETY: AVX2 in this build; the windows' loads and stores are
         // bounds-checked in `sweep`, the columns lie within lwin / uwin.
         unsafe {
             // forward: unknown k at b + k, L's column k
-            sweep::<NV>(xp, b, 1, n, b, lu.lwin.as_ptr(), None);
+            sweep::<NV>(xp, b, 1, n, b, lu.lwin.as_ptr().cast(), None);
             // backward: unknown i at b + i, from i = n - 1 down, U's column i
             sweep::<NV>(
                 xp,
@@ -677,7 +732,7 @@ mod simd {
                 -1,
                 n,
                 b,
-                lu.uwin.as_ptr().add((n - 1) * 4 * NV),
+                lu.uwin.as_ptr().cast::<f64>().add((n - 1) * 4 * NV),
                 Some(lu.dinv.as_ptr().add(n - 1)),
             );
         }
@@ -769,9 +824,6 @@ mod simd {
             }
         }
     }
-
-    /// Lane masks for the last 0-3 entries of a row.
-    const MASKS: [[i64; 4]; 4] = [[0, 0, 0, 0], [-1, 0, 0, 0], [-1, -1, 0, 0], [-1, -1, -1, 0]];
 }
 
 #[cfg(test)]
@@ -835,6 +887,8 @@ mod tests {
             .iter()
             .chain(&lu.lcol)
             .chain(&lu.ucol)
+            .chain(lanes(&lu.lwin))
+            .chain(lanes(&lu.uwin))
             .chain(&lu.dinv)
             .map(|v| v.to_bits())
             .collect()
@@ -866,9 +920,10 @@ mod tests {
         }
     }
 
-    /// The AVX2 elimination (whole vectors and a masked rest) and solve
-    /// (a register window) give the baseline's bits for half-bandwidths of every residue mod 4,
-    /// and the solve leaves the padding zero.
+    /// The AVX2 elimination (whole vectors, then a pair and a single) and
+    /// solve (a register window) give the baseline's bits for
+    /// half-bandwidths of every residue mod 4; the windows hold the
+    /// baseline's columns, lane by lane; the solve leaves the padding zero.
     #[test]
     fn vector_kernels_equal_the_baseline() {
         for (n, b) in [
@@ -879,9 +934,11 @@ mod tests {
             (23, 11),
             (40, 13),
             (12, 11),
+            (6, 9),
+            (40, 17),
         ] {
             let a = BandMatrix::from_dense(&test_matrix(n, b), b);
-            let mut base = BandLu::empty(n, b);
+            let mut base = BandLu::with_layout(n, b, false);
             base.data.copy_from_slice(&a.data);
             assert!(base.eliminate_rows());
             base.copy_columns();
@@ -892,7 +949,26 @@ mod tests {
             base.solve_padded_impl(&mut xb);
             if avx2() {
                 let lu = BandLu::factor(&a).expect("factors");
-                assert_eq!(lu_bits(&lu), lu_bits(&base), "n {n} b {b}");
+                let rows = |lu: &BandLu| {
+                    let v = lu.data.iter().chain(&lu.dinv);
+                    v.map(|x| x.to_bits()).collect::<Vec<_>>()
+                };
+                assert_eq!(rows(&lu), rows(&base), "n {n} b {b}");
+                // lane t of window k: L[k + t, k] = lcol[k b + t - 1] and
+                // U[k - t, k] = ucol[k b + b - t]; lane 0 and the rest zero
+                let nw = BandLu::window_lanes(b);
+                for k in 0..n {
+                    for t in 0..nw {
+                        let (l, u) = if (1..=b).contains(&t) {
+                            (base.lcol[k * b + t - 1], base.ucol[k * b + b - t])
+                        } else {
+                            (0.0, 0.0)
+                        };
+                        let (lw, uw) = (lanes(&lu.lwin), lanes(&lu.uwin));
+                        assert_eq!(lw[k * nw + t].to_bits(), l.to_bits(), "L n {n} b {b}");
+                        assert_eq!(uw[k * nw + t].to_bits(), u.to_bits(), "U n {n} b {b}");
+                    }
+                }
                 lu.solve_padded(&mut xv);
                 let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
                 assert_eq!(bits(&xv), bits(&xb), "n {n} b {b}");

@@ -551,10 +551,13 @@ impl<'a> Integrator<'a> {
         let a5 = 0.5 * h * (g / bt - 2.0);
         let b = self.m.half_bandwidth();
         let n = self.u.len();
-        for i in 0..n {
-            let (u, v, a) = (self.u[i], self.v[i], self.a[i]);
-            self.pp[b + i] = a0 * u + a2 * v + a3 * a;
-            self.qp[b + i] = a1 * u + a4 * v + a5 * a;
+        // element-wise loops over zipped slices (no index checks, so they
+        // vectorize; each element's operations are unchanged: the same bits)
+        let state = self.u.iter().zip(&self.v).zip(&self.a);
+        let pq = self.pp[b..b + n].iter_mut().zip(&mut self.qp[b..b + n]);
+        for ((p, q), ((&u, &v), &a)) in pq.zip(state) {
+            *p = a0 * u + a2 * v + a3 * a;
+            *q = a1 * u + a4 * v + a5 * a;
         }
         BandMatrix::mul_vec2_padded(&self.m, &self.pp, &self.c, &self.qp, &mut self.rp[b..b + n]);
         for (r, f) in self.rp[b..b + n].iter_mut().zip(&self.f) {
@@ -562,10 +565,11 @@ impl<'a> Integrator<'a> {
         }
         lu.solve_padded(&mut self.rp);
         self.u1.copy_from_slice(&self.rp[b..b + n]);
-        for i in 0..self.u.len() {
-            let an = a0 * (self.u1[i] - self.u[i]) - a2 * self.v[i] - a3 * self.a[i];
-            self.a1[i] = an;
-            self.v1[i] = self.v[i] + h * ((1.0 - g) * self.a[i] + g * an);
+        let state = self.u1.iter().zip(&self.u).zip(&self.v).zip(&self.a);
+        for ((a1, v1), (((&u1, &u), &v), &a)) in self.a1.iter_mut().zip(&mut self.v1).zip(state) {
+            let an = a0 * (u1 - u) - a2 * v - a3 * a;
+            *a1 = an;
+            *v1 = v + h * ((1.0 - g) * a + g * an);
         }
         if !nominal {
             // A short sub-step (event location) recovers a1 from a0 (u1 - u)
