@@ -279,9 +279,9 @@ pub struct BandLu {
     uwin: Vec<Quad>,
 }
 
-/// Four lanes aligned to 32 bytes: a window's vectors then never straddle
-/// a cache line (with `Vec<f64>`'s 16-byte alignment half of them did, and
-/// the solve ran 6 % slower or faster depending on where malloc put them).
+/// Four lanes aligned to 32 bytes, so that no vector load of a window
+/// straddles a cache line (with `Vec<f64>`'s 16-byte alignment, half of
+/// the windows' 32-byte loads could).
 #[derive(Clone, Copy, Debug, Default)]
 #[repr(C, align(32))]
 struct Quad([f64; 4]);
@@ -546,8 +546,10 @@ mod simd {
     }
 
     /// [`BandLu::eliminate_rows`] with each row update split into whole
-    /// vectors and a rest (a pair, a single), on raw pointers (bounds checked once), then
-    /// the column copies. The same operations, so the same bits.
+    /// vectors and a rest (a pair, a single), on raw pointers (bounds
+    /// checked once), writing the solve's register windows as each factor
+    /// becomes final (or, for the column sweeps, the column copies after).
+    /// The same operations, so the same bits.
     #[target_feature(enable = "avx2")]
     pub unsafe fn eliminate_avx2(lu: &mut BandLu) -> bool {
         use std::arch::x86_64::*;
@@ -702,6 +704,7 @@ mod simd {
     pub unsafe fn solve_padded_avx2(lu: &BandLu, xp: &mut [f64]) {
         // SAFETY (all arms): this build has AVX2; the sweeps check bounds.
         unsafe {
+            // a window is NV quads (none: the column sweeps)
             match lu.lwin.len() / lu.n.max(1) {
                 1 => solve_window::<1>(lu, xp),
                 2 => solve_window::<2>(lu, xp),
