@@ -351,7 +351,8 @@ impl BandLu {
         if b <= 15 { 4 * ((b + 4) / 4) } else { 0 }
     }
 
-    /// Elimination of `self.data` in place, then the column copies.
+    /// Elimination of `self.data` in place, with the reciprocal pivots and
+    /// the copies of the factors the padded solve reads.
     fn eliminate(&mut self) -> bool {
         #[cfg(target_arch = "x86_64")]
         if simd::avx2() {
@@ -364,10 +365,11 @@ impl BandLu {
         }
     }
 
-    /// Gaussian elimination without pivoting on the rows, in place; false
-    /// when a pivot is not above `1e-13` of its row's largest entry. Each
-    /// row update is a product, then a difference, element by element (the
-    /// AVX2 build does the same operations: the same bits).
+    /// Gaussian elimination without pivoting on the rows, in place, with
+    /// the reciprocal pivots; false when a pivot is not above `1e-13` of its
+    /// row's largest entry. Each row update is a product, then a
+    /// difference, element by element (the AVX2 build does the same
+    /// operations: the same bits).
     fn eliminate_rows(&mut self) -> bool {
         let (n, b, w) = (self.n, self.b, self.w);
         let d = &mut self.data[..n * w];
@@ -376,6 +378,7 @@ impl BandLu {
             if !pivot_ok(piv, &d[k * w..(k + 1) * w]) {
                 return false;
             }
+            self.dinv[k] = 1.0 / piv;
             let iend = (k + b + 1).min(n);
             let len = iend - (k + 1);
             for i in k + 1..iend {
@@ -397,10 +400,9 @@ impl BandLu {
         true
     }
 
-    /// The reciprocal pivots and the factors' columns (`lcol`, `ucol`) from
-    /// the eliminated rows, for the column sweeps; every entry is written
-    /// (storage is reused). The AVX2 elimination writes the register
-    /// windows itself, as it goes.
+    /// The factors' columns (`lcol`, `ucol`) from the eliminated rows, for
+    /// the column sweeps; every entry is written (storage is reused). The
+    /// AVX2 elimination writes the register windows itself, as it goes.
     #[inline(always)]
     fn copy_columns(&mut self) {
         let (n, b, w) = (self.n, self.b, self.w);
@@ -409,9 +411,6 @@ impl BandLu {
             "windows are written by the AVX2 elimination"
         );
         let d = &self.data[..n * w];
-        for (k, r) in self.dinv[..n].iter_mut().enumerate() {
-            *r = 1.0 / d[k * w + b];
-        }
         for k in 0..n {
             let (lcol, ucol) = (&mut self.lcol[k * b..][..b], &mut self.ucol[k * b..][..b]);
             // L[k + 1 + j, k] sits in row k + 1 + j at offset b - 1 - j
@@ -704,8 +703,12 @@ mod simd {
     pub unsafe fn solve_padded_avx2(lu: &BandLu, xp: &mut [f64]) {
         // SAFETY (all arms): this build has AVX2; the sweeps check bounds.
         unsafe {
-            // a window is NV quads (none: the column sweeps)
-            match lu.lwin.len() / lu.n.max(1) {
+            let nv = if lu.windowed() {
+                BandLu::window_lanes(lu.b) / 4
+            } else {
+                0
+            };
+            match nv {
                 1 => solve_window::<1>(lu, xp),
                 2 => solve_window::<2>(lu, xp),
                 3 => solve_window::<3>(lu, xp),
