@@ -267,23 +267,19 @@ mod simd {
                 }
             }
         }
-        let mut out = [0.0; R];
-        for r in 0..R {
-            // SAFETY: AVX2 is enabled in this function.
-            let mut s = unsafe { reduce(acc[r][0], acc[r][1]) };
-            for k in 8 * chunks..n {
-                // SAFETY: k < n <= every length (the callers' contract).
-                let (a, b, c, d) = unsafe {
-                    (
-                        *pa[r].add(k),
-                        *pb[r].add(k),
-                        *br.get_unchecked(k),
-                        *bi.get_unchecked(k),
-                    )
-                };
-                s = (-b).mul_add(d, a.mul_add(c, s));
+        // SAFETY: AVX2 is enabled in this function.
+        let mut out = acc.map(|a| unsafe { reduce(a[0], a[1]) });
+        // the rows' tails side by side: each row's chain of fused
+        // multiply-adds is the one `re_dot` takes, but the R chains overlap
+        // instead of waiting on each other's latency
+        for k in 8 * chunks..n {
+            // SAFETY: k < n <= every length (the callers' contract).
+            let (c, d) = unsafe { (*br.get_unchecked(k), *bi.get_unchecked(k)) };
+            for r in 0..R {
+                // SAFETY: as above.
+                let (a, b) = unsafe { (*pa[r].add(k), *pb[r].add(k)) };
+                out[r] = (-b).mul_add(d, a.mul_add(c, out[r]));
             }
-            out[r] = s;
         }
         out
     }
@@ -339,16 +335,17 @@ mod simd {
                 }
             }
         }
-        let mut out = [0.0; 4];
-        for (r, a) in acc.iter().enumerate() {
-            // SAFETY: AVX2 is enabled in this function.
-            let mut s = unsafe { reduce(a[0], a[1]) };
-            for k in 8 * chunks..n {
-                // SAFETY: r n + k < 4 n <= rows.len() and k < n <= x.len().
-                let (a, b) = unsafe { (*rows.get_unchecked(r * n + k), *x.get_unchecked(k)) };
-                s = a.mul_add(b, s);
+        // SAFETY: AVX2 is enabled in this function.
+        let mut out = acc.map(|a| unsafe { reduce(a[0], a[1]) });
+        // the four tails side by side (each row's chain as in `real_dot`)
+        for k in 8 * chunks..n {
+            // SAFETY: k < n <= x.len().
+            let b = unsafe { *x.get_unchecked(k) };
+            for (r, s) in out.iter_mut().enumerate() {
+                // SAFETY: r n + k < 4 n <= rows.len().
+                let a = unsafe { *rows.get_unchecked(r * n + k) };
+                *s = a.mul_add(b, *s);
             }
-            out[r] = s;
         }
         out
     }
