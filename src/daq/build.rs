@@ -337,6 +337,24 @@ fn sensor_response(
 }
 
 /// Where a channel reads the state: gradient, state vector and shaft.
+/// `(sin a, cos a)` of `a` degrees, exact (0 and +-1) on the axes: a
+/// probe at 90 deg reads y alone, not y plus 6.1e-17 x as
+/// `to_radians().sin_cos()` gives.
+pub(super) fn sin_cos_deg(a: f64) -> (f64, f64) {
+    let r = a.rem_euclid(360.0);
+    if r == 0.0 {
+        (0.0, 1.0)
+    } else if r == 90.0 {
+        (1.0, 0.0)
+    } else if r == 180.0 {
+        (0.0, -1.0)
+    } else if r == 270.0 {
+        (-1.0, 0.0)
+    } else {
+        a.to_radians().sin_cos()
+    }
+}
+
 struct Location {
     grad: Vec<(usize, f64)>,
     source: Source,
@@ -351,7 +369,7 @@ fn locate(
     key: &dyn Fn(&str) -> String,
 ) -> Result<Location, DaqError> {
     let who = format!("sensor `{}`", s.name);
-    let (sn, cs) = s.angle_deg.to_radians().sin_cos();
+    let (sn, cs) = sin_cos_deg(s.angle_deg);
     let node = |id: u32| {
         model.nodes.iter().find(|n| n.id == id).ok_or_else(|| {
             let mut ids: Vec<u32> = model.nodes.iter().map(|n| n.id).collect();
@@ -740,9 +758,14 @@ impl Acquisition {
             let noisy = cfg.noise;
             let pink = (noisy && d.pink_noise_v_rms > 0.0)
                 .then(|| Pink::new(d.pink_noise_v_rms, &mut device_noise));
+            // a zero weight (a probe along an axis) reads nothing: the
+            // DOF is left out of the state the channel watches
             let mut grad = [(0usize, 0.0f64); 5];
-            let ngrad = loc.grad.len();
-            grad[..ngrad].copy_from_slice(&loc.grad);
+            let mut ngrad = 0;
+            for &g in loc.grad.iter().filter(|g| g.1 != 0.0) {
+                grad[ngrad] = g;
+                ngrad += 1;
+            }
             acq.channels.push(Channel {
                 source: loc.source,
                 grad,

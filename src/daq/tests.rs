@@ -334,3 +334,34 @@ fn sensor_response_errors_name_the_key() {
         assert!(e.starts_with(key), "{e}");
     }
 }
+
+#[test]
+fn sensors_on_the_axes_read_one_direction_exactly() {
+    for (a, want) in [
+        (0.0, (0.0, 1.0)),
+        (90.0, (1.0, 0.0)),
+        (180.0, (0.0, -1.0)),
+        (-90.0, (-1.0, 0.0)),
+        (450.0, (1.0, 0.0)),
+    ] {
+        assert_eq!(super::build::sin_cos_deg(a), want, "{a} deg");
+    }
+    let (s, c) = super::build::sin_cos_deg(30.0);
+    assert!((s - 0.5).abs() < 1e-15 && (c - 0.75f64.sqrt()).abs() < 1e-15);
+    // the default accelerometer (pedestal, 90 deg) reads Zy's velocity
+    // only; a 90 deg probe (on the foundation) the node's y only
+    let m = model();
+    let sp = SpeedProfile::constant(&[4200.0, 5400.0]);
+    let acq = Acquisition::new(&DaqConfig::default(), &m, &sp, 1e-5, 1).expect("valid");
+    let zy = m.pedestals[0].geometry.dof + 1;
+    assert_eq!(acq.state_dofs().v, vec![zy]);
+    let i = acq
+        .channels()
+        .iter()
+        .position(|c| c.name == "prox13y")
+        .expect("prox13y");
+    let y = &acq.channels[i];
+    let node13 = m.nodes.iter().find(|n| n.id == 13).expect("node 13").dof;
+    let dofs: Vec<usize> = y.grad[..y.ngrad].iter().map(|g| g.0).collect();
+    assert_eq!(dofs, vec![node13 + 1]);
+}
