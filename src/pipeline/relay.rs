@@ -70,11 +70,11 @@ enum Call {
 enum Kind {
     /// The watched values (Newmark: `u`, `v`, `a` are current).
     Values,
-    /// The modal coefficients, the phasors and the edge-lift values; the
-    /// recording thread expands the rest.
+    /// The modal coefficients and the phasors; the recording thread
+    /// expands the watched DOFs.
     Modal,
-    /// A plain modal step after a copied one: the phasors and the edge-lift
-    /// values only; the recording thread advances the coefficients it
+    /// A plain modal step after a copied one: the phasors only; the
+    /// recording thread advances the coefficients it
     /// holds by `e^{lambda dt}` itself, as the step did.
     Plain,
 }
@@ -85,7 +85,7 @@ struct Batch {
     calls: Vec<Call>,
     /// Per step: how it is copied.
     kinds: Vec<Kind>,
-    /// Per step copied as values: the watched `u`, then `v`, then `a`.
+    /// Per [`Kind::Values`] step: the watched `u`, then `v`, then `a`.
     values: Vec<f64>,
     /// Per [`Kind::Modal`] step: the coefficients' real parts, then their
     /// imaginary parts (`m` each).
@@ -181,54 +181,20 @@ fn copied_dofs(rec: &Recording, model: &Model) -> Watch {
     rec.watch().with_edge_lifts(model)
 }
 
-/// Who expands which of the copied DOFs in the modal method's steps: the
-/// solver thread the displacements the edge lifts read (it follows them
-/// anyway, [`Integrator::watch`]), the recording thread all the others
-/// from the copied modal state. The expansion of the watched DOFs at every
-/// step is the modal method's largest cost after the step itself; this
-/// split leaves the two threads about equally loaded on the default run.
-/// A row's value does not depend on the thread or its neighbours, so the
-/// file is the same bit for bit.
-#[derive(Clone)]
-struct Split {
-    /// Copied as values.
-    solver: Watch,
-    /// Expanded by the recording thread.
-    replay: Watch,
-}
-
-impl Split {
-    fn new(dofs: &Watch, model: &Model) -> Self {
-        let solver = Watch::default().with_edge_lifts(model);
-        let solver = Watch {
-            u: solver
-                .u
-                .into_iter()
-                .filter(|d| dofs.u.contains(d))
-                .collect(),
-            ..Watch::default()
-        };
-        let replay = Watch {
-            u: dofs
-                .u
-                .iter()
-                .copied()
-                .filter(|d| !solver.u.contains(d))
-                .collect(),
-            v: dofs.v.clone(),
-            a: dofs.a.clone(),
-        };
-        Self { solver, replay }
-    }
-}
-
 /// The recording thread: replays every batch (`w`: the DOFs the solver
-/// thread copies, `split`: who expands which of them in modal steps, both
+/// thread copies in Newmark steps and this thread expands in modal steps,
 /// the [`Relay`]'s own); on an error it stops reading (the solver thread
 /// then stops too) and keeps the message.
+///
+/// In modal steps the solver thread follows no DOF
+/// ([`Watch::without_edge_lifts`]): the expansion of the watched DOFs at
+/// every step is the modal method's largest cost after the step itself,
+/// and all of it is done here. A row's value does not depend on the
+/// thread or its neighbours, so the file is the same bit for bit as on
+/// one thread.
 fn replay<'a>(
     model: &'a Model,
-    (w, split): (Watch, Split),
+    w: Watch,
     rx: Receiver<Msg<'a>>,
     back: SyncSender<Box<Batch>>,
 ) -> Option<(Box<Recording<'a>>, Result<(), String>)> {
@@ -282,19 +248,9 @@ fn replay<'a>(
                 }
                 let ph = &b.phasors[b.shafts * at_modal..b.shafts * (at_modal + 1)];
                 at_modal += 1;
-                let n = split.solver.u.len();
-                for (&d, &val) in split
-                    .solver
-                    .u
-                    .iter()
-                    .zip(&b.values[at_values..at_values + n])
-                {
-                    s.u[d] = val;
-                }
-                at_values += n;
                 let lc = (&mut lc.0[..], &mut lc.1[..]);
                 let out = (&mut s.u[..], &mut s.v[..], &mut s.a[..]);
-                basis.expand_watched(&split.replay, (&c.0, &c.1), ph, lc, out);
+                basis.expand_watched(&w, (&c.0, &c.1), ph, lc, out);
             } else {
                 let mut x = b.values[at_values..at_values + width].iter();
                 at_values += width;
@@ -333,7 +289,6 @@ pub(super) struct Relay<'s, 'a> {
     rec: Option<Box<Recording<'a>>>,
     progress: crate::progress::RunMeter,
     dofs: Watch,
-    split: Split,
     tx: Option<SyncSender<Msg<'a>>>,
     back: Receiver<Box<Batch>>,
     batch: Box<Batch>,
@@ -361,14 +316,13 @@ impl<'s, 'a: 's> Relay<'s, 'a> {
         let off = crate::progress::RunMeter::new(crate::progress::ProgressMode::Off, 0.0, 0.0, 1.0);
         let progress = std::mem::replace(&mut rec.progress, off);
         let dofs = copied_dofs(&rec, model);
-        let split = Split::new(&dofs, model);
         let (tx, rx) = sync_channel(BATCHES_IN_FLIGHT);
         let (back_tx, back) = sync_channel(BATCHES_IN_FLIGHT + 1);
         let thread = std::thread::Builder::new()
             .name("rotordaq-record".into())
             .spawn_scoped(scope, {
                 // what the replay writes is what this side copies
-                let copied = (dofs.clone(), split.clone());
+                let copied = dofs.clone();
                 move || replay(model, copied, rx, back_tx)
             });
         let (rec, tx, thread) = match thread {
@@ -380,7 +334,6 @@ impl<'s, 'a: 's> Relay<'s, 'a> {
             rec,
             progress,
             dofs,
-            split,
             tx,
             back,
             batch: Box::default(),
@@ -427,8 +380,6 @@ impl<'s, 'a: 's> Relay<'s, 'a> {
                     b.coefficients.extend_from_slice(ms.c_im);
                 }
                 self.last_modal = Some(ms.step);
-                b.values
-                    .extend(self.split.solver.u.iter().map(|&d| it.u[d]));
                 b.shafts = ms.ph.len();
                 b.phasors.extend_from_slice(ms.ph);
             }
@@ -525,9 +476,13 @@ impl<'s, 'a: 's> RunObserver for Relay<'s, 'a> {
         self.progress.update(done, run_in);
     }
     fn dofs(&self) -> Option<Watch> {
-        // without a second thread the recording reads `u`, `v`, `a` here
+        // without a second thread the recording reads `u`, `v`, `a` here;
+        // with one, that thread expands modal steps itself
         Some(match self.tx {
-            Some(_) => self.split.solver.clone(),
+            Some(_) => Watch {
+                without_edge_lifts: true,
+                ..Watch::default()
+            },
             None => self.dofs.clone(),
         })
     }

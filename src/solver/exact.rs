@@ -990,6 +990,11 @@ pub struct Watch {
     pub v: Vec<usize>,
     /// DOFs whose acceleration is read.
     pub a: Vec<usize>,
+    /// The observer never calls [`super::Integrator::lifts`] (it reads the
+    /// edge lifts from DOFs it lists, or expands them itself from
+    /// [`super::Integrator::modal_state`]): the displacements the edge
+    /// lifts read are then followed only if listed.
+    pub without_edge_lifts: bool,
 }
 
 impl Watch {
@@ -999,6 +1004,12 @@ impl Watch {
         for e in &model.edges {
             self.u.extend(e.lift.iter().map(|&(j, _)| j));
         }
+        self.normalized(model)
+    }
+
+    /// These DOFs, each list sorted, without repeats or DOFs beyond the
+    /// model's.
+    fn normalized(mut self, model: &Model) -> Self {
         for d in [&mut self.u, &mut self.v, &mut self.a] {
             d.sort_unstable();
             d.dedup();
@@ -1295,11 +1306,16 @@ impl super::Integrator<'_> {
     /// Restricts the DOFs that `u`, `v` and `a` follow between events
     /// (`None`: all of them). Only the modal method uses this: expanding
     /// the modal state is its main cost when every DOF is observed. The
-    /// displacements the edge lifts read are always followed.
+    /// displacements the edge lifts read are followed too, unless the
+    /// observer says it never calls [`Self::lifts`]
+    /// ([`Watch::without_edge_lifts`]).
     pub fn watch(&mut self, dofs: Option<Watch>) {
         let model = self.model;
         if let Some(mr) = self.modal.as_mut() {
-            mr.watch = dofs.map(|w| w.with_edge_lifts(model));
+            mr.watch = dofs.map(|w| match w.without_edge_lifts {
+                true => w.normalized(model),
+                false => w.with_edge_lifts(model),
+            });
         }
     }
 
@@ -2022,7 +2038,7 @@ mod relay_contract {
         let w = Watch {
             u: vec![64, 73],
             v: vec![73],
-            a: vec![],
+            ..Watch::default()
         };
         let (mut plain, mut other) = (0, 0);
         it.expand();

@@ -903,7 +903,9 @@ impl<'a> Integrator<'a> {
         0.5 * (dot_dense(&self.v, &mv) + dot_dense(&self.u, &ku))
     }
 
-    /// Lift of each edge now, m.
+    /// Lift of each edge now, m (under the modal method from the followed
+    /// displacements: stale between events if the observer's
+    /// [`super::Watch::without_edge_lifts`] is set).
     pub fn lifts(&self) -> Vec<f64> {
         self.model.edge_lifts(&self.u)
     }
