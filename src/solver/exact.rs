@@ -43,6 +43,13 @@ pub(crate) struct ModalBasis {
     /// Rows of `V^-1` for the kept modes, weighted by `w_k`: `m` rows of `2n`.
     w_re: Vec<f64>,
     w_im: Vec<f64>,
+    /// The velocity columns `W[:, n + d]` of the pedestal DOFs `d`
+    /// (`kick_dofs`), contiguous: an impact adds them to the coefficients
+    /// ([`Self::add_velocity_kick`]), and read from `w_re`, `w_im` they
+    /// would take one cache line per mode.
+    kick_dofs: Vec<usize>,
+    kick_re: Vec<Vec<f64>>,
+    kick_im: Vec<Vec<f64>>,
     /// `e^{lambda_k dt}` for the nominal step, and for its scan interval.
     pub edt_re: Vec<f64>,
     pub edt_im: Vec<f64>,
@@ -554,6 +561,9 @@ impl ModalBasis {
             v_im: vec![0.0; nn * m],
             w_re: vec![0.0; m * nn],
             w_im: vec![0.0; m * nn],
+            kick_dofs: Vec::new(),
+            kick_re: Vec::new(),
+            kick_im: Vec::new(),
             edt_re: vec![0.0; m],
             edt_im: vec![0.0; m],
             e8_re: vec![0.0; m],
@@ -582,6 +592,14 @@ impl ModalBasis {
                 b.w_im[kk * nn + i] = w * y.im / d[i];
             }
         }
+        b.kick_dofs = model
+            .pedestals
+            .iter()
+            .flat_map(|p| p.geometry.dof..p.geometry.dof + 3)
+            .collect();
+        let column = |w: &[f64], d: usize| (0..m).map(|k| w[k * nn + n + d]).collect();
+        b.kick_re = b.kick_dofs.iter().map(|&d| column(&b.w_re, d)).collect();
+        b.kick_im = b.kick_dofs.iter().map(|&d| column(&b.w_im, d)).collect();
         let (mut er, mut ei) = (vec![0.0; m], vec![0.0; m]);
         b.exps(dt, &mut er, &mut ei);
         b.edt_re = er;
@@ -885,6 +903,14 @@ impl ModalBasis {
 
     /// `c += W[:, n + d] dv`: a jump `dv` of the velocity of DOF `d`.
     pub fn add_velocity_kick(&self, d: usize, dv: f64, c_re: &mut [f64], c_im: &mut [f64]) {
+        if let Some(i) = self.kick_dofs.iter().position(|&p| p == d) {
+            let (wr, wi) = (&self.kick_re[i], &self.kick_im[i]);
+            for (((cr, ci), &xr), &xi) in c_re.iter_mut().zip(c_im.iter_mut()).zip(wr).zip(wi) {
+                *cr += xr * dv;
+                *ci += xi * dv;
+            }
+            return;
+        }
         let nn = 2 * self.n;
         let j = self.n + d;
         for k in 0..self.m {
@@ -1173,8 +1199,10 @@ pub(crate) struct ModalRun {
     ql_im: Vec<f64>,
     /// DOFs kept up to date in `u`, `v`, `a` between events (None: all).
     watch: Option<Watch>,
-    /// Pedestal DOFs (read by the edges and the impact law).
-    pedestal_dofs: Vec<usize>,
+    /// The DOFs an event expands: those the edge lifts read and the
+    /// pedestals' Zy and theta, which an impact changes
+    /// ([`Integrator::apply_event`]).
+    event_dofs: Vec<usize>,
     /// Whether `u`, `v`, `a` hold the state at `t` (for the watched DOFs).
     expanded: bool,
     /// Whether the last step was one plain step: `c` multiplied by
@@ -1209,17 +1237,19 @@ impl super::Integrator<'_> {
         }
         let m_max = 2 * self.model.ndof;
         let z = || vec![0.0; m_max];
-        let mut pedestal_dofs: Vec<usize> = self
+        // what the impact law reads and changes: the edge lifts' DOFs and
+        // each pedestal's Zy and theta (not Zx)
+        let mut event_dofs: Vec<usize> = self
             .model
             .pedestals
             .iter()
-            .flat_map(|p| p.geometry.dof..p.geometry.dof + 3)
+            .flat_map(|p| p.geometry.dof + 1..p.geometry.dof + 3)
             .collect();
         for e in &self.model.edges {
-            pedestal_dofs.extend(e.lift.iter().map(|&(j, _)| j));
+            event_dofs.extend(e.lift.iter().map(|&(j, _)| j));
         }
-        pedestal_dofs.sort_unstable();
-        pedestal_dofs.dedup();
+        event_dofs.sort_unstable();
+        event_dofs.dedup();
         let mut mr = ModalRun {
             c_re: z(),
             c_im: z(),
@@ -1252,7 +1282,7 @@ impl super::Integrator<'_> {
             ql_re: z(),
             ql_im: z(),
             watch: None,
-            pedestal_dofs,
+            event_dofs,
             expanded: true,
             plain: false,
             transfers: Default::default(),
@@ -1796,16 +1826,16 @@ impl super::Integrator<'_> {
             let m = b.m;
             mr.ph.at(&self.speeds, self.t);
             let c = (&mr.c_re[..m], &mr.c_im[..m]);
-            let pd = &mr.pedestal_dofs;
+            let pd = &mr.event_dofs;
             b.displacements_velocities((pd, pd), c, &mr.ph.v, &mut self.u, &mut self.v);
         }
-        let before: Vec<f64> = mr.pedestal_dofs.iter().map(|&d| self.v[d]).collect();
+        let before: Vec<f64> = mr.event_dofs.iter().map(|&d| self.v[d]).collect();
         let old = self.cur;
         self.apply_event(e, upper);
         // an impact changes pedestal velocities: c += W[:, n + d] dv
         {
             let b = self.states[old].modal.as_deref().expect("basis");
-            for (&d, v0) in mr.pedestal_dofs.iter().zip(&before) {
+            for (&d, v0) in mr.event_dofs.iter().zip(&before) {
                 let dv = self.v[d] - v0;
                 if dv != 0.0 {
                     b.add_velocity_kick(d, dv, &mut mr.c_re, &mut mr.c_im);
