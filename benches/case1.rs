@@ -2,10 +2,14 @@
 //! run-in), loose and normal, at dt = 1e-5 s with every contact event
 //! located, by both methods: Newmark-beta (the default) and the
 //! piecewise-exact modal method (`solver.method = "modal"`, more accurate:
-//! see tests/modal_method.rs). Each run collects the ground truth of the
-//! output nodes at 10 kS/s (`run_trace`). Prints the median of several runs.
+//! see tests/modal_method.rs): the simulation alone, collecting the ground
+//! truth of the output nodes at 10 kS/s (`run_trace`), loose and normal,
+//! and the loose run acquired and recorded to MCAP on 1 and 2 threads.
+//! Each round runs each of the four once, so the rounds' medians and the
+//! per-round ratios (recorded / alone) see the same host: it is shared,
+//! and its speed drifts by up to 1.5x within minutes.
 //!
-//!     cargo bench --bench case1            # 3 runs each
+//!     cargo bench --bench case1            # 3 rounds
 //!     ROTORDAQ_BENCH_RUNS=5 cargo bench --bench case1
 //!     ROTORDAQ_BENCH_METHOD=modal cargo bench --bench case1   # one method
 //!
@@ -13,8 +17,8 @@
 //! (`benches/python/prototype.py`: Newmark-beta at the same dt on the model
 //! exported here, `benches/support/model_json.rs`). It runs when Python
 //! with numpy is found (`ROTORDAQ_PYTHON`, else `.venv/bin/python`, else
-//! `python3`), interleaved with the rotordaq runs (before the first method
-//! and after each), `ROTORDAQ_BENCH_PROTO_STEPS` steps each (default 1e5,
+//! `python3`), interleaved with the rotordaq runs (once first, then after
+//! every round), `ROTORDAQ_BENCH_PROTO_STEPS` steps each (default 1e5,
 //! 1 s simulated); the bench prints its median steps/s and the ratio of
 //! each rotordaq run's steps/s to it.
 //!
@@ -63,92 +67,129 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-fn bench(name: &str, method: Method, runs: usize, out: &mut Vec<Measured>) -> f64 {
-    let mut loaded = LoadedRun::embedded(name).expect("embedded config");
-    loaded.run.solver.method = method;
-    let mut walls = Vec::new();
-    let mut cpus = Vec::new();
-    let mut steps = 0;
-    let mut events = 0;
-    let mut stats = rotordaq::solver::Stats::default();
-    for _ in 0..runs {
-        let (t, c) = (Instant::now(), thread_cpu());
-        let (_, s, _) = run_trace(&loaded).expect("run");
-        walls.push(t.elapsed().as_secs_f64());
-        cpus.push(thread_cpu() - c);
-        steps = s.steps;
-        events = s.stats.regime_changes + s.impacts;
-        stats = s.stats;
-    }
-    let m = median(walls.clone());
-    let cpu = median(cpus);
-    let name = format!("{name} {method:?}");
-    println!(
-        "{name:<34} {steps} steps, {events} contact events: median {m:.3} s wall ({:.3e} steps/s), {cpu:.3} s CPU, runs {:?}",
-        steps as f64 / m,
-        walls.iter().map(|w| format!("{w:.3}")).collect::<Vec<_>>()
-    );
-    out.push(Measured {
-        label: name.clone(),
-        steps,
-        wall: m,
-        cpu,
-    });
-    println!(
-        "{:<34} {} event sub-steps, {} factorizations, {} location fallbacks",
-        "", stats.event_solves, stats.factorizations, stats.locate_fallbacks
-    );
-    m
+fn range(v: &[f64]) -> (f64, f64) {
+    v.iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+            (a.min(x), b.max(x))
+        })
 }
 
-/// The same run acquired (7 channels: 4 proximity probes, a pedestal
-/// accelerometer, 2 keyphasors) and recorded to MCAP with ground truth, the
-/// recording on the solver's thread or on one of its own (`threaded`, the
-/// default of `rotordaq simulate` on 2 or more cores); CPU of the process.
-fn bench_recorded(
-    name: &str,
-    method: Method,
-    threaded: bool,
-    runs: usize,
-    out: &mut Vec<Measured>,
-) -> f64 {
-    let mut loaded = LoadedRun::embedded(name).expect("embedded config");
-    loaded.run.solver.method = method;
-    let path = std::env::temp_dir().join(format!("rotordaq-bench-{}.mcap", std::process::id()));
-    let mut walls = Vec::new();
-    let mut cpus = Vec::new();
-    let mut bytes = 0;
-    let mut steps = 0;
-    for _ in 0..runs {
-        let opts = PipelineOptions {
-            record_thread: threaded,
-            ..PipelineOptions::default()
+/// One kind of run, measured once per round.
+#[derive(Clone, Copy, PartialEq)]
+enum Kind {
+    /// The simulation alone (`run_trace`: the truth of the output nodes).
+    Alone(&'static str),
+    /// Acquired (7 channels: 4 proximity probes, a pedestal accelerometer,
+    /// 2 keyphasors) and recorded to MCAP with ground truth, the recording
+    /// on the solver's thread or on one of its own (`threaded`, the default
+    /// of `rotordaq simulate` on 2 or more cores); CPU of the process.
+    Recorded { threaded: bool },
+}
+
+/// The rounds' figures of one kind of run.
+struct Series {
+    kind: Kind,
+    label: String,
+    walls: Vec<f64>,
+    cpus: Vec<f64>,
+    steps: u64,
+    note: String,
+}
+
+impl Series {
+    fn new(kind: Kind, method: Method) -> Self {
+        let label = match kind {
+            Kind::Alone(name) => format!("{name} {method:?}"),
+            Kind::Recorded { threaded } => format!(
+                "paper_case1_loose.toml {method:?} recorded, {}",
+                if threaded { "2 threads" } else { "1 thread" }
+            ),
         };
-        let (t, c) = (Instant::now(), process_cpu());
-        let s = simulate_to_mcap(&loaded, &path, &opts).expect("recorded run");
-        walls.push(t.elapsed().as_secs_f64());
-        cpus.push(process_cpu() - c);
-        bytes = s.record.bytes;
-        steps = s.run.steps;
+        Series {
+            kind,
+            label,
+            walls: Vec::new(),
+            cpus: Vec::new(),
+            steps: 0,
+            note: String::new(),
+        }
     }
-    let _ = std::fs::remove_file(&path);
-    let m = median(walls.clone());
-    let cpu = median(cpus);
-    let threads = if threaded { "2 threads" } else { "1 thread" };
-    let label = format!("{name} {method:?} recorded, {threads}");
-    println!(
-        "{:<34} recorded to MCAP ({:.1} MB), {threads}: median {m:.3} s wall, {cpu:.3} s CPU, runs {:?}",
-        format!("{name} {method:?}"),
-        bytes as f64 / 1e6,
-        walls.iter().map(|w| format!("{w:.3}")).collect::<Vec<_>>()
-    );
-    out.push(Measured {
-        label,
-        steps,
-        wall: m,
-        cpu,
-    });
-    m
+
+    /// One run.
+    fn run(&mut self, method: Method) {
+        let name = match self.kind {
+            Kind::Alone(name) => name,
+            Kind::Recorded { .. } => "paper_case1_loose.toml",
+        };
+        let mut loaded = LoadedRun::embedded(name).expect("embedded config");
+        loaded.run.solver.method = method;
+        match self.kind {
+            Kind::Alone(_) => {
+                let (t, c) = (Instant::now(), thread_cpu());
+                let (_, s, _) = run_trace(&loaded).expect("run");
+                self.walls.push(t.elapsed().as_secs_f64());
+                self.cpus.push(thread_cpu() - c);
+                self.steps = s.steps;
+                let st = s.stats;
+                self.note = format!(
+                    "{} contact events, {} event sub-steps, {} factorizations, {} location fallbacks",
+                    st.regime_changes + s.impacts,
+                    st.event_solves,
+                    st.factorizations,
+                    st.locate_fallbacks
+                );
+            }
+            Kind::Recorded { threaded } => {
+                let path = std::env::temp_dir()
+                    .join(format!("rotordaq-bench-{}.mcap", std::process::id()));
+                let opts = PipelineOptions {
+                    record_thread: threaded,
+                    ..PipelineOptions::default()
+                };
+                let (t, c) = (Instant::now(), process_cpu());
+                let s = simulate_to_mcap(&loaded, &path, &opts).expect("recorded run");
+                self.walls.push(t.elapsed().as_secs_f64());
+                self.cpus.push(process_cpu() - c);
+                let _ = std::fs::remove_file(&path);
+                self.steps = s.run.steps;
+                self.note = format!("{:.1} MB", s.record.bytes as f64 / 1e6);
+            }
+        }
+    }
+
+    fn print(&self) {
+        let m = median(self.walls.clone());
+        let (lo, hi) = range(&self.walls);
+        println!(
+            "{:<44} {} steps: median {m:.3} s wall ({lo:.3}-{hi:.3}; {:.3e} steps/s), {:.3} s CPU; {}",
+            self.label,
+            self.steps,
+            self.steps as f64 / m,
+            median(self.cpus.clone()),
+            self.note
+        );
+    }
+
+    fn measured(&self) -> Measured {
+        Measured {
+            label: self.label.clone(),
+            steps: self.steps,
+            wall: median(self.walls.clone()),
+            cpu: median(self.cpus.clone()),
+        }
+    }
+}
+
+/// Median and range of the per-round ratios `a / b` (runs of the same
+/// round are seconds apart, so the host's drift cancels).
+fn paired(a: &Series, b: &Series) -> String {
+    let r: Vec<f64> = a.walls.iter().zip(&b.walls).map(|(x, y)| x / y).collect();
+    let (lo, hi) = range(&r);
+    format!(
+        "{:.3} ({lo:.3}-{hi:.3}, {} rounds)",
+        median(r.clone()),
+        r.len()
+    )
 }
 
 /// Python with numpy for the prototype: `ROTORDAQ_PYTHON`, else
@@ -321,24 +362,44 @@ fn main() {
         {
             continue;
         }
-        let loose = bench("paper_case1_loose.toml", method, runs, &mut measured);
-        let normal = bench("paper_case1_normal.toml", method, runs, &mut measured);
+        // every kind once per round, the rounds one after the other, the
+        // prototype after each: a change of the host's speed hits all alike
+        let mut series: Vec<Series> = [
+            Kind::Alone("paper_case1_loose.toml"),
+            Kind::Alone("paper_case1_normal.toml"),
+            Kind::Recorded { threaded: false },
+            Kind::Recorded { threaded: true },
+        ]
+        .into_iter()
+        .map(|k| Series::new(k, method))
+        .collect();
+        for _ in 0..runs {
+            for s in &mut series {
+                s.run(method);
+            }
+            if let Some(p) = proto.as_mut() {
+                p.run();
+            }
+        }
+        for s in &series {
+            s.print();
+            measured.push(s.measured());
+        }
+        let [loose, normal, one, two] = &series[..] else {
+            unreachable!("four series")
+        };
         println!(
-            "{method:?}: loose / normal wall-time ratio: {:.2}",
-            loose / normal
+            "{method:?}: loose / normal wall time, per round: {}",
+            paired(loose, normal)
         );
-        for threaded in [false, true] {
-            let name = "paper_case1_loose.toml";
-            let recorded = bench_recorded(name, method, threaded, runs, &mut measured);
-            println!(
-                "{method:?}: recorded ({}) / simulation-only wall-time ratio (loose): {:.3}",
-                if threaded { "2 threads" } else { "1 thread" },
-                recorded / loose
-            );
-        }
-        if let Some(p) = proto.as_mut() {
-            p.run();
-        }
+        println!(
+            "{method:?}: recorded (1 thread) / simulation alone (loose), per round: {}",
+            paired(one, loose)
+        );
+        println!(
+            "{method:?}: recorded (2 threads) / simulation alone (loose), per round: {}",
+            paired(two, loose)
+        );
     }
     if let Some(p) = &proto {
         p.report(&measured);
