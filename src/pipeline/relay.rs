@@ -54,7 +54,7 @@ impl StateView for Integrator<'_> {
 /// Steps per batch sent to the recording thread.
 const BATCH_STEPS: usize = 1024;
 /// Batches in flight (bounds the memory and how far the solver runs ahead).
-const BATCHES_IN_FLIGHT: usize = 32;
+const BATCHES_IN_FLIGHT: usize = 4;
 
 /// Which observer call a copied step replays.
 #[derive(Clone, Copy)]
