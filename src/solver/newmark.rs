@@ -858,12 +858,16 @@ impl<'a> Integrator<'a> {
     }
 
     fn update_speeds(&mut self) {
-        let w = self.speeds.omegas(self.t + 0.5 * self.p.dt);
-        let changed = w
+        let t = self.t + 0.5 * self.p.dt;
+        // (checked shaft by shaft: no allocation on the steps that keep C)
+        let changed = self
+            .speeds
+            .shafts
             .iter()
             .zip(&self.c_omegas)
-            .any(|(a, b)| (a - b).abs() > 1e-4 * b.abs().max(1.0));
+            .any(|(s, b)| (s.at(t).0 - b).abs() > 1e-4 * b.abs().max(1.0));
         if changed {
+            let w = self.speeds.omegas(t);
             let (base, gyro) = &self.c_parts;
             self.c.set_plus_scaled(base, &gyro_terms(gyro, &w));
             self.c_omegas = w;
