@@ -43,10 +43,10 @@ pub(crate) struct ModalBasis {
     /// Rows of `V^-1` for the kept modes, weighted by `w_k`: `m` rows of `2n`.
     w_re: Vec<f64>,
     w_im: Vec<f64>,
-    /// The velocity columns `W[:, n + d]` of the pedestal DOFs `d`
-    /// (`kick_dofs`), contiguous: an impact adds them to the coefficients
-    /// ([`Self::add_velocity_kick`]), and read from `w_re`, `w_im` they
-    /// would take one cache line per mode.
+    /// The velocity columns `W[:, n + d]` of the DOFs an impact changes
+    /// (`kick_dofs`: each pedestal's Zy and theta), contiguous: an impact
+    /// adds them to the coefficients ([`Self::add_velocity_kick`]), and
+    /// read from `w_re`, `w_im` they would take one cache line per mode.
     kick_dofs: Vec<usize>,
     kick_re: Vec<Vec<f64>>,
     kick_im: Vec<Vec<f64>>,
@@ -595,7 +595,7 @@ impl ModalBasis {
         b.kick_dofs = model
             .pedestals
             .iter()
-            .flat_map(|p| p.geometry.dof..p.geometry.dof + 3)
+            .flat_map(|p| p.geometry.dof + 1..p.geometry.dof + 3)
             .collect();
         let column = |w: &[f64], d: usize| (0..m).map(|k| w[k * nn + n + d]).collect();
         b.kick_re = b.kick_dofs.iter().map(|&d| column(&b.w_re, d)).collect();
@@ -1342,9 +1342,12 @@ impl super::Integrator<'_> {
     pub fn watch(&mut self, dofs: Option<Watch>) {
         let model = self.model;
         if let Some(mr) = self.modal.as_mut() {
-            mr.watch = dofs.map(|w| match w.without_edge_lifts {
-                true => w.normalized(model),
-                false => w.with_edge_lifts(model),
+            mr.watch = dofs.map(|w| {
+                if w.without_edge_lifts {
+                    w.normalized(model)
+                } else {
+                    w.with_edge_lifts(model)
+                }
             });
         }
     }
