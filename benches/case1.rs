@@ -42,18 +42,10 @@ struct Measured {
     cpu: f64,
 }
 
-/// CPU time (user + system) of the calling thread, s: on a shared machine
-/// the wall time includes the time other processes held the core.
-fn thread_cpu() -> f64 {
-    // SAFETY: getrusage fills the struct we pass; nothing else is touched.
-    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
-    unsafe { libc::getrusage(libc::RUSAGE_THREAD, &mut u) };
-    let tv = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
-    tv(u.ru_utime) + tv(u.ru_stime)
-}
-
-/// CPU time (user + system) of the whole process, s (a recorded run's
-/// recording thread included).
+/// CPU time (user + system) of the whole process, s: every thread of the
+/// run (the recording thread of a recorded one, the modal-basis helper),
+/// including those that have ended. On a shared machine the wall time
+/// also holds the time other processes held the cores.
 fn process_cpu() -> f64 {
     // SAFETY: getrusage fills the struct we pass; nothing else is touched.
     let mut u: libc::rusage = unsafe { std::mem::zeroed() };
@@ -125,10 +117,10 @@ impl Series {
         loaded.run.solver.method = method;
         match self.kind {
             Kind::Alone(_) => {
-                let (t, c) = (Instant::now(), thread_cpu());
+                let (t, c) = (Instant::now(), process_cpu());
                 let (_, s, _) = run_trace(&loaded).expect("run");
                 self.walls.push(t.elapsed().as_secs_f64());
-                self.cpus.push(thread_cpu() - c);
+                self.cpus.push(process_cpu() - c);
                 self.steps = s.steps;
                 let st = s.stats;
                 self.note = format!(

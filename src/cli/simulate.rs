@@ -66,8 +66,10 @@ pub struct Args {
     #[arg(long, hide = true)]
     progress: bool,
     /// Threads (0: every core): with 2 or more, the acquisition and the
-    /// recording run on a thread of their own beside the solver. The file
-    /// is the same for any number.
+    /// recording run on a thread of their own beside the solver, and the
+    /// modal method builds the bases of the contact states next to the
+    /// first on a helper thread while it steps. The file is the same for
+    /// any number.
     #[arg(long, default_value_t = 0)]
     threads: usize,
 }

@@ -594,6 +594,11 @@ impl RunObserver for Recording<'_> {
     fn step(&mut self, t: f64, it: &Integrator) -> Result<(), String> {
         self.state(t, it)
     }
+    /// Recording on the solver's thread means one thread (`--threads 1`,
+    /// or a dataset worker beside others): no helper either.
+    fn prebuild_bases(&self) -> bool {
+        false
+    }
 }
 
 impl Recording<'_> {

@@ -475,6 +475,10 @@ impl<'s, 'a: 's> RunObserver for Relay<'s, 'a> {
     fn progress(&mut self, done: u64, _total: u64, run_in: bool) {
         self.progress.update(done, run_in);
     }
+    /// Two threads or more were asked for.
+    fn prebuild_bases(&self) -> bool {
+        true
+    }
     fn dofs(&self) -> Option<Watch> {
         // without a second thread the recording reads `u`, `v`, `a` here;
         // with one, that thread expands modal steps itself

@@ -1157,6 +1157,101 @@ impl Phasors {
     }
 }
 
+/// Most bases [`Prebuilt`] builds ahead: every state of two loose edges.
+const PREBUILT_MAX: usize = 3;
+
+/// A basis built on the helper thread, with its contact state.
+type BuiltBasis = (Vec<Regime>, Result<ModalBasis, SolverError>);
+
+/// Modal bases of contact states the run has not reached yet, built on a
+/// helper thread while the solver runs ([`NewmarkParams::prebuild_bases`]).
+///
+/// A loose pedestal visits its edges' lifted states within the first
+/// milliseconds of the run-in, and a basis (a 166 x 166 eigenproblem for
+/// the reference rig) takes as long as some 30 000 modal steps: building
+/// the likely ones beside the first saves most of that wait. A basis is
+/// a pure function of the model, the regimes, the speeds and the step, so
+/// one built here is the same bits as one built on the solver thread.
+pub(super) struct Prebuilt {
+    /// States queued on the helper, in its order, not received yet.
+    queued: Vec<Vec<Regime>>,
+    /// Bases received before they were wanted.
+    ready: Vec<BuiltBasis>,
+    rx: std::sync::mpsc::Receiver<BuiltBasis>,
+}
+
+impl Prebuilt {
+    /// The states to build ahead of `first`: those whose edges are each in
+    /// contact or lifted (the states a loose pedestal lives in; capped
+    /// ones are rare), nearest first (fewest edges changed), at most
+    /// [`PREBUILT_MAX`].
+    fn candidates(first: &[Regime]) -> Vec<Vec<Regime>> {
+        let ne = first.len();
+        if ne == 0 || ne > 16 {
+            return Vec::new();
+        }
+        let mut all: Vec<Vec<Regime>> = (0..1u32 << ne)
+            .map(|bits| {
+                (0..ne)
+                    .map(|e| {
+                        if bits >> e & 1 == 1 {
+                            Regime::Lifted
+                        } else {
+                            Regime::Contact
+                        }
+                    })
+                    .collect()
+            })
+            .filter(|r: &Vec<Regime>| r.as_slice() != first)
+            .collect();
+        let changed = |r: &Vec<Regime>| r.iter().zip(first).filter(|(a, b)| a != b).count();
+        all.sort_by_key(changed);
+        all.truncate(PREBUILT_MAX);
+        all
+    }
+
+    /// Starts the helper on `list` (`None` if no thread can be had: the
+    /// solver then builds every basis itself).
+    fn start(model: Model, list: Vec<Vec<Regime>>, omegas: Vec<f64>, dt: f64) -> Option<Self> {
+        let (tx, rx) = std::sync::mpsc::channel();
+        let queued = list.clone();
+        std::thread::Builder::new()
+            .name("rotordaq-bases".into())
+            .spawn(move || {
+                for r in list {
+                    let b = ModalBasis::build(&model, &r, &omegas, dt);
+                    // the run ended (or no longer wants bases): stop
+                    if tx.send((r, b)).is_err() {
+                        break;
+                    }
+                }
+            })
+            .ok()?;
+        Some(Self {
+            queued,
+            ready: Vec::new(),
+            rx,
+        })
+    }
+
+    /// The basis of `regimes` if the helper builds it, waiting for it if
+    /// need be; `None` if it is not among the helper's (or the helper is
+    /// gone).
+    fn take(&mut self, regimes: &[Regime]) -> Option<Result<ModalBasis, SolverError>> {
+        loop {
+            if let Some(i) = self.ready.iter().position(|(r, _)| r.as_slice() == regimes) {
+                return Some(self.ready.swap_remove(i).1);
+            }
+            if !self.queued.iter().any(|r| r.as_slice() == regimes) {
+                return None;
+            }
+            let got = self.rx.recv().ok()?;
+            self.queued.retain(|r| *r != got.0);
+            self.ready.push(got);
+        }
+    }
+}
+
 /// Working state of a modal run.
 pub(crate) struct ModalRun {
     /// Weighted modal coefficients in the current contact state's basis.
@@ -1287,26 +1382,42 @@ impl super::Integrator<'_> {
             plain: false,
             transfers: Default::default(),
         };
+        if self.p.prebuild_bases {
+            self.start_prebuild();
+        }
         self.ensure_basis()?;
         self.project(&mut mr);
         self.modal = Some(Box::new(mr));
         Ok(())
     }
 
-    /// Builds the current contact state's modal basis unless cached.
+    /// Builds the current contact state's modal basis unless cached (or
+    /// takes it from the helper thread, [`Prebuilt`]).
     fn ensure_basis(&mut self) -> Result<(), SolverError> {
         if self.states[self.cur].modal.is_none() {
-            let omegas = self.speeds.omegas(self.t0);
-            let b = ModalBasis::build(
-                self.model,
-                &self.states[self.cur].regimes,
-                &omegas,
-                self.p.dt,
-            )?;
+            let regimes = &self.states[self.cur].regimes;
+            let b = match self.prebuilt.as_mut().and_then(|p| p.take(regimes)) {
+                Some(b) => b?,
+                None => {
+                    let omegas = self.speeds.omegas(self.t0);
+                    ModalBasis::build(self.model, regimes, &omegas, self.p.dt)?
+                }
+            };
             self.stats.factorizations += 1;
             self.states[self.cur].modal = Some(std::sync::Arc::new(b));
         }
         Ok(())
+    }
+
+    /// Starts the helper thread of [`NewmarkParams::prebuild_bases`] on
+    /// the contact states next to the current one.
+    fn start_prebuild(&mut self) {
+        let list = Prebuilt::candidates(&self.states[self.cur].regimes);
+        if list.is_empty() {
+            return;
+        }
+        let omegas = self.speeds.omegas(self.t0);
+        self.prebuilt = Prebuilt::start(self.model.clone(), list, omegas, self.p.dt);
     }
 
     fn basis(&self) -> &ModalBasis {
@@ -2118,6 +2229,74 @@ mod relay_contract {
             other > 20 && plain > 10 * other,
             "{plain} plain, {other} other"
         );
+    }
+}
+
+#[cfg(test)]
+mod prebuild {
+    use super::*;
+    use crate::config::Method;
+    use crate::solver::{Integrator, NewmarkParams, SpeedProfile};
+
+    /// Two loose edges starting (contact, lifted): the two states one edge
+    /// away first, then the one both edges away.
+    #[test]
+    fn candidates_are_the_nearest_contact_lifted_states() {
+        use Regime::{Capped, Contact, Lifted};
+        assert_eq!(
+            Prebuilt::candidates(&[Contact, Lifted]),
+            vec![
+                vec![Contact, Contact],
+                vec![Lifted, Lifted],
+                vec![Lifted, Contact]
+            ]
+        );
+        // from a capped edge: its lifted and contact states, nearest first
+        let c = Prebuilt::candidates(&[Capped]);
+        assert_eq!(c, vec![vec![Contact], vec![Lifted]]);
+        // four edges: three of the four single changes
+        let c = Prebuilt::candidates(&[Contact; 4]);
+        assert_eq!(c.len(), PREBUILT_MAX);
+        assert!(
+            c.iter()
+                .all(|r| r.iter().filter(|&&x| x == Lifted).count() == 1)
+        );
+        assert!(Prebuilt::candidates(&[]).is_empty());
+    }
+
+    /// The loose pedestal of paper case 1 visits all four states of its two
+    /// edges in the first 0.25 s of its run-in: with the bases built on the helper thread
+    /// the run is the same bit for bit, and counts the same builds.
+    #[test]
+    fn prebuilt_bases_give_the_same_run_bit_for_bit() {
+        let l = crate::config::LoadedRun::embedded("paper_case1_loose.toml").unwrap();
+        let model = Model::build(&l.rig, l.run.fault.as_ref()).unwrap();
+        let run = |prebuild_bases: bool| {
+            let speeds = SpeedProfile::from_run(&l.run, &model);
+            let (u, v, regimes) =
+                crate::solver::transient::initial_state(&model, &speeds, l.run.solver.start, -1.0)
+                    .unwrap();
+            let p = NewmarkParams {
+                method: Method::Modal,
+                dt: 1e-5,
+                prebuild_bases,
+                ..NewmarkParams::default()
+            };
+            let mut it = Integrator::new(&model, speeds, p, -1.0, u, v, regimes).unwrap();
+            assert_eq!(it.prebuilt.is_some(), prebuild_bases);
+            let mut trace = Vec::new();
+            for _ in 0..25_000 {
+                it.step().unwrap();
+                trace.push(it.u[73].to_bits());
+            }
+            it.expand();
+            trace.extend(it.u.iter().map(|x| x.to_bits()));
+            (trace, it.stats.factorizations, it.states.len())
+        };
+        let (plain, ahead) = (run(false), run(true));
+        assert_eq!(plain.2, 4, "the run visits every state of two edges");
+        assert_eq!(plain.1, 4);
+        assert_eq!(plain, ahead);
     }
 }
 

@@ -46,6 +46,11 @@ pub struct NewmarkParams {
     /// Newmark-beta, or piecewise-exact modal stepping (default Newmark;
     /// `Auto` is modal when the speeds are constant).
     pub method: Method,
+    /// Modal method: build the bases of the contact states next to the
+    /// first one on a helper thread while the solver runs (default off;
+    /// [`super::transient::run_model`] turns it on when the observer
+    /// leaves a core free). The bases are the same bits on any thread.
+    pub prebuild_bases: bool,
 }
 
 impl Default for NewmarkParams {
@@ -57,6 +62,7 @@ impl Default for NewmarkParams {
             impact_velocity_min: 1e-4,
             divergence_limit: 0.05,
             method: Method::Newmark,
+            prebuild_bases: false,
         }
     }
 }
@@ -177,6 +183,8 @@ pub struct Integrator<'a> {
     pub lifted_off: Vec<bool>,
     /// State of the modal method (None for Newmark).
     pub(super) modal: Option<Box<super::exact::ModalRun>>,
+    /// Modal bases being built ahead of use ([`NewmarkParams::prebuild_bases`]).
+    pub(super) prebuilt: Option<super::exact::Prebuilt>,
     /// Rotor-stator rub, when configured (Newmark only; its force is held
     /// over each step, see [`super::rub`]).
     pub rub: Option<super::rub::Rub>,
@@ -254,6 +262,7 @@ impl<'a> Integrator<'a> {
             max_lift: vec![f64::NEG_INFINITY; ne],
             lifted_off: vec![false; ne],
             modal: None,
+            prebuilt: None,
             rub: None,
         };
         it.cur = it.state_index(&regimes);

@@ -122,6 +122,13 @@ pub trait RunObserver {
     /// Every [`PROGRESS_STEPS`] steps and at the end: `done` of `total`
     /// steps (run-in included), `run_in` while in the run-in. Reads no state.
     fn progress(&mut self, _done: u64, _total: u64, _run_in: bool) {}
+    /// Whether the solver may use a helper thread to build modal bases
+    /// ahead of use ([`NewmarkParams::prebuild_bases`]): by default when
+    /// the machine has a second core. An observer that shares the cores
+    /// with other runs (dataset workers) says no.
+    fn prebuild_bases(&self) -> bool {
+        std::thread::available_parallelism().is_ok_and(|n| n.get() > 1)
+    }
 }
 
 /// Steps between two [`RunObserver::progress`] calls.
@@ -186,6 +193,7 @@ pub fn run_model(
         impact_velocity_min: s.impact_velocity_min,
         divergence_limit: s.divergence_limit,
         method: loaded.run.method(),
+        prebuild_bases: obs.prebuild_bases(),
     };
     let run_in_steps = (s.run_in / s.dt).round() as u64;
     let t0 = -(run_in_steps as f64) * s.dt;
