@@ -4,8 +4,8 @@
 //! piecewise-exact modal method (`solver.method = "modal"`, more accurate:
 //! see tests/modal_method.rs): the simulation alone, collecting the ground
 //! truth of the output nodes at 10 kS/s (`run_trace`), loose and normal,
-//! and the loose run acquired and recorded to MCAP on 1 and 2 threads.
-//! Each round runs each of the four once, so the rounds' medians and the
+//! and the loose run acquired and recorded to MCAP on 1, 2 and 3 threads.
+//! Each round runs each of the five once, so the rounds' medians and the
 //! per-round ratios (recorded / alone) see the same host: it is shared,
 //! and its speed drifts by up to 1.5x within minutes.
 //!
@@ -72,10 +72,11 @@ enum Kind {
     /// The simulation alone (`run_trace`: the truth of the output nodes).
     Alone(&'static str),
     /// Acquired (7 channels: 4 proximity probes, a pedestal accelerometer,
-    /// 2 keyphasors) and recorded to MCAP with ground truth, the recording
-    /// on the solver's thread or on one of its own (`threaded`, the default
-    /// of `rotordaq simulate` on 2 or more cores); CPU of the process.
-    Recorded { threaded: bool },
+    /// 2 keyphasors) and recorded to MCAP with ground truth, on `threads`
+    /// threads: 1, the recording on the solver's thread; 2, acquisition and
+    /// recording on one of their own; 3, one each (`--threads N` of
+    /// `rotordaq simulate`); CPU of the process.
+    Recorded { threads: u32 },
 }
 
 /// The rounds' figures of one kind of run.
@@ -92,9 +93,9 @@ impl Series {
     fn new(kind: Kind, method: Method) -> Self {
         let label = match kind {
             Kind::Alone(name) => format!("{name} {method:?}"),
-            Kind::Recorded { threaded } => format!(
-                "paper_case1_loose.toml {method:?} recorded, {}",
-                if threaded { "2 threads" } else { "1 thread" }
+            Kind::Recorded { threads } => format!(
+                "paper_case1_loose.toml {method:?} recorded, {threads} thread{}",
+                if threads > 1 { "s" } else { "" }
             ),
         };
         Series {
@@ -131,11 +132,12 @@ impl Series {
                     st.locate_fallbacks
                 );
             }
-            Kind::Recorded { threaded } => {
+            Kind::Recorded { threads } => {
                 let path = std::env::temp_dir()
                     .join(format!("rotordaq-bench-{}.mcap", std::process::id()));
                 let opts = PipelineOptions {
-                    record_thread: threaded,
+                    record_thread: threads > 1,
+                    acquire_thread: threads > 2,
                     ..PipelineOptions::default()
                 };
                 let (t, c) = (Instant::now(), process_cpu());
@@ -338,7 +340,7 @@ fn main() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(3);
     println!(
-        "paper case 1, 10 s output + 1 s run-in, dt 1e-5 s, one core (the recorded runs: 1 and 2 threads)"
+        "paper case 1, 10 s output + 1 s run-in, dt 1e-5 s, one core (the recorded runs: 1, 2 and 3 threads)"
     );
     // ROTORDAQ_BENCH_METHOD=newmark|modal runs one method only
     let only = std::env::var("ROTORDAQ_BENCH_METHOD").ok();
@@ -359,8 +361,9 @@ fn main() {
         let mut series: Vec<Series> = [
             Kind::Alone("paper_case1_loose.toml"),
             Kind::Alone("paper_case1_normal.toml"),
-            Kind::Recorded { threaded: false },
-            Kind::Recorded { threaded: true },
+            Kind::Recorded { threads: 1 },
+            Kind::Recorded { threads: 2 },
+            Kind::Recorded { threads: 3 },
         ]
         .into_iter()
         .map(|k| Series::new(k, method))
@@ -377,8 +380,8 @@ fn main() {
             s.print();
             measured.push(s.measured());
         }
-        let [loose, normal, one, two] = &series[..] else {
-            unreachable!("four series")
+        let [loose, normal, one, two, three] = &series[..] else {
+            unreachable!("five series")
         };
         println!(
             "{method:?}: loose / normal wall time, per round: {}",
@@ -391,6 +394,14 @@ fn main() {
         println!(
             "{method:?}: recorded (2 threads) / simulation alone (loose), per round: {}",
             paired(two, loose)
+        );
+        println!(
+            "{method:?}: recorded (3 threads) / simulation alone (loose), per round: {}",
+            paired(three, loose)
+        );
+        println!(
+            "{method:?}: recorded, 3 threads / 2 threads, per round: {}",
+            paired(three, two)
         );
     }
     if let Some(p) = &proto {

@@ -339,31 +339,40 @@ fn simd_and_baseline_kernels_give_identical_files() {
 }
 
 /// The acquisition and the recording on a thread of their own (the
-/// default on 2 or more cores) write the same bytes as on the solver's
-/// thread (`--threads 1`), for both methods, with the Foxglove topics and
-/// the truth; a write failure midway is reported the same way by both.
+/// default on 2 cores), or on one each (`--threads 3`, the default on 3 or
+/// more), write the same bytes as on the solver's thread (`--threads 1`),
+/// for both methods, with the Foxglove topics and the truth; a write
+/// failure midway is reported the same way by all three.
 #[test]
 fn recording_thread_writes_the_same_bytes() {
     let dir = tmpdir("relay");
     let run = write_run(&dir, 0.3, "");
     for method in ["modal", "newmark"] {
-        let (a, b) = (
-            dir.join(format!("{method}_relay.mcap")),
-            dir.join(format!("{method}_one.mcap")),
+        let files: Vec<Vec<u8>> = ["1", "2", "3"]
+            .iter()
+            .map(|threads| {
+                let out = dir.join(format!("{method}_{threads}.mcap"));
+                simulate(
+                    &run,
+                    &out,
+                    &["--method", method, "--foxglove", "--threads", threads],
+                );
+                std::fs::read(out).unwrap()
+            })
+            .collect();
+        assert!(
+            files[0].len() > 100_000,
+            "{method}: {} bytes",
+            files[0].len()
         );
-        simulate(
-            &run,
-            &a,
-            &["--method", method, "--foxglove", "--threads", "2"],
+        assert!(
+            files[1] == files[0],
+            "{method}: the recording thread changed the file"
         );
-        simulate(
-            &run,
-            &b,
-            &["--method", method, "--foxglove", "--threads", "1"],
+        assert!(
+            files[2] == files[0],
+            "{method}: the acquisition thread changed the file"
         );
-        let (a, b) = (std::fs::read(a).unwrap(), std::fs::read(b).unwrap());
-        assert!(a.len() > 100_000, "{method}: {} bytes", a.len());
-        assert!(a == b, "{method}: the recording thread changed the file");
     }
     // a file size limit (RLIMIT_FSIZE, SIGXFSZ ignored: writes past it
     // fail with EFBIG) midway through the run: the write fails on the
@@ -371,7 +380,7 @@ fn recording_thread_writes_the_same_bytes() {
     // the same bytes and leave a file that reads back up to the cut
     let run = write_run(&dir, 4.0, "");
     let mut files = Vec::new();
-    for threads in ["2", "1"] {
+    for threads in ["2", "1", "3"] {
         let out = dir.join(format!("cut{threads}.mcap"));
         let o = Command::new("sh")
             .arg("-c")
@@ -400,7 +409,8 @@ fn recording_thread_writes_the_same_bytes() {
         );
         files.push(std::fs::read(&out).unwrap());
     }
-    assert!(files[0] == files[1], "the cut files differ");
+    assert!(files[0] == files[1], "the cut files differ (2, 1 threads)");
+    assert!(files[2] == files[1], "the cut files differ (3, 1 threads)");
 }
 
 /// `--foxglove` also writes `/truth/preview`: the truth's nodes and pedestal

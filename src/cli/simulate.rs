@@ -65,11 +65,12 @@ pub struct Args {
     /// Same as `--progress-every 1` (kept for scripts).
     #[arg(long, hide = true)]
     progress: bool,
-    /// Threads (0: every core): with 2 or more, the acquisition and the
-    /// recording run on a thread of their own beside the solver, and the
-    /// modal method builds the bases of the contact states next to the
-    /// first on a helper thread while it steps. The file is the same for
-    /// any number.
+    /// Threads (0: every core): with 2, the acquisition and the recording
+    /// run on a thread of their own beside the solver, and the modal
+    /// method builds the bases of the contact states next to the first on
+    /// a helper thread while it steps; with 3 or more, the acquisition and
+    /// the recording (truth and writer) each have a thread. The file is
+    /// the same for any number.
     #[arg(long, default_value_t = 0)]
     threads: usize,
 }
@@ -341,6 +342,10 @@ fn run_mcap(loaded: &LoadedRun, args: &Args, progress: ProgressMode) -> CliResul
         record_thread: match args.threads {
             0 => PipelineOptions::default().record_thread,
             n => n > 1,
+        },
+        acquire_thread: match args.threads {
+            0 => PipelineOptions::default().acquire_thread,
+            n => n > 2,
         },
         ..PipelineOptions::default()
     };

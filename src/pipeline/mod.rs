@@ -86,6 +86,12 @@ pub struct PipelineOptions {
     /// the same either way; dataset workers, already one per core, keep
     /// it off.
     pub record_thread: bool,
+    /// With `record_thread`, also run the acquisition on a thread of its
+    /// own, between the solver's and the recording's (default: when the
+    /// machine has 3 cores or more; on 2 the three threads measured no
+    /// faster than two, docs/performance.md, session 23). The file is the
+    /// same either way.
+    pub acquire_thread: bool,
 }
 
 /// Decimation of the `/preview` topics: 1280 S/s from 10.24 kS/s, flat to
@@ -101,6 +107,7 @@ impl Default for PipelineOptions {
             progress: crate::progress::ProgressMode::Off,
             foxglove: false,
             record_thread: std::thread::available_parallelism().is_ok_and(|n| n.get() > 1),
+            acquire_thread: std::thread::available_parallelism().is_ok_and(|n| n.get() > 2),
         }
     }
 }
@@ -140,7 +147,15 @@ struct Recording<'a> {
     progress: crate::progress::RunMeter,
     /// Every second of steps: the `/log` of the impacts.
     log_due: Every,
+    /// When the acquisition runs on a thread of its own (`relay`): the
+    /// blocks and events it drained, in order, one entry per drain this
+    /// recording would have made; `acq` then only describes the channels
+    /// until the run ends and the acquisition is handed back.
+    drained: Option<std::collections::VecDeque<Drained>>,
 }
+
+/// The blocks and keyphasor events of one [`Acquisition::drain`].
+type Drained = (Vec<Block>, Vec<KeyphasorEvent>);
 
 impl Recording<'_> {
     fn write(&mut self, blocks: Vec<Block>, events: Vec<KeyphasorEvent>) -> Result<(), String> {
@@ -609,21 +624,28 @@ impl Recording<'_> {
         } else {
             Watch::default()
         };
+        w.u.extend(self.truth_dofs());
+        w
+    }
+
+    /// The displacements the truth reads (none without the truth).
+    fn truth_dofs(&self) -> Vec<usize> {
+        let mut u = Vec::new();
         if self.truth {
             for &(_, n) in &self.nodes {
-                w.u.extend([n, n + 1]);
+                u.extend([n, n + 1]);
             }
             for p in &self.model.pedestals {
                 let g = p.geometry.dof;
-                w.u.extend(g..g + 3);
+                u.extend(g..g + 3);
             }
         }
-        w
+        u
     }
 
     /// [`RunObserver::run_in_step`] from any view of the state.
     fn run_in_state(&mut self, k: u64, n: u64, it: &impl StateView) -> Result<(), String> {
-        if self.acquire {
+        if self.acquire && self.drained.is_none() {
             self.acq.push_run_in(k, n, it.u(), it.v(), it.a());
         }
         if self.truth && k + self.decimator.delay >= n {
@@ -641,7 +663,7 @@ impl Recording<'_> {
     fn state(&mut self, t: f64, it: &impl StateView) -> Result<(), String> {
         // (ticks every step, the truth on or off)
         let contacts_due = self.contacts_due.hit();
-        if self.acquire {
+        if self.acquire && self.drained.is_none() {
             self.acq.push(t, it.u(), it.v(), it.a());
         }
         if self.truth {
@@ -659,7 +681,10 @@ impl Recording<'_> {
             self.log_impacts(t, it)?;
         }
         if self.steps.is_multiple_of(256) {
-            let (b, e) = self.acq.drain();
+            let (b, e) = match &mut self.drained {
+                Some(q) => q.pop_front().unwrap_or_default(),
+                None => self.acq.drain(),
+            };
             self.write(b, e)?;
         }
         Ok(())
@@ -1162,6 +1187,7 @@ pub fn simulate_to_mcap(
         ),
         // due after steps that are whole seconds (the first after 1 s)
         log_due: Every::new(((1.0 / dt).round() as u64).max(1), 1),
+        drained: None,
     };
     if opts.foxglove {
         let msg = format!(
@@ -1175,7 +1201,7 @@ pub fn simulate_to_mcap(
     }
     let (result, mut obs) = if opts.record_thread {
         let (result, back) = std::thread::scope(|scope| {
-            let mut relay = Relay::start(scope, obs, &model);
+            let mut relay = Relay::start(scope, obs, &model, opts.acquire_thread);
             let result = run_model(loaded, &model, &mut relay);
             (result, relay.finish())
         });

@@ -3,11 +3,15 @@
 //! under the modal method, the modal coefficients and shaft phasors from
 //! which the recording thread expands most of them itself; the edges'
 //! regimes, the impact count) into batches, and a second thread replays
-//! them through the same [`Recording`] code. The file is bit-identical to
-//! the one the solver thread writes by itself: the same computations run
-//! in the same order, only elsewhere.
+//! them through the same [`Recording`] code. With three threads the
+//! second one runs the acquisition only ([`AcquireSink`]) and hands a
+//! third the blocks and the truth's displacements ([`RecordSink`]: truth
+//! decimator, writer). The file is bit-identical to the one the solver
+//! thread writes by itself: the same computations run in the same order,
+//! only elsewhere.
 
-use super::Recording;
+use super::{Drained, Recording};
+use crate::daq::Acquisition;
 use crate::model::{Model, Regime};
 use crate::solver::transient::RunObserver;
 use crate::solver::{ImpactEvent, Integrator, ModalBasis, Watch};
@@ -105,6 +109,8 @@ struct Batch {
     impacts: Vec<ImpactEvent>,
     /// Every DOF of the first step (an observer's first state has them all).
     full: Option<[Vec<f64>; 3]>,
+    /// The acquisition's drains these steps made ([`AcquireSink`]).
+    drained: Vec<Drained>,
 }
 
 impl Batch {
@@ -122,6 +128,7 @@ impl Batch {
             impacts_len: Vec::with_capacity(self.impacts_len.len()),
             impacts: Vec::new(),
             full: None,
+            drained: Vec::new(),
         }
     }
 
@@ -136,7 +143,20 @@ impl Batch {
         self.impacts_len.clear();
         self.impacts.clear();
         self.full = None;
+        self.drained.clear();
     }
+}
+
+/// The batch in `slot`, replaced by an empty one: a batch the replay
+/// returned on `back` (it keeps its capacity), else a new one with this
+/// one's.
+fn take_batch(slot: &mut Box<Batch>, back: &Receiver<Box<Batch>>) -> Box<Batch> {
+    let mut next = match back.try_recv() {
+        Ok(b) => b,
+        Err(_) => Box::new(slot.empty_like()),
+    };
+    next.clear();
+    std::mem::replace(slot, next)
 }
 
 enum Msg<'a> {
@@ -181,10 +201,138 @@ fn copied_dofs(rec: &Recording, model: &Model) -> Watch {
     rec.watch().with_edge_lifts(model)
 }
 
-/// The recording thread: replays every batch (`w`: the DOFs the solver
-/// thread copies in Newmark steps and this thread expands in modal steps,
-/// the [`Relay`]'s own); on an error it stops reading (the solver thread
-/// then stops too) and keeps the message.
+/// The displacements the recording reads besides the acquisition's: the
+/// truth's DOFs and the edge lifts' (what the acquisition thread hands the
+/// recording thread, [`AcquireSink`]).
+fn recorded_dofs(rec: &Recording, model: &Model) -> Watch {
+    Watch {
+        u: rec.truth_dofs(),
+        ..Watch::default()
+    }
+    .with_edge_lifts(model)
+}
+
+/// What a replay does with the steps it rebuilds.
+trait Sink<'a> {
+    /// The recording arrives (before the first step).
+    fn start(&mut self, rec: Box<Recording<'a>>) -> Result<(), String>;
+    /// A batch is about to be replayed.
+    fn batch(&mut self, _b: &mut Batch) {}
+    /// One rebuilt step.
+    fn step(&mut self, call: Call, s: &Replay) -> Result<(), String>;
+}
+
+/// The last stage: the [`Recording`] itself (the truth and the writer, and
+/// the acquisition too unless it runs on a thread of its own).
+struct RecordSink<'a> {
+    rec: Option<Box<Recording<'a>>>,
+}
+
+impl<'a> Sink<'a> for RecordSink<'a> {
+    fn start(&mut self, rec: Box<Recording<'a>>) -> Result<(), String> {
+        self.rec = Some(rec);
+        Ok(())
+    }
+    fn batch(&mut self, b: &mut Batch) {
+        if let Some(q) = self.rec.as_mut().and_then(|r| r.drained.as_mut()) {
+            q.extend(b.drained.drain(..));
+        }
+    }
+    fn step(&mut self, call: Call, s: &Replay) -> Result<(), String> {
+        let Some(rec) = self.rec.as_mut() else {
+            return Err("a step came before the recording".into());
+        };
+        match call {
+            Call::RunIn(k, nn) => rec.run_in_state(k, nn, s),
+            Call::Step(t) => rec.state(t, s),
+        }
+    }
+}
+
+/// The middle stage of three: the acquisition, on a thread of its own. It
+/// pushes every step through its copy of the [`Acquisition`], drains it
+/// where the recording would have (every 256 steps), and hands the
+/// recording thread the drained blocks and the displacements the truth and
+/// the contacts read ([`recorded_dofs`]) as [`Kind::Values`] steps.
+struct AcquireSink<'a> {
+    acq: Option<Acquisition>,
+    acquire: bool,
+    /// The recording's step count.
+    steps: u64,
+    dofs: Watch,
+    out: Box<Batch>,
+    impacts_sent: usize,
+    tx: SyncSender<Msg<'a>>,
+    back: Receiver<Box<Batch>>,
+}
+
+impl<'a> AcquireSink<'a> {
+    fn forward(&mut self, msg: Msg<'a>) -> Result<(), String> {
+        self.tx
+            .send(msg)
+            .map_err(|_| "the recording thread stopped".to_string())
+    }
+
+    /// Sends the steps collected so far.
+    fn flush(&mut self) -> Result<(), String> {
+        if self.out.calls.is_empty() && self.out.drained.is_empty() {
+            return Ok(());
+        }
+        let full = take_batch(&mut self.out, &self.back);
+        self.forward(Msg::Steps(full))
+    }
+}
+
+impl<'a> Sink<'a> for AcquireSink<'a> {
+    fn start(&mut self, mut rec: Box<Recording<'a>>) -> Result<(), String> {
+        self.acq = Some(rec.acq.clone());
+        self.acquire = rec.acquire;
+        self.steps = rec.steps;
+        rec.drained = Some(Default::default());
+        self.forward(Msg::Start(rec))
+    }
+    fn step(&mut self, call: Call, s: &Replay) -> Result<(), String> {
+        let Some(acq) = self.acq.as_mut() else {
+            return Err("a step came before the recording".into());
+        };
+        // what `Recording::run_in_state` and `Recording::state` do with it
+        match call {
+            Call::RunIn(k, n) => {
+                if self.acquire {
+                    acq.push_run_in(k, n, &s.u, &s.v, &s.a);
+                }
+            }
+            Call::Step(t) => {
+                if self.acquire {
+                    acq.push(t, &s.u, &s.v, &s.a);
+                }
+                self.steps += 1;
+                if self.steps.is_multiple_of(256) {
+                    self.out.drained.push(acq.drain());
+                }
+            }
+        }
+        let b = &mut self.out;
+        b.calls.push(call);
+        b.kinds.push(Kind::Values);
+        b.values.extend(self.dofs.u.iter().map(|&d| s.u[d]));
+        b.regimes.extend_from_slice(&s.regimes);
+        b.impacts_len.push(s.impacts.len());
+        if s.impacts.len() > self.impacts_sent {
+            b.impacts.extend_from_slice(&s.impacts[self.impacts_sent..]);
+            self.impacts_sent = s.impacts.len();
+        }
+        if b.calls.len() >= BATCH_STEPS {
+            self.flush()?;
+        }
+        Ok(())
+    }
+}
+
+/// A replay thread: rebuilds every step of every batch (`w`: the DOFs its
+/// sender copies in [`Kind::Values`] steps and this thread expands in
+/// modal steps) and hands it to `sink`; on an error it stops reading (its
+/// sender then stops too) and returns the message.
 ///
 /// In modal steps the solver thread follows no DOF
 /// ([`Watch::without_edge_lifts`]): the expansion of the watched DOFs at
@@ -194,13 +342,11 @@ fn copied_dofs(rec: &Recording, model: &Model) -> Watch {
 /// one thread.
 fn replay<'a>(
     model: &'a Model,
-    w: Watch,
+    w: &Watch,
     rx: Receiver<Msg<'a>>,
     back: SyncSender<Box<Batch>>,
-) -> Option<(Box<Recording<'a>>, Result<(), String>)> {
-    let Ok(Msg::Start(mut rec)) = rx.recv() else {
-        return None;
-    };
+    sink: &mut impl Sink<'a>,
+) -> Result<(), String> {
     let n = model.ndof;
     let mut s = Replay {
         model,
@@ -216,7 +362,14 @@ fn replay<'a>(
     // the coefficients of the last modal step, scratch, `lambda c`
     let (mut c, mut t, mut lc) = Default::default();
     for msg in rx {
-        let Msg::Steps(b) = msg else { continue };
+        let mut b = match msg {
+            Msg::Start(rec) => {
+                sink.start(rec)?;
+                continue;
+            }
+            Msg::Steps(b) => b,
+        };
+        sink.batch(&mut b);
         if let Some([u, v, a]) = &b.full {
             s.u.copy_from_slice(u);
             s.v.copy_from_slice(v);
@@ -234,7 +387,7 @@ fn replay<'a>(
                     basis = Some(next.clone());
                 }
                 let Some(basis) = basis.as_deref() else {
-                    return Some((rec, Err("a modal step came without its basis".into())));
+                    return Err("a modal step came without its basis".into());
                 };
                 let m = basis.m;
                 if b.kinds[i] == Kind::Modal {
@@ -250,7 +403,7 @@ fn replay<'a>(
                 at_modal += 1;
                 let lc = (&mut lc.0[..], &mut lc.1[..]);
                 let out = (&mut s.u[..], &mut s.v[..], &mut s.a[..]);
-                basis.expand_watched(&w, (&c.0, &c.1), ph, lc, out);
+                basis.expand_watched(w, (&c.0, &c.1), ph, lc, out);
             } else {
                 let mut x = b.values[at_values..at_values + width].iter();
                 at_values += width;
@@ -269,23 +422,19 @@ fn replay<'a>(
                     None => break,
                 }
             }
-            let r = match *call {
-                Call::RunIn(k, nn) => rec.run_in_state(k, nn, &s),
-                Call::Step(t) => rec.state(t, &s),
-            };
-            if r.is_err() {
-                return Some((rec, r));
-            }
+            sink.step(*call, &s)?;
         }
-        // the solver thread may have stopped: then the batch is dropped
+        // the sender may have stopped: then the batch is dropped
         let _ = back.try_send(b);
     }
-    Some((rec, Ok(())))
+    Ok(())
 }
 
-/// A [`RunObserver`] that hands the recording to a second thread.
+/// A [`RunObserver`] that hands the recording to two more threads: the
+/// acquisition ([`AcquireSink`]), then the truth and the writer
+/// ([`RecordSink`]).
 pub(super) struct Relay<'s, 'a> {
-    /// The recording until the first step, then on the other thread.
+    /// The recording until the first step, then on the other threads.
     rec: Option<Box<Recording<'a>>>,
     progress: crate::progress::RunMeter,
     dofs: Watch,
@@ -297,53 +446,129 @@ pub(super) struct Relay<'s, 'a> {
     basis: Option<Arc<ModalBasis>>,
     /// The step count of the last step copied as modal.
     last_modal: Option<u64>,
-    thread: Option<std::thread::ScopedJoinHandle<'s, Option<ReplayEnd<'a>>>>,
-    /// The recording thread's own result, once joined.
-    ended: Option<ReplayEnd<'a>>,
-    /// Why the recording thread ended without giving the recording back.
-    lost: Option<String>,
+    threads: Option<Threads<'s, 'a>>,
+    /// The threads' results, once joined.
+    ended: Option<Ended<'a>>,
 }
 
-type ReplayEnd<'a> = (Box<Recording<'a>>, Result<(), String>);
+/// The recording thread's handle, and the acquisition thread's if the
+/// acquisition has one of its own.
+struct Threads<'s, 'a> {
+    acquire: Option<std::thread::ScopedJoinHandle<'s, AcquireEnd>>,
+    record: std::thread::ScopedJoinHandle<'s, RecordEnd<'a>>,
+}
+
+type AcquireEnd = (Option<Acquisition>, Result<(), String>);
+type RecordEnd<'a> = (Option<Box<Recording<'a>>>, Result<(), String>);
+
+/// What the joined threads gave back: the recording, the acquisition, and
+/// the first error (the recording thread's before the acquisition's, whose
+/// own is then only that the recording thread stopped).
+struct Ended<'a> {
+    rec: Option<Box<Recording<'a>>>,
+    acq: Option<Acquisition>,
+    error: Option<String>,
+}
 
 impl<'s, 'a: 's> Relay<'s, 'a> {
-    /// Starts the recording thread in `scope`.
+    /// Starts the recording thread in `scope`, and with `acquire_thread`
+    /// the acquisition thread before it (none if a thread cannot be had:
+    /// the recording then runs on the solver thread).
     pub(super) fn start(
         scope: &'s std::thread::Scope<'s, '_>,
         mut rec: Recording<'a>,
         model: &'a Model,
+        acquire_thread: bool,
     ) -> Self {
         let off = crate::progress::RunMeter::new(crate::progress::ProgressMode::Off, 0.0, 0.0, 1.0);
         let progress = std::mem::replace(&mut rec.progress, off);
         let dofs = copied_dofs(&rec, model);
         let (tx, rx) = sync_channel(BATCHES_IN_FLIGHT);
         let (back_tx, back) = sync_channel(BATCHES_IN_FLIGHT + 1);
-        let thread = std::thread::Builder::new()
-            .name("rotordaq-record".into())
-            .spawn_scoped(scope, {
-                // what the replay writes is what this side copies
-                let copied = dofs.clone();
-                move || replay(model, copied, rx, back_tx)
-            });
-        let (rec, tx, thread) = match thread {
-            Ok(h) => (Some(Box::new(rec)), Some(tx), Some(h)),
-            // no thread to be had: record on this one (see `finish`)
-            Err(_) => (Some(Box::new(rec)), None, None),
+        let threads = if acquire_thread {
+            Self::spawn_three(scope, model, &rec, &dofs, rx, back_tx)
+        } else {
+            // the recording thread replays the solver's batches itself
+            let w = dofs.clone();
+            std::thread::Builder::new()
+                .name("rotordaq-record".into())
+                .spawn_scoped(scope, move || {
+                    let mut sink = RecordSink { rec: None };
+                    let r = replay(model, &w, rx, back_tx, &mut sink);
+                    (sink.rec, r)
+                })
+                .ok()
+                .map(|record| Threads {
+                    acquire: None,
+                    record,
+                })
         };
         Self {
-            rec,
+            rec: Some(Box::new(rec)),
             progress,
             dofs,
-            tx,
+            tx: threads.is_some().then_some(tx),
             back,
             batch: Box::default(),
             impacts_sent: 0,
             basis: None,
             last_modal: None,
-            thread,
+            threads,
             ended: None,
-            lost: None,
         }
+    }
+
+    /// The acquisition thread replaying the solver's batches (`rx`, the
+    /// DOFs `dofs`) and the recording thread replaying the acquisition's.
+    fn spawn_three(
+        scope: &'s std::thread::Scope<'s, '_>,
+        model: &'a Model,
+        rec: &Recording<'a>,
+        dofs: &Watch,
+        rx: Receiver<Msg<'a>>,
+        back_tx: SyncSender<Box<Batch>>,
+    ) -> Option<Threads<'s, 'a>> {
+        let recorded = recorded_dofs(rec, model);
+        let (tx3, rx3) = sync_channel(BATCHES_IN_FLIGHT);
+        let (back3_tx, back3) = sync_channel(BATCHES_IN_FLIGHT + 1);
+        let record = std::thread::Builder::new()
+            .name("rotordaq-record".into())
+            .spawn_scoped(scope, {
+                let w = recorded.clone();
+                move || {
+                    let mut sink = RecordSink { rec: None };
+                    let r = replay(model, &w, rx3, back3_tx, &mut sink);
+                    (sink.rec, r)
+                }
+            })
+            .ok()?;
+        // without it the recording thread ends at once (no sender left)
+        let acquire = std::thread::Builder::new()
+            .name("rotordaq-acquire".into())
+            .spawn_scoped(scope, {
+                // what the replay writes is what this side copies
+                let copied = dofs.clone();
+                move || {
+                    let mut sink = AcquireSink {
+                        acq: None,
+                        acquire: false,
+                        steps: 0,
+                        dofs: recorded,
+                        out: Box::default(),
+                        impacts_sent: 0,
+                        tx: tx3,
+                        back: back3,
+                    };
+                    let r =
+                        replay(model, &copied, rx, back_tx, &mut sink).and_then(|()| sink.flush());
+                    (sink.acq.take(), r)
+                }
+            })
+            .ok()?;
+        Some(Threads {
+            acquire: Some(acquire),
+            record,
+        })
     }
 
     /// Copies one step; sends the batch when full.
@@ -408,64 +633,82 @@ impl<'s, 'a: 's> Relay<'s, 'a> {
         if self.batch.calls.is_empty() && self.batch.full.is_none() {
             return Ok(());
         }
-        // a returned batch keeps its capacity; a new one takes this one's
-        let mut next = match self.back.try_recv() {
-            Ok(b) => b,
-            Err(_) => Box::new(self.batch.empty_like()),
-        };
-        next.clear();
-        let full = std::mem::replace(&mut self.batch, next);
+        let full = take_batch(&mut self.batch, &self.back);
         self.send(Msg::Steps(full))
     }
 
     fn send(&mut self, msg: Msg<'a>) -> Result<(), String> {
         let sent = self.tx.as_ref().map(|tx| tx.send(msg).is_ok());
         if sent == Some(false) {
-            // the recording thread stopped on an error: report it
+            // a thread stopped on an error: report it
             self.join();
-            return Err(match (&self.ended, &self.lost) {
-                (Some((_, Err(e))), _) | (_, Some(e)) => e.clone(),
-                _ => "the recording thread stopped".into(),
-            });
+            return Err(self
+                .ended
+                .as_ref()
+                .and_then(|e| e.error.clone())
+                .unwrap_or_else(|| "the recording thread stopped".into()));
         }
         Ok(())
     }
 
     fn join(&mut self) {
         self.tx = None;
-        if let Some(h) = self.thread.take() {
-            match h.join() {
-                Ok(end) => self.ended = end,
-                Err(p) => {
-                    self.lost = Some(format!(
-                        "the recording thread failed: {}",
-                        crate::panic_text(p.as_ref())
-                    ))
-                }
-            }
-        }
+        let Some(th) = self.threads.take() else {
+            return;
+        };
+        let failed = |what: &str, p: Box<dyn std::any::Any + Send>| {
+            format!(
+                "the {what} thread failed: {}",
+                crate::panic_text(p.as_ref())
+            )
+        };
+        // the acquisition thread ends first (its input is closed), then the
+        // recording thread (the acquisition's output is)
+        let (acq, acq_err) = match th.acquire.map(|h| h.join()) {
+            None => (None, None),
+            Some(Ok((acq, r))) => (acq, r.err()),
+            Some(Err(p)) => (None, Some(failed("acquisition", p))),
+        };
+        let (rec, rec_err) = match th.record.join() {
+            Ok((rec, r)) => (rec, r.err()),
+            Err(p) => (None, Some(failed("recording", p))),
+        };
+        self.ended = Some(Ended {
+            rec,
+            acq,
+            error: rec_err.or(acq_err),
+        });
     }
 
-    /// Waits for the recording thread; gives the recording back with the
-    /// first error it met (the run's output is then incomplete).
+    /// Waits for the threads; gives the recording back (with the
+    /// acquisition's final state) and the first error they met (the run's
+    /// output is then incomplete).
     pub(super) fn finish(mut self) -> Result<(Recording<'a>, Result<(), String>), String> {
         let sent = self.flush();
         self.join();
         if let Some(rec) = self.rec.take() {
-            // never started (no step), or no thread
+            // never started (no step), or no threads
             let mut rec = *rec;
             rec.progress = self.progress;
             return Ok((rec, sent));
         }
         match self.ended.take() {
-            Some((rec, r)) => {
+            // the acquisition comes back from its own thread, if it had one
+            Some(Ended {
+                rec: Some(rec),
+                acq,
+                error,
+            }) if acq.is_some() || rec.drained.is_none() => {
                 let mut rec = *rec;
+                if let Some(acq) = acq {
+                    rec.acq = acq;
+                }
+                rec.drained = None;
                 rec.progress = self.progress;
-                Ok((rec, r.and(sent)))
+                Ok((rec, error.map_or(Ok(()), Err).and(sent)))
             }
-            None => Err(self
-                .lost
-                .take()
+            other => Err(other
+                .and_then(|e| e.error)
                 .unwrap_or_else(|| "the recording thread stopped".into())),
         }
     }
