@@ -413,6 +413,31 @@ fn recording_thread_writes_the_same_bytes() {
     assert!(files[2] == files[1], "the cut files differ (3, 1 threads)");
 }
 
+/// The CSV truth (`--out x.csv`) is the same bytes on one thread and on
+/// two (the modal bases of the loose pedestal's other contact states then
+/// built on a helper thread), and its rows follow the header.
+#[test]
+fn csv_truth_is_the_same_on_any_number_of_threads() {
+    let dir = tmpdir("csv_threads");
+    let run = write_run(&dir, 0.2, "");
+    let files: Vec<String> = ["1", "2"]
+        .iter()
+        .map(|threads| {
+            let out = dir.join(format!("truth{threads}.csv"));
+            simulate(&run, &out, &["--method", "modal", "--threads", threads]);
+            std::fs::read_to_string(out).unwrap()
+        })
+        .collect();
+    assert!(files[0] == files[1], "the CSV truth depends on --threads");
+    let mut lines = files[0].lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(header[0], "time");
+    let rows: Vec<&str> = lines.collect();
+    // 0.2 s at the 1e-4 s output interval, both ends included
+    assert_eq!(rows.len(), 2001);
+    assert!(rows.iter().all(|r| r.split(',').count() == header.len()));
+}
+
 /// `--foxglove` also writes `/truth/preview`: the truth's nodes and pedestal
 /// decimated by 8 (1250 S/s from 10 kS/s) as one JSON object of numbers per
 /// sample, which follows the truth blocks at the same times: the loose

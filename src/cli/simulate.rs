@@ -68,9 +68,10 @@ pub struct Args {
     /// Threads (0: every core): with 2, the acquisition and the recording
     /// run on a thread of their own beside the solver, and the modal
     /// method builds the bases of the contact states next to the first on
-    /// a helper thread while it steps; with 3 or more, the acquisition and
-    /// the recording (truth and writer) each have a thread. The file is
-    /// the same for any number.
+    /// a helper thread while it steps (for a `.csv` output, that helper
+    /// only); with 3 or more, the acquisition and the recording (truth
+    /// and writer) each have a thread. The file is the same for any
+    /// number.
     #[arg(long, default_value_t = 0)]
     threads: usize,
 }
@@ -164,8 +165,13 @@ pub fn run(args: Args) -> CliResult {
     let mut peaks: Vec<(f64, f64)> = Vec::new();
     let sv = &loaded.run.solver;
     let mut meter = RunMeter::new(progress, sv.run_in, sv.duration, sv.dt);
+    let threads = match args.threads {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        n => n,
+    };
     let (model, summary) = transient_run(
         &loaded,
+        threads,
         |t, it| {
             let model = it.model();
             if !header_done {

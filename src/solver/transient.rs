@@ -134,7 +134,9 @@ pub trait RunObserver {
 /// Steps between two [`RunObserver::progress`] calls.
 pub const PROGRESS_STEPS: u64 = 1024;
 
-struct SampleFn<F, P>(F, P);
+/// An observer of output samples only: `observe`, `progress`, and whether
+/// the modal bases may be built on a helper thread.
+struct SampleFn<F, P>(F, P, bool);
 
 impl<F, P> RunObserver for SampleFn<F, P>
 where
@@ -150,6 +152,9 @@ where
     fn progress(&mut self, done: u64, total: u64, run_in: bool) {
         (self.1)(done, total, run_in)
     }
+    fn prebuild_bases(&self) -> bool {
+        self.2
+    }
 }
 
 /// Runs `loaded`, calling `observe(t, integrator)` at every output sample
@@ -158,13 +163,17 @@ pub fn run<F>(loaded: &LoadedRun, observe: F) -> Result<(Model, RunSummary), Run
 where
     F: FnMut(f64, &Integrator) -> Result<(), String>,
 {
-    run_reporting(loaded, observe, |_, _, _| {})
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    run_reporting(loaded, threads, observe, |_, _, _| {})
 }
 
 /// [`run`], also calling `progress(done, total, run_in)` as
-/// [`RunObserver::progress`].
+/// [`RunObserver::progress`], on at most `threads` threads (2 or more: the
+/// modal bases of the states next to the first are built on a helper,
+/// [`super::NewmarkParams::prebuild_bases`]).
 pub fn run_reporting<F, P>(
     loaded: &LoadedRun,
+    threads: usize,
     observe: F,
     progress: P,
 ) -> Result<(Model, RunSummary), RunError>
@@ -173,7 +182,8 @@ where
     P: FnMut(u64, u64, bool),
 {
     let model = Model::build(&loaded.rig, loaded.run.fault.as_ref())?;
-    let summary = run_model(loaded, &model, &mut SampleFn(observe, progress))?;
+    let mut obs = SampleFn(observe, progress, threads > 1);
+    let summary = run_model(loaded, &model, &mut obs)?;
     Ok((model, summary))
 }
 
