@@ -135,11 +135,7 @@ impl Series {
             Kind::Recorded { threads } => {
                 let path = std::env::temp_dir()
                     .join(format!("rotordaq-bench-{}.mcap", std::process::id()));
-                let opts = PipelineOptions {
-                    record_thread: threads > 1,
-                    acquire_thread: threads > 2,
-                    ..PipelineOptions::default()
-                };
+                let opts = PipelineOptions::default().with_threads(threads as usize);
                 let (t, c) = (Instant::now(), process_cpu());
                 let s = simulate_to_mcap(&loaded, &path, &opts).expect("recorded run");
                 self.walls.push(t.elapsed().as_secs_f64());

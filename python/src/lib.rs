@@ -782,21 +782,13 @@ fn simulate<'py>(
                 "truth_interval={ti}: expected a positive number of seconds"
             )));
         }
+        // as `simulate --threads`
         let opts = PipelineOptions {
             truth,
             truth_interval,
-            // as `simulate --threads`: 0 every core, 1 one thread, 2 the
-            // solver's and one more, 3 or more the solver's and two
-            record_thread: match threads {
-                0 => PipelineOptions::default().record_thread,
-                n => n > 1,
-            },
-            acquire_thread: match threads {
-                0 => PipelineOptions::default().acquire_thread,
-                n => n > 2,
-            },
             ..PipelineOptions::default()
-        };
+        }
+        .with_threads(threads);
         let tmp;
         let _lock;
         let path = match &out {

@@ -345,16 +345,9 @@ fn run_mcap(loaded: &LoadedRun, args: &Args, progress: ProgressMode) -> CliResul
         truth: !args.no_truth,
         foxglove: args.foxglove,
         progress,
-        record_thread: match args.threads {
-            0 => PipelineOptions::default().record_thread,
-            n => n > 1,
-        },
-        acquire_thread: match args.threads {
-            0 => PipelineOptions::default().acquire_thread,
-            n => n > 2,
-        },
         ..PipelineOptions::default()
-    };
+    }
+    .with_threads(args.threads);
     let model = Model::build(&loaded.rig, loaded.run.fault.as_ref())?;
     let text = !args.json.as_deref().is_some_and(json_to_stdout);
     if text {

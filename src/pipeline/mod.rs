@@ -98,16 +98,30 @@ pub struct PipelineOptions {
 /// 576 Hz (8X of the inner shaft at the paper's 4200 rpm).
 pub const PREVIEW_DECIMATION: u64 = 8;
 
+impl PipelineOptions {
+    /// The threads of `simulate --threads N`: 0, every core (the default);
+    /// 1, the solver's only; 2, the solver's and one for the acquisition
+    /// and the recording; 3 or more, one for each.
+    pub fn with_threads(mut self, threads: usize) -> Self {
+        if threads > 0 {
+            self.record_thread = threads > 1;
+            self.acquire_thread = threads > 2;
+        }
+        self
+    }
+}
+
 impl Default for PipelineOptions {
     fn default() -> Self {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
         Self {
             truth: true,
             truth_interval: None,
             recorder: RecorderOptions::new(),
             progress: crate::progress::ProgressMode::Off,
             foxglove: false,
-            record_thread: std::thread::available_parallelism().is_ok_and(|n| n.get() > 1),
-            acquire_thread: std::thread::available_parallelism().is_ok_and(|n| n.get() > 2),
+            record_thread: cores > 1,
+            acquire_thread: cores > 2,
         }
     }
 }

@@ -489,19 +489,10 @@ impl<'s, 'a: 's> Relay<'s, 'a> {
             Self::spawn_three(scope, model, &rec, &dofs, rx, back_tx)
         } else {
             // the recording thread replays the solver's batches itself
-            let w = dofs.clone();
-            std::thread::Builder::new()
-                .name("rotordaq-record".into())
-                .spawn_scoped(scope, move || {
-                    let mut sink = RecordSink { rec: None };
-                    let r = replay(model, &w, rx, back_tx, &mut sink);
-                    (sink.rec, r)
-                })
-                .ok()
-                .map(|record| Threads {
-                    acquire: None,
-                    record,
-                })
+            Self::spawn_record(scope, model, dofs.clone(), rx, back_tx).map(|record| Threads {
+                acquire: None,
+                record,
+            })
         };
         Self {
             rec: Some(Box::new(rec)),
@@ -518,6 +509,25 @@ impl<'s, 'a: 's> Relay<'s, 'a> {
         }
     }
 
+    /// The recording thread, replaying the batches of `rx` (the DOFs `w`)
+    /// through the [`Recording`] ([`RecordSink`]).
+    fn spawn_record(
+        scope: &'s std::thread::Scope<'s, '_>,
+        model: &'a Model,
+        w: Watch,
+        rx: Receiver<Msg<'a>>,
+        back: SyncSender<Box<Batch>>,
+    ) -> Option<std::thread::ScopedJoinHandle<'s, RecordEnd<'a>>> {
+        std::thread::Builder::new()
+            .name("rotordaq-record".into())
+            .spawn_scoped(scope, move || {
+                let mut sink = RecordSink { rec: None };
+                let r = replay(model, &w, rx, back, &mut sink);
+                (sink.rec, r)
+            })
+            .ok()
+    }
+
     /// The acquisition thread replaying the solver's batches (`rx`, the
     /// DOFs `dofs`) and the recording thread replaying the acquisition's.
     fn spawn_three(
@@ -531,17 +541,7 @@ impl<'s, 'a: 's> Relay<'s, 'a> {
         let recorded = recorded_dofs(rec, model);
         let (tx3, rx3) = sync_channel(BATCHES_IN_FLIGHT);
         let (back3_tx, back3) = sync_channel(BATCHES_IN_FLIGHT + 1);
-        let record = std::thread::Builder::new()
-            .name("rotordaq-record".into())
-            .spawn_scoped(scope, {
-                let w = recorded.clone();
-                move || {
-                    let mut sink = RecordSink { rec: None };
-                    let r = replay(model, &w, rx3, back3_tx, &mut sink);
-                    (sink.rec, r)
-                }
-            })
-            .ok()?;
+        let record = Self::spawn_record(scope, model, recorded.clone(), rx3, back3_tx)?;
         // without it the recording thread ends at once (no sender left)
         let acquire = std::thread::Builder::new()
             .name("rotordaq-acquire".into())
